@@ -1,0 +1,263 @@
+//! Learners that use a distance heuristic: HAQL, and the seed paper's `improved-ql` (whose
+//! `potential` reading is also `shaped-ql`).
+
+use qpath_environments::{CollisionMode, Mdp, Outcome};
+
+use super::tabular::QLearning;
+use super::{Agent, Policy, epsilon_greedy};
+use crate::params::{Common, HeuristicUse, ImprovedConfig, Reduction};
+use crate::rng::Rng;
+use crate::Heuristic;
+
+/// Where each (state, action) leads: the target, or the state itself after a collision.
+fn landing(mdp: &Mdp, state: usize, action: usize) -> usize {
+    mdp.target(state, action).unwrap_or(state)
+}
+
+/// The heuristic term of every (state, action), for each [`HeuristicUse`]: the literal Eq. 11
+/// target, the reward addend of `bonus`, `penalty` and `potential`, or the action bias.
+/// Precomputed because the MDP is deterministic: (s, a) fixes s′.
+pub(crate) fn heuristic_terms(
+    mdp: &Mdp,
+    distances: &[f64],
+    heuristic_use: HeuristicUse,
+    weight: f64,
+    gamma: f64,
+) -> Vec<f64> {
+    let terminate_on_collision = mdp.config().collision == CollisionMode::Terminate;
+    let mut terms = Vec::with_capacity(mdp.n_states() * mdp.n_actions());
+    for state in 0..mdp.n_states() {
+        for action in 0..mdp.n_actions() {
+            let next = landing(mdp, state, action);
+            let (here, there) = (distances[state], distances[next]);
+            let progress = (here - there).max(0.0);
+            terms.push(match heuristic_use {
+                HeuristicUse::Literal => -weight * here.min(there),
+                HeuristicUse::Bonus => weight * progress,
+                HeuristicUse::Penalty => -weight * (there - here).max(0.0),
+                HeuristicUse::Potential => {
+                    // Φ = −w·D, and Φ = 0 at every terminal state (the goal, or a crash in
+                    // `terminate` mode), so every episode's shaped return differs from the true
+                    // one by the same −Φ(start): the optimal policy is unchanged (Ng et al.).
+                    let terminal = next == mdp.goal()
+                        || (terminate_on_collision && mdp.target(state, action).is_none());
+                    let next_potential = if terminal { 0.0 } else { -weight * there };
+                    gamma * next_potential + weight * here
+                }
+                HeuristicUse::ActionBias => weight * progress,
+            });
+        }
+    }
+    terms
+}
+
+/// Heuristically accelerated Q-learning (Bianchi, Ribeiro, Costa 2004): acts by
+/// argmax[Q(s,a) + ξ·H(s,a)], H = max Q(s,·) − Q(s,a) + η for the action that most reduces the
+/// distance to the goal and 0 for the others; the Q update is plain Q-learning.
+pub(crate) struct Haql {
+    q_learning: QLearning,
+    xi: f64,
+    eta: f64,
+    /// The heuristic's preferred action per state; `NONE` where no move gets closer.
+    preferred: Vec<u8>,
+}
+
+const NONE: u8 = u8::MAX;
+
+impl Haql {
+    pub(crate) fn new(mdp: &Mdp, common: Common, heuristic: Heuristic, xi: f64, eta: f64) -> Self {
+        let distances = heuristic.distances(mdp);
+        let preferred = (0..mdp.n_states())
+            .map(|state| {
+                (0..mdp.n_actions())
+                    .filter_map(|a| mdp.target(state, a).map(|next| (a, distances[next])))
+                    .filter(|&(_, d)| d < distances[state])
+                    .min_by(|x, y| x.1.total_cmp(&y.1))
+                    .map_or(NONE, |(a, _)| a as u8)
+            })
+            .collect();
+        Self {
+            q_learning: QLearning::new(mdp, common),
+            xi,
+            eta,
+            preferred,
+        }
+    }
+}
+
+impl Policy for Haql {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        self.q_learning.q(state, action)
+    }
+    fn preference(&self, state: usize, action: usize) -> f64 {
+        let q = self.q(state, action);
+        if self.preferred[state] as usize == action {
+            q + self.xi * (self.q_learning.table.max(state) - q + self.eta)
+        } else {
+            q
+        }
+    }
+}
+
+impl Agent for Haql {
+    fn common(&self) -> &Common {
+        self.q_learning.common()
+    }
+    fn begin_episode(&mut self, episode: usize) {
+        self.q_learning.begin_episode(episode);
+    }
+    fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
+        let n_actions = self.q_learning.table.n_actions();
+        let epsilon = self.q_learning.epsilon;
+        epsilon_greedy(n_actions, epsilon, rng, |a| self.preference(state, a), |_| true)
+    }
+    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, next: usize, rng: &mut Rng) {
+        self.q_learning.learn(state, action, outcome, next, rng);
+    }
+}
+
+/// The seed paper's improved Q-learning, in the reading its [`ImprovedConfig`] names: a
+/// distance heuristic entering as Eq. 11 literally, as a TD-target bonus or penalty, as
+/// potential-based shaping, or as an action bias; plus an optional search-space reduction.
+pub(crate) struct Improved {
+    q_learning: QLearning,
+    config: ImprovedConfig,
+    /// [`heuristic_terms`] for this configuration.
+    terms: Vec<f64>,
+    /// Per (state, action): whether the reduction still lets the learner take it.
+    allowed: Vec<bool>,
+    /// Per (state, action): whether the move leads farther from the goal (paper reduction).
+    farther: Vec<bool>,
+    /// States first visited in the current episode; their moves away are deleted next episode.
+    newly_visited: Vec<usize>,
+    visited: Vec<bool>,
+}
+
+impl Improved {
+    pub(crate) fn new(mdp: &Mdp, common: Common, config: ImprovedConfig) -> Self {
+        let distances = config.heuristic.distances(mdp);
+        let terms = heuristic_terms(mdp, &distances, config.heuristic_use, config.weight, common.gamma);
+        let n_actions = mdp.n_actions();
+        let farther = (0..mdp.n_states() * n_actions)
+            .map(|pair| {
+                let state = pair / n_actions;
+                mdp.target(state, pair % n_actions)
+                    .is_some_and(|next| distances[next] > distances[state])
+            })
+            .collect();
+        let allowed = match config.reduction {
+            Reduction::Safe => dead_end_filled_moves(mdp),
+            Reduction::Off | Reduction::Paper => vec![true; mdp.n_states() * n_actions],
+        };
+        Self {
+            q_learning: QLearning::new(mdp, common),
+            config,
+            terms,
+            allowed,
+            farther,
+            newly_visited: Vec::with_capacity(mdp.n_states()),
+            visited: vec![false; mdp.n_states()],
+        }
+    }
+
+    /// The paper's deletion: from each newly visited state, moves to farther neighbours go —
+    /// unless that would leave the state no move at all.
+    fn delete_moves_away(&mut self) {
+        let n_actions = self.q_learning.table.n_actions();
+        for &state in &self.newly_visited {
+            let row = state * n_actions..(state + 1) * n_actions;
+            let keeps_a_move = row.clone().any(|pair| self.allowed[pair] && !self.farther[pair]);
+            if keeps_a_move {
+                for pair in row {
+                    self.allowed[pair] &= !self.farther[pair];
+                }
+            }
+        }
+        self.newly_visited.clear();
+    }
+}
+
+/// Dead-end filling: repeatedly removes free cells, other than start and goal, with at most one
+/// open neighbour; returns which moves still lead to a kept cell. A removed cell has degree ≤ 1
+/// when removed, so it cannot be inside any simple path: every shortest path is kept.
+fn dead_end_filled_moves(mdp: &Mdp) -> Vec<bool> {
+    let n_actions = mdp.n_actions();
+    let neighbours = |state: usize| (0..n_actions).filter_map(move |a| mdp.target(state, a));
+    let mut degree: Vec<usize> = (0..mdp.n_states()).map(|s| neighbours(s).count()).collect();
+    let mut removed = vec![false; mdp.n_states()];
+    let is_endpoint = |s: usize| s == mdp.start() || s == mdp.goal();
+    let mut queue: Vec<usize> = (0..mdp.n_states())
+        .filter(|&s| mdp.grid().is_free(mdp.grid().cell(s)) && degree[s] <= 1 && !is_endpoint(s))
+        .collect();
+    while let Some(state) = queue.pop() {
+        if removed[state] {
+            continue;
+        }
+        removed[state] = true;
+        for next in neighbours(state) {
+            degree[next] -= 1;
+            if !removed[next] && degree[next] <= 1 && !is_endpoint(next) {
+                queue.push(next);
+            }
+        }
+    }
+    (0..mdp.n_states() * n_actions)
+        .map(|pair| mdp.target(pair / n_actions, pair % n_actions).is_none_or(|next| !removed[next]))
+        .collect()
+}
+
+impl Policy for Improved {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        self.q_learning.q(state, action)
+    }
+    fn preference(&self, state: usize, action: usize) -> f64 {
+        let q = self.q(state, action);
+        match self.config.heuristic_use {
+            HeuristicUse::ActionBias => q + self.terms[state * self.q_learning.table.n_actions() + action],
+            _ => q,
+        }
+    }
+    fn allowed(&self, state: usize, action: usize) -> bool {
+        self.allowed[state * self.q_learning.table.n_actions() + action]
+    }
+}
+
+impl Agent for Improved {
+    fn common(&self) -> &Common {
+        self.q_learning.common()
+    }
+    fn begin_episode(&mut self, episode: usize) {
+        self.q_learning.begin_episode(episode);
+        if self.config.reduction == Reduction::Paper {
+            self.delete_moves_away();
+        }
+    }
+    fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
+        if self.config.reduction == Reduction::Paper && !self.visited[state] {
+            self.visited[state] = true;
+            self.newly_visited.push(state);
+        }
+        let n_actions = self.q_learning.table.n_actions();
+        let epsilon = self.q_learning.epsilon;
+        epsilon_greedy(
+            n_actions,
+            epsilon,
+            rng,
+            |a| self.preference(state, a),
+            |a| self.allowed(state, a),
+        )
+    }
+    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
+        let term = self.terms[state * self.q_learning.table.n_actions() + action];
+        match self.config.heuristic_use {
+            HeuristicUse::Literal => {
+                let alpha = self.q_learning.common.alpha;
+                self.q_learning.table.update(state, action, alpha, term);
+            }
+            HeuristicUse::ActionBias => self.q_learning.q_update(state, action, &outcome, 0.0),
+            HeuristicUse::Bonus | HeuristicUse::Penalty | HeuristicUse::Potential => {
+                self.q_learning.q_update(state, action, &outcome, term);
+            }
+        }
+    }
+}

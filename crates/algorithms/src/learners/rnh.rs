@@ -1,0 +1,123 @@
+//! `rnh-ql`: the paper's ref. [9] (Zhang, Duan, Wang, Cogn. Neurodyn. 11:245–258, 2017),
+//! reconstructed from its abstract — an RBF network as the value function, reward shaping that
+//! gives feedback in intermediate states, and a greedy exploitation strategy.
+//!
+//! Choices (the paper's body is not public): Gaussian RBFs on a square lattice over the cell
+//! position, `spacing` cells apart with standard deviation `width`, cut at 3σ and normalised to
+//! sum 1 per cell; one weight vector per action, Q(s,a) = Σₖ φₖ(s)·wₖₐ; the semi-gradient
+//! Q-learning update wₖₐ += α·δ·φₖ(s); potential-based shaping Φ = −w·D/D_max with Euclidean
+//! D (so the shaping cannot change the optimal policy); ε decaying linearly to 0 (set in
+//! `params`), which is the "greedy exploitation" of the abstract.
+
+use qpath_environments::{Mdp, Outcome};
+
+use super::guided::heuristic_terms;
+use super::{Agent, Policy, epsilon_greedy, td_target};
+use crate::params::{Common, HeuristicUse, RnhConfig};
+use crate::rng::Rng;
+use crate::Heuristic;
+
+pub(crate) struct RnhQl {
+    common: Common,
+    epsilon: f64,
+    n_actions: usize,
+    /// Sparse features, CSR: the features of state s are `offsets[s]..offsets[s + 1]`.
+    offsets: Vec<u32>,
+    centres: Vec<u32>,
+    activations: Vec<f64>,
+    /// `n_centres × n_actions` weights.
+    weights: Vec<f64>,
+    shaping: Vec<f64>,
+}
+
+impl RnhQl {
+    pub(crate) fn new(mdp: &Mdp, common: Common, config: RnhConfig) -> Self {
+        let grid = mdp.grid();
+        let lattice = |extent: usize| -> Vec<f64> {
+            let mut points = Vec::new();
+            let mut p = 0.0;
+            while p < extent as f64 - 1.0 + 1e-9 {
+                points.push(p);
+                p += config.spacing;
+            }
+            if points.last().is_none_or(|&last| last < extent as f64 - 1.0 - 1e-9) {
+                points.push(extent as f64 - 1.0);
+            }
+            points
+        };
+        let (xs, ys) = (lattice(grid.width()), lattice(grid.height()));
+        let cutoff = 3.0 * config.width;
+        let mut offsets = vec![0u32];
+        let (mut centres, mut activations) = (Vec::new(), Vec::new());
+        for state in 0..mdp.n_states() {
+            let cell = grid.cell(state);
+            let first = activations.len();
+            for (j, &cy) in ys.iter().enumerate() {
+                for (i, &cx) in xs.iter().enumerate() {
+                    let d = (cell.x as f64 - cx).hypot(cell.y as f64 - cy);
+                    if d <= cutoff {
+                        centres.push((j * xs.len() + i) as u32);
+                        activations.push((-d * d / (2.0 * config.width * config.width)).exp());
+                    }
+                }
+            }
+            let total: f64 = activations[first..].iter().sum();
+            activations[first..].iter_mut().for_each(|a| *a /= total);
+            offsets.push(activations.len() as u32);
+        }
+        let euclidean = Heuristic::Euclidean.distances(mdp);
+        let d_max = euclidean.iter().copied().fold(1.0, f64::max);
+        let scaled: Vec<f64> = euclidean.iter().map(|d| d / d_max).collect();
+        Self {
+            common,
+            epsilon: common.epsilon.at(0),
+            n_actions: mdp.n_actions(),
+            offsets,
+            centres,
+            activations,
+            weights: vec![common.q_init; xs.len() * ys.len() * mdp.n_actions()],
+            shaping: heuristic_terms(mdp, &scaled, HeuristicUse::Potential, config.shaping_weight, common.gamma),
+        }
+    }
+
+    fn features(&self, state: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let range = self.offsets[state] as usize..self.offsets[state + 1] as usize;
+        self.centres[range.clone()]
+            .iter()
+            .zip(&self.activations[range])
+            .map(|(&c, &a)| (c as usize, a))
+    }
+
+    fn max_q(&self, state: usize) -> f64 {
+        (0..self.n_actions).map(|a| self.q(state, a)).fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+impl Policy for RnhQl {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        self.features(state)
+            .map(|(c, phi)| phi * self.weights[c * self.n_actions + action])
+            .sum()
+    }
+}
+
+impl Agent for RnhQl {
+    fn common(&self) -> &Common {
+        &self.common
+    }
+    fn begin_episode(&mut self, episode: usize) {
+        self.epsilon = self.common.epsilon.at(episode);
+    }
+    fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
+        epsilon_greedy(self.n_actions, self.epsilon, rng, |a| self.q(state, a), |_| true)
+    }
+    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
+        let shaping = self.shaping[state * self.n_actions + action];
+        let target = td_target(&outcome, self.common.gamma, self.max_q(outcome.next)) + shaping;
+        let step = self.common.alpha * (target - self.q(state, action));
+        let range = self.offsets[state] as usize..self.offsets[state + 1] as usize;
+        for (&c, &phi) in self.centres[range.clone()].iter().zip(&self.activations[range]) {
+            self.weights[c as usize * self.n_actions + action] += step * phi;
+        }
+    }
+}

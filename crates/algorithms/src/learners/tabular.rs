@@ -1,0 +1,251 @@
+//! The standard tabular baselines: Q-learning, SARSA, Expected SARSA, Double Q, Dyna-Q.
+
+use qpath_environments::{Mdp, Outcome};
+
+use super::{Agent, Policy, QTable, epsilon_greedy, td_target};
+use crate::params::Common;
+use crate::rng::{self, Rng};
+
+/// Watkins' Q-learning (paper Eq. 8): Q(s,a) ← (1−α)Q(s,a) + α(r + γ max Q(s′,·)).
+pub(crate) struct QLearning {
+    pub(super) common: Common,
+    pub(super) epsilon: f64,
+    pub(super) table: QTable,
+}
+
+impl QLearning {
+    pub(crate) fn new(mdp: &Mdp, common: Common) -> Self {
+        Self {
+            common,
+            epsilon: common.epsilon.at(0),
+            table: QTable::new(mdp, common.q_init),
+        }
+    }
+
+    /// ε-greedy on Q.
+    #[inline]
+    fn behave(&self, state: usize, rng: &mut Rng) -> usize {
+        let row = self.table.row(state);
+        epsilon_greedy(row.len(), self.epsilon, rng, |a| row[a], |_| true)
+    }
+
+    /// One Q-learning update, `extra_reward` added to the environment's reward (shaping).
+    #[inline]
+    pub(super) fn q_update(&mut self, state: usize, action: usize, outcome: &Outcome, extra_reward: f64) {
+        let target = td_target(outcome, self.common.gamma, self.table.max(outcome.next)) + extra_reward;
+        self.table.update(state, action, self.common.alpha, target);
+    }
+}
+
+impl Policy for QLearning {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        self.table.get(state, action)
+    }
+}
+
+impl Agent for QLearning {
+    fn common(&self) -> &Common {
+        &self.common
+    }
+    fn begin_episode(&mut self, episode: usize) {
+        self.epsilon = self.common.epsilon.at(episode);
+    }
+    #[inline]
+    fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
+        self.behave(state, rng)
+    }
+    #[inline]
+    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
+        self.q_update(state, action, &outcome, 0.0);
+    }
+}
+
+/// SARSA: the target uses the action the behaviour policy actually takes next.
+pub(crate) struct Sarsa(QLearning);
+
+impl Sarsa {
+    pub(crate) fn new(mdp: &Mdp, common: Common) -> Self {
+        Self(QLearning::new(mdp, common))
+    }
+}
+
+impl Policy for Sarsa {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        self.0.q(state, action)
+    }
+}
+
+impl Agent for Sarsa {
+    const ON_POLICY: bool = true;
+    fn common(&self) -> &Common {
+        &self.0.common
+    }
+    fn begin_episode(&mut self, episode: usize) {
+        self.0.begin_episode(episode);
+    }
+    fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
+        self.0.behave(state, rng)
+    }
+    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, next_action: usize, _: &mut Rng) {
+        let inner = &mut self.0;
+        let next_q = inner.table.get(outcome.next, next_action);
+        let target = td_target(&outcome, inner.common.gamma, next_q);
+        inner.table.update(state, action, inner.common.alpha, target);
+    }
+}
+
+/// Expected SARSA: the target averages Q(s′,·) over the ε-greedy policy (ties share the
+/// greedy mass, matching how actions are drawn).
+pub(crate) struct ExpectedSarsa(QLearning);
+
+impl ExpectedSarsa {
+    pub(crate) fn new(mdp: &Mdp, common: Common) -> Self {
+        Self(QLearning::new(mdp, common))
+    }
+}
+
+impl Policy for ExpectedSarsa {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        self.0.q(state, action)
+    }
+}
+
+impl Agent for ExpectedSarsa {
+    fn common(&self) -> &Common {
+        &self.0.common
+    }
+    fn begin_episode(&mut self, episode: usize) {
+        self.0.begin_episode(episode);
+    }
+    fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
+        self.0.behave(state, rng)
+    }
+    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
+        let inner = &mut self.0;
+        let row = inner.table.row(outcome.next);
+        let best = inner.table.max(outcome.next);
+        // Exploration spreads ε uniformly; the greedy 1−ε goes to maximisers, all worth `best`.
+        let mean = row.iter().sum::<f64>() / row.len() as f64;
+        let expected = inner.epsilon * mean + (1.0 - inner.epsilon) * best;
+        let target = td_target(&outcome, inner.common.gamma, expected);
+        inner.table.update(state, action, inner.common.alpha, target);
+    }
+}
+
+/// Double Q-learning (van Hasselt 2010): a coin picks which table learns; it evaluates its own
+/// argmax with the other table, removing the max operator's overestimation.
+pub(crate) struct DoubleQ {
+    common: Common,
+    epsilon: f64,
+    first: QTable,
+    second: QTable,
+}
+
+impl DoubleQ {
+    pub(crate) fn new(mdp: &Mdp, common: Common) -> Self {
+        Self {
+            common,
+            epsilon: common.epsilon.at(0),
+            first: QTable::new(mdp, common.q_init),
+            second: QTable::new(mdp, common.q_init),
+        }
+    }
+}
+
+impl Policy for DoubleQ {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        0.5 * (self.first.get(state, action) + self.second.get(state, action))
+    }
+}
+
+fn argmax(row: &[f64]) -> usize {
+    let mut best = 0;
+    for (a, &q) in row.iter().enumerate() {
+        if q > row[best] {
+            best = a;
+        }
+    }
+    best
+}
+
+impl Agent for DoubleQ {
+    fn common(&self) -> &Common {
+        &self.common
+    }
+    fn begin_episode(&mut self, episode: usize) {
+        self.epsilon = self.common.epsilon.at(episode);
+    }
+    fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
+        let (a, b) = (self.first.row(state), self.second.row(state));
+        epsilon_greedy(a.len(), self.epsilon, rng, |i| a[i] + b[i], |_| true)
+    }
+    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, rng: &mut Rng) {
+        let (learner, judge) = if rng::draw(rng) & 1 == 0 {
+            (&mut self.first, &self.second)
+        } else {
+            (&mut self.second, &self.first)
+        };
+        let next_value = judge.get(outcome.next, argmax(learner.row(outcome.next)));
+        let target = td_target(&outcome, self.common.gamma, next_value);
+        learner.update(state, action, self.common.alpha, target);
+    }
+}
+
+/// Dyna-Q (Sutton 1990): Q-learning plus `planning_steps` updates per real step, replayed from
+/// a model of the transitions seen so far. The MDP is deterministic, so the model is exact.
+pub(crate) struct DynaQ {
+    q_learning: QLearning,
+    planning_steps: usize,
+    /// Last outcome seen for each (state, action); `None` until tried.
+    model: Vec<Option<Outcome>>,
+    /// The (state, action) indices tried so far, for uniform replay.
+    seen: Vec<u32>,
+}
+
+impl DynaQ {
+    pub(crate) fn new(mdp: &Mdp, common: Common, planning_steps: usize) -> Self {
+        let n_pairs = mdp.n_states() * mdp.n_actions();
+        Self {
+            q_learning: QLearning::new(mdp, common),
+            planning_steps,
+            model: vec![None; n_pairs],
+            seen: Vec::with_capacity(n_pairs),
+        }
+    }
+}
+
+impl Policy for DynaQ {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        self.q_learning.q(state, action)
+    }
+}
+
+impl Agent for DynaQ {
+    fn common(&self) -> &Common {
+        &self.q_learning.common
+    }
+    fn begin_episode(&mut self, episode: usize) {
+        self.q_learning.begin_episode(episode);
+    }
+    fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
+        self.q_learning.behave(state, rng)
+    }
+    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, rng: &mut Rng) {
+        self.q_learning.q_update(state, action, &outcome, 0.0);
+        let n_actions = self.q_learning.table.n_actions();
+        let pair = state * n_actions + action;
+        if self.model[pair].is_none() {
+            self.seen.push(pair as u32);
+        }
+        self.model[pair] = Some(outcome);
+        for _ in 0..self.planning_steps {
+            let bits = rng::draw(rng);
+            // `pick` is exact only for 16-bit ranges; the seen list can be longer.
+            let index = ((bits >> 11) as u128 * self.seen.len() as u128 >> 53) as usize;
+            let pair = self.seen[index] as usize;
+            let remembered = self.model[pair].expect("seen pairs have a model entry");
+            self.q_learning
+                .q_update(pair / n_actions, pair % n_actions, &remembered, 0.0);
+        }
+    }
+}

@@ -1,0 +1,40 @@
+//! Tabular reinforcement-learning learners and grid planners over the qpath MDP.
+//!
+//! - [`plan`]: A*, Dijkstra and BFS through the `pathfinding` crate.
+//! - [`train`]: runs one learner ([`Algorithm`]) on an [`Mdp`](qpath_environments::Mdp) for a
+//!   number of episodes from a seed, reporting each episode to an [`Observer`]. Every learner
+//!   shares one hot loop: a flat Q table, the MDP's precomputed transitions, one draw of a
+//!   portable seeded generator (`Xoshiro256PlusPlus`) per step, no allocation per step.
+//! - [`greedy_path`]: the greedy rollout of a learned [`Policy`], scored against the oracle.
+//! - [`Algorithm::from_params`]: learners are named and configured from `key=value` pairs, and
+//!   validated once there.
+//!
+//! This crate does no I/O, reads no clock and has no global RNG: randomness comes in as a seed.
+//!
+//! ```
+//! use qpath_algorithms::{train, Algorithm, NoObserver, greedy_path};
+//! use qpath_environments::{parse_map, Cell, Connectivity, CollisionMode, Mdp, MdpConfig};
+//! let grid = parse_map(".....\n.###.\n.....\n", "inline".as_ref()).unwrap();
+//! let config = MdpConfig { connectivity: Connectivity::Four, collision: CollisionMode::Stay, step_cap: 200 };
+//! let mdp = Mdp::new(grid, Cell::new(0, 0), Cell::new(4, 2), config).unwrap();
+//! let algorithm = Algorithm::from_params("q-learning", &[("alpha", "0.5")]).unwrap();
+//! let trained = train(&mdp, &algorithm, 300, 7, &mut NoObserver);
+//! let path = greedy_path(&mdp, trained.policy.as_ref());
+//! assert_eq!(path.length, Some(6.0));
+//! ```
+
+mod evaluate;
+mod heuristic;
+mod learners;
+mod params;
+mod planners;
+mod rng;
+
+pub use evaluate::{GreedyPath, converged_episode, greedy_path};
+pub use heuristic::Heuristic;
+pub use learners::{EpisodeStats, NoObserver, Observer, Policy, Trained, train, train_steps};
+pub use params::{
+    Algorithm, Common, EpsilonSchedule, HeuristicUse, ImprovedConfig, ParamError, Reduction,
+    RnhConfig, ALGORITHM_NAMES,
+};
+pub use planners::{PlannedPath, Planner, path_length, plan};

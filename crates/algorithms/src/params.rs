@@ -1,0 +1,471 @@
+//! Naming and configuring learners: `name` plus `key=value` parameters, validated once.
+
+use std::collections::BTreeMap;
+
+use crate::Heuristic;
+
+/// Every learner name, in the order tables list them.
+pub const ALGORITHM_NAMES: [&str; 9] = [
+    "q-learning",
+    "sarsa",
+    "expected-sarsa",
+    "double-q",
+    "dyna-q",
+    "shaped-ql",
+    "haql",
+    "improved-ql",
+    "rnh-ql",
+];
+
+/// A learner name or parameter that cannot be used.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ParamError {
+    /// The name is not one of [`ALGORITHM_NAMES`].
+    #[error("unknown algorithm {name:?} (known: {})", ALGORITHM_NAMES.join(", "))]
+    UnknownAlgorithm {
+        /// The name given.
+        name: String,
+    },
+    /// The learner has no such parameter.
+    #[error("unknown parameter {key:?} for {algorithm} (known: {known})")]
+    UnknownParameter {
+        /// The learner.
+        algorithm: &'static str,
+        /// The parameter given.
+        key: String,
+        /// The parameters it does take.
+        known: String,
+    },
+    /// The value does not parse or is out of range.
+    #[error("parameter {key} = {value:?}: expected {expected}")]
+    BadValue {
+        /// The parameter.
+        key: String,
+        /// The value given.
+        value: String,
+        /// What it must be.
+        expected: &'static str,
+    },
+}
+
+/// How ε changes over episodes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EpsilonSchedule {
+    /// The same ε throughout (the paper: 0.1).
+    Constant(f64),
+    /// From `start` down to `end` linearly over `episodes`, then `end`.
+    Linear {
+        /// ε at episode 0.
+        start: f64,
+        /// ε from `episodes` on.
+        end: f64,
+        /// Length of the decay.
+        episodes: usize,
+    },
+    /// From `start` toward `end` geometrically: at `episodes` only 1% of the gap is left.
+    Exponential {
+        /// ε at episode 0.
+        start: f64,
+        /// The limit.
+        end: f64,
+        /// Episodes until 1% of `start - end` remains.
+        episodes: usize,
+    },
+}
+
+impl EpsilonSchedule {
+    /// ε for a 0-based episode index.
+    pub fn at(&self, episode: usize) -> f64 {
+        match *self {
+            EpsilonSchedule::Constant(epsilon) => epsilon,
+            EpsilonSchedule::Linear {
+                start,
+                end,
+                episodes,
+            } => {
+                let t = (episode as f64 / episodes.max(1) as f64).min(1.0);
+                start + (end - start) * t
+            }
+            EpsilonSchedule::Exponential {
+                start,
+                end,
+                episodes,
+            } => end + (start - end) * 0.01_f64.powf(episode as f64 / episodes.max(1) as f64),
+        }
+    }
+}
+
+/// Parameters every learner has. Defaults are the paper's: α = 0.01, γ = 0.9, ε = 0.1, Q = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Common {
+    /// Learning rate, in (0, 1].
+    pub alpha: f64,
+    /// Discount, in [0, 1].
+    pub gamma: f64,
+    /// Exploration rate over episodes.
+    pub epsilon: EpsilonSchedule,
+    /// Initial value of every Q entry.
+    pub q_init: f64,
+}
+
+/// How `improved-ql` uses its heuristic H (DESIGN.md §4): the paper's Eq. 11 cannot be used as
+/// printed, so each defensible reading is an option.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum HeuristicUse {
+    /// Eq. 11 with the sign fixed: Q(s,a) ← (1−α)Q(s,a) + α·(−w·min(D(s), D(s′))). The
+    /// heuristic *replaces* the TD target, so no reward ever propagates: greedy distance descent.
+    Literal,
+    /// The naive additive reading: a progress bonus w·max(0, D(s) − D(s′)) added to the TD
+    /// target. Not potential-based: step-away-step-back cycles pay, and the agent learns loops.
+    Bonus,
+    /// A non-positive penalty −w·max(0, D(s′) − D(s)) for moving away, added to the TD target.
+    Penalty,
+    /// Potential-based shaping F = γΦ(s′) − Φ(s), Φ = −w·D (Ng et al. 1999): policy-invariant.
+    Potential,
+    /// Acting by argmax[Q(s,a) + w·progress(s,a)] (ε-greedy otherwise); Q update unchanged.
+    ActionBias,
+}
+
+impl HeuristicUse {
+    /// Every option with its spec name.
+    pub const NAMES: [(&'static str, HeuristicUse); 5] = [
+        ("literal", HeuristicUse::Literal),
+        ("bonus", HeuristicUse::Bonus),
+        ("penalty", HeuristicUse::Penalty),
+        ("potential", HeuristicUse::Potential),
+        ("action-bias", HeuristicUse::ActionBias),
+    ];
+}
+
+/// The search-space reduction of `improved-ql`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Reduction {
+    /// No reduction.
+    Off,
+    /// The paper: once a state has been visited, its moves to neighbours farther from the goal
+    /// than itself are deleted from the next episode on. Can disconnect the goal when the
+    /// shortest path must first move away from it.
+    Paper,
+    /// Dead-end filling: cells (other than start and goal) with at most one open neighbour are
+    /// removed, repeatedly. Such a cell is never inside a simple path, so every shortest path
+    /// survives.
+    Safe,
+}
+
+impl Reduction {
+    /// Every option with its spec name.
+    pub const NAMES: [(&'static str, Reduction); 3] = [
+        ("off", Reduction::Off),
+        ("paper", Reduction::Paper),
+        ("safe", Reduction::Safe),
+    ];
+}
+
+/// The options of `improved-ql` (and of `shaped-ql`, which is the `potential` reading alone).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImprovedConfig {
+    /// The distance D.
+    pub heuristic: Heuristic,
+    /// How H enters.
+    pub heuristic_use: HeuristicUse,
+    /// The weight w of H, > 0.
+    pub weight: f64,
+    /// The search-space reduction.
+    pub reduction: Reduction,
+}
+
+/// The reconstruction of `rnh-ql` (the paper's ref. \[9\]); see [`Variant::RnhQl`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RnhConfig {
+    /// Distance in cells between Gaussian RBF centres on the lattice.
+    pub spacing: f64,
+    /// The Gaussians' standard deviation, in cells.
+    pub width: f64,
+    /// Weight w of the distance shaping Φ = −w·D/D_max (potential-based).
+    pub shaping_weight: f64,
+}
+
+/// What makes one learner differ from plain Q-learning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Variant {
+    /// Watkins' Q-learning (paper Eq. 8).
+    QLearning,
+    /// On-policy TD control.
+    Sarsa,
+    /// SARSA with the expectation over the ε-greedy policy at s′.
+    ExpectedSarsa,
+    /// Two tables, each updated with the other's value of its own argmax (van Hasselt 2010).
+    DoubleQ,
+    /// Q-learning plus `planning_steps` replayed updates from a learned model per real step.
+    DynaQ {
+        /// Model updates per environment step.
+        planning_steps: usize,
+    },
+    /// Heuristically accelerated Q-learning (Bianchi et al. 2004): act by argmax[Q + ξH].
+    Haql {
+        /// Which distance picks the preferred action.
+        heuristic: Heuristic,
+        /// ξ, the heuristic's weight in action selection.
+        xi: f64,
+        /// η, the margin by which the preferred action wins.
+        eta: f64,
+    },
+    /// The seed paper's method, or potential-based shaping (`shaped-ql`).
+    Improved(ImprovedConfig),
+    /// Ref. \[9\] reconstructed: Gaussian RBF network over the cell position, semi-gradient
+    /// Q-learning, potential-based distance shaping, ε decaying linearly to 0 (greedy).
+    RnhQl(RnhConfig),
+}
+
+/// A fully configured learner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Algorithm {
+    /// The name, one of [`ALGORITHM_NAMES`].
+    pub name: &'static str,
+    /// α, γ, ε, Q₀.
+    pub common: Common,
+    /// The learner-specific part.
+    pub variant: Variant,
+}
+
+const COMMON_KEYS: [&str; 6] = [
+    "alpha",
+    "gamma",
+    "epsilon",
+    "epsilon_schedule",
+    "epsilon_end",
+    "epsilon_decay_episodes",
+];
+
+fn variant_keys(name: &str) -> &'static [&'static str] {
+    match name {
+        "dyna-q" => &["planning_steps"],
+        "haql" => &["heuristic", "xi", "eta"],
+        "shaped-ql" => &["heuristic", "weight"],
+        "improved-ql" => &["heuristic", "heuristic_use", "weight", "reduction"],
+        "rnh-ql" => &["rbf_spacing", "rbf_width", "shaping_weight"],
+        _ => &[],
+    }
+}
+
+/// Reads typed values out of the given pairs, remembering which keys were used.
+struct Reader<'a> {
+    values: BTreeMap<&'a str, &'a str>,
+}
+
+impl<'a> Reader<'a> {
+    fn number(
+        &mut self,
+        key: &str,
+        default: f64,
+        valid: impl Fn(f64) -> bool,
+        expected: &'static str,
+    ) -> Result<f64, ParamError> {
+        let Some(raw) = self.values.remove(key) else {
+            return Ok(default);
+        };
+        match raw.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() && valid(v) => Ok(v),
+            _ => Err(bad(key, raw, expected)),
+        }
+    }
+
+    fn count(&mut self, key: &str, default: usize, min: usize) -> Result<usize, ParamError> {
+        let Some(raw) = self.values.remove(key) else {
+            return Ok(default);
+        };
+        match raw.trim().parse::<usize>() {
+            Ok(v) if v >= min => Ok(v),
+            _ if min == 0 => Err(bad(key, raw, "a non-negative integer")),
+            _ => Err(bad(key, raw, "a positive integer")),
+        }
+    }
+
+    fn choice<T: Copy>(
+        &mut self,
+        key: &str,
+        default: T,
+        options: &[(&'static str, T)],
+        expected: &'static str,
+    ) -> Result<T, ParamError> {
+        let Some(raw) = self.values.remove(key) else {
+            return Ok(default);
+        };
+        options
+            .iter()
+            .find(|(name, _)| *name == raw.trim())
+            .map(|(_, v)| *v)
+            .ok_or_else(|| bad(key, raw, expected))
+    }
+}
+
+fn bad(key: &str, value: &str, expected: &'static str) -> ParamError {
+    ParamError::BadValue {
+        key: key.to_string(),
+        value: value.to_string(),
+        expected,
+    }
+}
+
+const HEURISTIC_EXPECTED: &str = "one of euclidean, manhattan, octile, geodesic";
+
+impl Algorithm {
+    /// Builds a learner from its name and `key=value` parameters; anything not given takes the
+    /// paper's default. Unknown names or keys and out-of-range values are errors.
+    pub fn from_params(name: &str, params: &[(&str, &str)]) -> Result<Self, ParamError> {
+        let name: &'static str = ALGORITHM_NAMES
+            .iter()
+            .find(|n| **n == name)
+            .ok_or_else(|| ParamError::UnknownAlgorithm {
+                name: name.to_string(),
+            })?;
+        let known: Vec<&str> = COMMON_KEYS
+            .iter()
+            .chain(variant_keys(name))
+            .copied()
+            .collect();
+        if let Some((key, _)) = params.iter().find(|(k, _)| !known.contains(k)) {
+            return Err(ParamError::UnknownParameter {
+                algorithm: name,
+                key: key.to_string(),
+                known: known.join(", "),
+            });
+        }
+        let mut reader = Reader {
+            values: params.iter().copied().collect(),
+        };
+        let common = read_common(&mut reader, name)?;
+        let heuristic = |r: &mut Reader<'_>| {
+            r.choice("heuristic", Heuristic::Euclidean, &Heuristic::NAMES, HEURISTIC_EXPECTED)
+        };
+        let variant = match name {
+            "q-learning" => Variant::QLearning,
+            "sarsa" => Variant::Sarsa,
+            "expected-sarsa" => Variant::ExpectedSarsa,
+            "double-q" => Variant::DoubleQ,
+            "dyna-q" => Variant::DynaQ {
+                planning_steps: reader.count("planning_steps", 10, 0)?,
+            },
+            "haql" => Variant::Haql {
+                heuristic: heuristic(&mut reader)?,
+                xi: reader.number("xi", 1.0, |v| v >= 0.0, "a number >= 0")?,
+                eta: reader.number("eta", 0.1, |v| v >= 0.0, "a number >= 0")?,
+            },
+            "shaped-ql" => Variant::Improved(ImprovedConfig {
+                heuristic: heuristic(&mut reader)?,
+                heuristic_use: HeuristicUse::Potential,
+                weight: reader.number("weight", 0.1, |v| v > 0.0, "a number > 0")?,
+                reduction: Reduction::Off,
+            }),
+            "improved-ql" => Variant::Improved(ImprovedConfig {
+                heuristic: heuristic(&mut reader)?,
+                heuristic_use: reader.choice(
+                    "heuristic_use",
+                    HeuristicUse::Penalty,
+                    &HeuristicUse::NAMES,
+                    "one of literal, bonus, penalty, potential, action-bias",
+                )?,
+                weight: reader.number("weight", 0.1, |v| v > 0.0, "a number > 0")?,
+                reduction: reader.choice(
+                    "reduction",
+                    Reduction::Off,
+                    &Reduction::NAMES,
+                    "one of off, paper, safe",
+                )?,
+            }),
+            "rnh-ql" => {
+                let spacing = reader.number("rbf_spacing", 2.0, |v| v >= 1.0, "a number >= 1")?;
+                Variant::RnhQl(RnhConfig {
+                    spacing,
+                    width: reader.number("rbf_width", spacing * 0.75, |v| v > 0.0, "a number > 0")?,
+                    shaping_weight: reader.number(
+                        "shaping_weight",
+                        1.0,
+                        |v| v >= 0.0,
+                        "a number >= 0",
+                    )?,
+                })
+            }
+            _ => unreachable!("name checked against ALGORITHM_NAMES"),
+        };
+        debug_assert!(reader.values.is_empty(), "every known key is read");
+        Ok(Algorithm {
+            name,
+            common,
+            variant,
+        })
+    }
+}
+
+fn read_common(reader: &mut Reader<'_>, name: &str) -> Result<Common, ParamError> {
+    let alpha = reader.number("alpha", 0.01, |v| v > 0.0 && v <= 1.0, "a number in (0, 1]")?;
+    let gamma = reader.number("gamma", 0.9, |v| (0.0..=1.0).contains(&v), "a number in [0, 1]")?;
+    let start = reader.number("epsilon", 0.1, |v| (0.0..=1.0).contains(&v), "a number in [0, 1]")?;
+    // rnh-ql's "greedy exploitation strategy" is ε decaying to zero; everyone else keeps the
+    // paper's constant ε unless told otherwise.
+    let default_kind = if name == "rnh-ql" { "linear" } else { "constant" };
+    let kind = reader.choice(
+        "epsilon_schedule",
+        default_kind,
+        &[("constant", "constant"), ("linear", "linear"), ("exponential", "exponential")],
+        "one of constant, linear, exponential",
+    )?;
+    let end = reader.number("epsilon_end", 0.0, |v| (0.0..=1.0).contains(&v), "a number in [0, 1]")?;
+    let episodes = reader.count("epsilon_decay_episodes", 2000, 1)?;
+    let epsilon = match kind {
+        "linear" => EpsilonSchedule::Linear {
+            start,
+            end,
+            episodes,
+        },
+        "exponential" => EpsilonSchedule::Exponential {
+            start,
+            end,
+            episodes,
+        },
+        _ => EpsilonSchedule::Constant(start),
+    };
+    Ok(Common {
+        alpha,
+        gamma,
+        epsilon,
+        q_init: 0.0,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_papers() {
+        let algorithm = Algorithm::from_params("q-learning", &[]).unwrap();
+        assert_eq!(algorithm.common.alpha, 0.01);
+        assert_eq!(algorithm.common.gamma, 0.9);
+        assert_eq!(algorithm.common.epsilon, EpsilonSchedule::Constant(0.1));
+    }
+
+    #[test]
+    fn bad_parameters_are_named() {
+        let err = Algorithm::from_params("q-learning", &[("alpha", "0")]).unwrap_err();
+        assert_eq!(err.to_string(), "parameter alpha = \"0\": expected a number in (0, 1]");
+        let err = Algorithm::from_params("q-learning", &[("gamma", "NaN")]).unwrap_err();
+        assert_eq!(err.to_string(), "parameter gamma = \"NaN\": expected a number in [0, 1]");
+        let err = Algorithm::from_params("sarsa", &[("xi", "1")]).unwrap_err();
+        assert!(err.to_string().starts_with("unknown parameter \"xi\" for sarsa (known: alpha,"));
+        let err = Algorithm::from_params("deep-q", &[]).unwrap_err();
+        assert!(err.to_string().starts_with("unknown algorithm \"deep-q\""));
+        let err = Algorithm::from_params("improved-ql", &[("reduction", "most")]).unwrap_err();
+        assert_eq!(err.to_string(), "parameter reduction = \"most\": expected one of off, paper, safe");
+    }
+
+    #[test]
+    fn epsilon_schedules_reach_their_end() {
+        let linear = EpsilonSchedule::Linear { start: 0.5, end: 0.1, episodes: 100 };
+        assert_eq!(linear.at(0), 0.5);
+        assert!((linear.at(50) - 0.3).abs() < 1e-12);
+        assert_eq!(linear.at(1000), 0.1);
+        let exp = EpsilonSchedule::Exponential { start: 1.0, end: 0.0, episodes: 10 };
+        assert!((exp.at(10) - 0.01).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,31 @@
+//! Grid maps, MovingAI parsing, the paper's path-planning MDP and oracle distances.
+//!
+//! Everything a learner or planner needs to know about the world, and nothing about learning:
+//!
+//! - [`Grid`]: a W×H map of free and blocked [`Cell`]s, `(x, y)` = (column, row), origin top left,
+//!   y growing downward (the MovingAI and image convention).
+//! - [`load_map`] / [`parse_map`]: MovingAI `.map` files and a plain ASCII form;
+//!   [`parse_scenarios`] reads MovingAI `.scen` files.
+//! - [`Connectivity`]: 4-connected moves, or 8-connected with cost √2 and no corner cutting.
+//! - [`Mdp`]: the paper's reward (+1 goal, −1 collision, 0 otherwise) over a precomputed
+//!   transition table, with a [`CollisionMode`] and a step cap.
+//! - [`DistanceField`]: the exact optimal length from every cell to the goal (the oracle).
+//!
+//! ```
+//! use qpath_environments::{parse_map, Cell, Connectivity, DistanceField};
+//! let grid = parse_map("...\n.#.\n...\n", "inline".as_ref()).unwrap();
+//! let oracle = DistanceField::to_goal(&grid, Cell::new(2, 2), Connectivity::Four);
+//! assert_eq!(oracle.distance(Cell::new(0, 0)), Some(4.0));
+//! ```
+
+mod error;
+mod grid;
+mod mdp;
+mod oracle;
+mod parse;
+
+pub use error::{EndpointError, MapError};
+pub use grid::{Cell, Connectivity, Grid};
+pub use mdp::{CollisionMode, Mdp, MdpConfig, Outcome};
+pub use oracle::DistanceField;
+pub use parse::{Scenario, load_map, load_scenarios, parse_map, parse_scenarios, to_movingai};

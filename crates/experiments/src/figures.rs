@@ -1,0 +1,364 @@
+//! Figures with plotters, PNG and SVG, text in the embedded DejaVu Sans.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use qpath_environments::{Cell, Grid};
+
+use crate::OutputError;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        // The font is compiled in and known to be valid; a failure here is a build defect.
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
+            panic!("embedded DejaVuSans.ttf failed to load");
+        }
+    });
+}
+
+/// A curve over episodes: mean over seeds with a 95% band (normal approximation; the tables
+/// carry bootstrap CIs, which would be too slow per plotted point).
+#[derive(Debug, Clone)]
+pub struct Curve {
+    /// Legend label.
+    pub label: String,
+    /// x values.
+    pub xs: Vec<f64>,
+    /// Mean.
+    pub mean: Vec<f64>,
+    /// Band lower edge.
+    pub low: Vec<f64>,
+    /// Band upper edge.
+    pub high: Vec<f64>,
+}
+
+impl Curve {
+    /// Mean and band of `samples[seed][point]` at `xs`, skipping NaN entries (e.g. failures).
+    pub fn from_samples(label: &str, xs: Vec<f64>, samples: &[Vec<f64>]) -> Curve {
+        let mut curve = Curve { label: label.to_string(), xs, mean: Vec::new(), low: Vec::new(), high: Vec::new() };
+        for point in 0..curve.xs.len() {
+            let values: Vec<f64> = samples.iter().map(|s| s[point]).filter(|v| v.is_finite()).collect();
+            let n = values.len() as f64;
+            let mean = if n > 0.0 { values.iter().sum::<f64>() / n } else { f64::NAN };
+            let sd = if n > 1.0 {
+                (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+            } else {
+                0.0
+            };
+            let half = 1.96 * sd / n.max(1.0).sqrt();
+            curve.mean.push(mean);
+            curve.low.push(mean - half);
+            curve.high.push(mean + half);
+        }
+        curve
+    }
+}
+
+/// Trailing moving average over `window` points.
+pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(values.len());
+    let mut sum = 0.0;
+    for (i, v) in values.iter().enumerate() {
+        sum += v;
+        if i >= window {
+            sum -= values[i - window];
+        }
+        out.push(sum / (i + 1).min(window) as f64);
+    }
+    out
+}
+
+/// A panel of curves.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    /// Caption.
+    pub title: String,
+    /// x-axis label.
+    pub x_label: String,
+    /// y-axis label.
+    pub y_label: String,
+    /// The curves.
+    pub curves: Vec<Curve>,
+    /// A horizontal reference line (e.g. the optimal length), with its legend label.
+    pub reference: Option<(f64, String)>,
+}
+
+fn color(index: usize) -> RGBColor {
+    const COLORS: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(214, 39, 40),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    COLORS[index % COLORS.len()]
+}
+
+fn plot_error(e: impl std::fmt::Display) -> OutputError {
+    OutputError::Plot(e.to_string())
+}
+
+fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, first_color: usize) -> Result<(), OutputError>
+where
+    DB::ErrorType: 'static,
+{
+    let finite = |v: &&f64| v.is_finite();
+    let all_x = panel.curves.iter().flat_map(|c| c.xs.iter()).filter(finite);
+    let x_max = all_x.fold(1.0_f64, |m, &v| m.max(v));
+    let ys = panel.curves.iter().flat_map(|c| c.low.iter().chain(&c.high)).filter(finite).copied();
+    let (mut y_min, mut y_max) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if let Some((reference, _)) = panel.reference {
+        y_min = y_min.min(reference);
+        y_max = y_max.max(reference);
+    }
+    if !y_min.is_finite() {
+        (y_min, y_max) = (0.0, 1.0);
+    }
+    let pad = ((y_max - y_min) * 0.05).max(1e-3);
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, (y_min - pad)..(y_max + pad))
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .x_desc(&panel.x_label)
+        .y_desc(&panel.y_label)
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .map_err(plot_error)?;
+    for (i, curve) in panel.curves.iter().enumerate() {
+        let c = color(first_color + i);
+        let points = |ys: &[f64]| -> Vec<(f64, f64)> {
+            curve.xs.iter().copied().zip(ys.iter().copied()).filter(|(_, y)| y.is_finite()).collect()
+        };
+        let mut band = points(&curve.high);
+        band.extend(points(&curve.low).into_iter().rev());
+        chart.draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled()))).map_err(plot_error)?;
+        chart
+            .draw_series(LineSeries::new(points(&curve.mean), c.stroke_width(2)))
+            .map_err(plot_error)?
+            .label(&curve.label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    }
+    if let Some((reference, label)) = &panel.reference {
+        let line = vec![(0.0, *reference), (x_max, *reference)];
+        chart
+            .draw_series(LineSeries::new(line, BLACK.stroke_width(1)))
+            .map_err(plot_error)?
+            .label(label)
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(plot_error)?;
+    Ok(())
+}
+
+/// What one figure draws, on any backend.
+pub trait Figure {
+    /// Pixel size.
+    fn size(&self) -> (u32, u32);
+    /// Draws on `area`.
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Renders `figure` to `base.png` and `base.svg`.
+pub fn render(figure: &impl Figure, base: &Path) -> Result<(), OutputError> {
+    register_font();
+    let png = base.with_extension("png");
+    let svg = base.with_extension("svg");
+    {
+        let root = BitMapBackend::new(&png, figure.size()).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        figure.draw(&root)?;
+        root.present().map_err(plot_error)?;
+    }
+    let root = SVGBackend::new(&svg, figure.size()).into_drawing_area();
+    root.fill(&WHITE).map_err(plot_error)?;
+    figure.draw(&root)?;
+    root.present().map_err(plot_error)?;
+    Ok(())
+}
+
+/// Panels stacked in a grid of `columns` columns under a title.
+#[derive(Debug, Clone)]
+pub struct PanelFigure {
+    /// Figure title.
+    pub title: String,
+    /// The panels.
+    pub panels: Vec<Panel>,
+    /// Columns of the grid.
+    pub columns: usize,
+    /// Whether each panel's curves use their own colour index (one method per panel).
+    pub color_per_panel: bool,
+}
+
+impl Figure for PanelFigure {
+    fn size(&self) -> (u32, u32) {
+        let rows = self.panels.len().div_ceil(self.columns) as u32;
+        (620 * self.columns as u32, 60 + 380 * rows)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let area = area.titled(&self.title, ("sans-serif", 24)).map_err(plot_error)?;
+        let rows = self.panels.len().div_ceil(self.columns);
+        for (i, (panel, cell)) in self.panels.iter().zip(area.split_evenly((rows, self.columns))).enumerate() {
+            draw_panel(&cell, panel, if self.color_per_panel { i } else { 0 })?;
+        }
+        Ok(())
+    }
+}
+
+/// The map with paths drawn over it (Fig. 3).
+#[derive(Debug, Clone)]
+pub struct PathFigure {
+    /// Title.
+    pub title: String,
+    /// The map.
+    pub grid: Grid,
+    /// Start and goal.
+    pub start: Cell,
+    /// Goal.
+    pub goal: Cell,
+    /// `(label, cells)`; an empty path is listed in the legend as failed.
+    pub paths: Vec<(String, Vec<Cell>)>,
+}
+
+impl Figure for PathFigure {
+    fn size(&self) -> (u32, u32) {
+        (900, 900)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (w, h) = (self.grid.width() as f64, self.grid.height() as f64);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&self.title, ("sans-serif", 20))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(30)
+            .build_cartesian_2d(0.0..w, h..0.0)
+            .map_err(plot_error)?;
+        chart.configure_mesh().disable_mesh().label_style(("sans-serif", 12)).draw().map_err(plot_error)?;
+        let blocked = (0..self.grid.n_cells()).map(|i| self.grid.cell(i)).filter(|c| !self.grid.is_free(*c));
+        chart
+            .draw_series(blocked.map(|c| {
+                let (x, y) = (c.x as f64, c.y as f64);
+                Rectangle::new([(x, y), (x + 1.0, y + 1.0)], RGBColor(70, 70, 70).filled())
+            }))
+            .map_err(plot_error)?;
+        let centre = |c: &Cell| (c.x as f64 + 0.5, c.y as f64 + 0.5);
+        for (i, (label, cells)) in self.paths.iter().enumerate() {
+            let c = color(i);
+            // Offset each path a little so overlapping paths stay visible.
+            let shift = (i as f64 - self.paths.len() as f64 / 2.0) * 0.08;
+            let points: Vec<(f64, f64)> = cells.iter().map(centre).map(|(x, y)| (x + shift, y + shift)).collect();
+            let legend = if cells.is_empty() { format!("{label} (greedy path fails)") } else { label.clone() };
+            chart
+                .draw_series(LineSeries::new(points, c.stroke_width(3)))
+                .map_err(plot_error)?
+                .label(legend)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+        }
+        for (cell, label, c) in [(self.start, "S", RGBColor(0, 150, 0)), (self.goal, "G", RGBColor(200, 0, 0))] {
+            let (x, y) = centre(&cell);
+            chart.draw_series(std::iter::once(Circle::new((x, y), 9, c.filled()))).map_err(plot_error)?;
+            chart
+                .draw_series(std::iter::once(Text::new(label, (x - 0.3, y - 0.45), ("sans-serif", 14).into_font().color(&WHITE))))
+                .map_err(plot_error)?;
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.0))
+            .border_style(TRANSPARENT)
+            .label_font(("sans-serif", 14))
+            .legend_area_size(25)
+            .draw()
+            .map_err(plot_error)?;
+        Ok(())
+    }
+}
+
+/// Horizontal bars with CI whiskers, one per labelled value (the ablation figure).
+#[derive(Debug, Clone)]
+pub struct BarFigure {
+    /// Title.
+    pub title: String,
+    /// One panel per metric: `(axis label, [(bar label, mean, ci low, ci high)])`.
+    pub panels: Vec<(String, Vec<(String, f64, f64, f64)>)>,
+}
+
+impl Figure for BarFigure {
+    fn size(&self) -> (u32, u32) {
+        let bars = self.panels.first().map_or(1, |p| p.1.len()) as u32;
+        (520 * self.panels.len() as u32, 120 + 34 * bars)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let area = area.titled(&self.title, ("sans-serif", 22)).map_err(plot_error)?;
+        let cells = area.split_evenly((1, self.panels.len()));
+        for ((axis, bars), cell) in self.panels.iter().zip(&cells) {
+            let n = bars.len();
+            let x_max = bars.iter().map(|b| b.3.max(b.1)).filter(|v| v.is_finite()).fold(1e-9, f64::max) * 1.15;
+            let mut chart = ChartBuilder::on(cell)
+                .margin(10)
+                .x_label_area_size(40)
+                .build_cartesian_2d(0.0..x_max, 0.0..n as f64)
+                .map_err(plot_error)?;
+            chart
+                .configure_mesh()
+                .disable_y_mesh()
+                .x_desc(axis)
+                .y_labels(0)
+                .label_style(("sans-serif", 12))
+                .axis_desc_style(("sans-serif", 14))
+                .draw()
+                .map_err(plot_error)?;
+            for (i, (label, mean, low, high)) in bars.iter().enumerate() {
+                let y = (n - 1 - i) as f64;
+                if mean.is_finite() {
+                    let bar = Rectangle::new([(0.0, y + 0.15), (*mean, y + 0.85)], color(i).mix(0.55).filled());
+                    chart.draw_series(std::iter::once(bar)).map_err(plot_error)?;
+                }
+                if low.is_finite() && high.is_finite() {
+                    let whisker = PathElement::new(vec![(*low, y + 0.5), (*high, y + 0.5)], BLACK.stroke_width(2));
+                    chart.draw_series(std::iter::once(whisker)).map_err(plot_error)?;
+                }
+                let text = if mean.is_finite() { format!("{label}  {mean:.2}") } else { format!("{label}  n/a") };
+                let text = Text::new(text, (x_max * 0.01, y + 0.62), ("sans-serif", 12));
+                chart.draw_series(std::iter::once(text)).map_err(plot_error)?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,244 @@
+//! Declarative experiment specs, the parallel runner, tables, figures, Rerun recordings and the report.
+//!
+//! Data flows one way: a [`spec`] file is validated into a [`Spec`] (the MDP built, the
+//! learners configured); the [`runner`] trains every (algorithm, seed) job in parallel and
+//! returns plain [`RunResult`]s in job order; [`produce`] turns them into [`tables`], [`figures`]
+//! and a [`recording`], staged and then moved into place; [`report`] writes `REPORT.md` from the
+//! outcomes of every spec. This is the only crate that knows serde, polars, plotters and rerun.
+
+pub mod cli;
+pub mod figures;
+pub mod output;
+pub mod recording;
+pub mod report;
+pub mod runner;
+pub mod spec;
+pub mod stats;
+pub mod tables;
+
+use qpath_algorithms::{Planner, plan};
+
+pub use output::OutputError;
+pub use runner::{RunResult, Shard, run_seed, run_spec};
+pub use spec::{Spec, SpecError, load_spec};
+
+use figures::{BarFigure, Curve, Panel, PanelFigure, PathFigure, moving_average, render};
+use tables::MetricSummary;
+
+/// What one spec's run left for the report.
+#[derive(Debug, Clone)]
+pub struct SpecOutcome {
+    /// The validated spec.
+    pub spec: Spec,
+    /// Per-algorithm summaries.
+    pub summaries: Vec<MetricSummary>,
+    /// Output files written, relative to the output folder.
+    pub files: Vec<String>,
+    /// Mean env steps per second per core over the runs (throughput, not compared).
+    pub steps_per_second: f64,
+}
+
+/// Options for [`produce`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ProduceOptions {
+    /// Also stream the recording to a viewer.
+    pub live: Option<LiveViewer>,
+}
+
+/// A live viewer to stream to besides the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LiveViewer {
+    /// One already running.
+    Connect,
+    /// Start one.
+    Spawn,
+}
+
+/// Writes the tables, figures and recording of `runs` into `staging`.
+pub fn produce(
+    spec: &Spec,
+    runs: &[RunResult],
+    staging: &mut output::Staging,
+    options: ProduceOptions,
+) -> Result<SpecOutcome, OutputError> {
+    let name = &spec.file.name;
+    let labels: Vec<String> = spec.algorithms.iter().map(|(l, _)| l.clone()).collect();
+    let optimal = spec.mdp.optimal_length();
+    let mut files = Vec::new();
+    let mut stage = |staging: &mut output::Staging, relative: String| {
+        files.push(relative.clone());
+        staging.file(&relative)
+    };
+    tables::write_parquet(&mut tables::episodes_frame(runs)?, &stage(staging, format!("tables/{name}_episodes.parquet"))?)?;
+    tables::write_parquet(
+        &mut tables::evaluations_frame(runs, optimal)?,
+        &stage(staging, format!("tables/{name}_evaluations.parquet"))?,
+    )?;
+    tables::write_csv(&mut tables::runs_frame(runs, optimal)?, &stage(staging, format!("tables/{name}_runs.csv"))?)?;
+    tables::write_csv(&mut tables::timing_frame(runs)?, &stage(staging, format!("tables/{name}_timing.csv"))?)?;
+    let summaries = tables::summarize_runs(&labels, runs);
+    tables::write_csv(&mut tables::summary_frame(&summaries)?, &stage(staging, format!("tables/{name}_summary.csv"))?)?;
+    for kind in &spec.file.outputs.figures {
+        let base = stage(staging, format!("figures/{name}_{kind}.png"))?;
+        files.push(format!("figures/{name}_{kind}.svg"));
+        staging.file(&format!("figures/{name}_{kind}.svg"))?;
+        match kind.as_str() {
+            "steps" => render(&steps_figure(spec, &labels, runs), &base)?,
+            "cost" => render(&cost_figure(spec, &labels, runs), &base)?,
+            "path" => render(&path_figure(spec, runs), &base)?,
+            _ => render(&ablation_figure(spec, &summaries), &base)?,
+        }
+    }
+    if spec.file.outputs.recording {
+        let path = stage(staging, format!("recordings/{name}.rrd"))?;
+        recording::record(spec, runs, recording::Sink::File(&path))?;
+        match options.live {
+            Some(LiveViewer::Connect) => recording::record(spec, runs, recording::Sink::Connect)?,
+            Some(LiveViewer::Spawn) => recording::record(spec, runs, recording::Sink::Spawn)?,
+            None => {}
+        }
+    }
+    let total_steps: f64 = runs.iter().map(|r| r.env_steps as f64).sum();
+    let total_seconds: f64 = runs.iter().map(|r| r.wall_s).sum();
+    Ok(SpecOutcome {
+        spec: spec.clone(),
+        summaries,
+        files,
+        steps_per_second: total_steps / total_seconds.max(1e-12),
+    })
+}
+
+fn runs_of<'a>(runs: &'a [RunResult], label: &'a str) -> impl Iterator<Item = &'a RunResult> + 'a {
+    runs.iter().filter(move |r| r.label == label)
+}
+
+fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigure {
+    let episodes = spec.file.episodes;
+    let window = (episodes / 100).max(1);
+    let xs: Vec<f64> = (1..=episodes).map(|e| e as f64).collect();
+    let steps: Vec<Curve> = labels
+        .iter()
+        .map(|label| {
+            let samples: Vec<Vec<f64>> = runs_of(runs, label)
+                .map(|r| moving_average(&r.episodes.iter().map(|e| e.steps as f64).collect::<Vec<_>>(), window))
+                .collect();
+            Curve::from_samples(label, xs.clone(), &samples)
+        })
+        .collect();
+    let eval_xs: Vec<f64> = runs.first().map(|r| r.evaluations.iter().map(|e| e.0 as f64).collect()).unwrap_or_default();
+    let lengths: Vec<Curve> = labels
+        .iter()
+        .map(|label| {
+            let samples: Vec<Vec<f64>> =
+                runs_of(runs, label).map(|r| r.evaluations.iter().map(|e| e.1.unwrap_or(f64::NAN)).collect()).collect();
+            Curve::from_samples(label, eval_xs.clone(), &samples)
+        })
+        .collect();
+    let success: Vec<Curve> = labels
+        .iter()
+        .map(|label| {
+            let samples: Vec<Vec<f64>> = runs_of(runs, label)
+                .map(|r| r.evaluations.iter().map(|e| if e.1.is_some() { 100.0 } else { 0.0 }).collect())
+                .collect();
+            Curve::from_samples(label, eval_xs.clone(), &samples)
+        })
+        .collect();
+    let seeds = spec.file.seeds;
+    PanelFigure {
+        title: format!("{} ({} seeds, mean and 95% CI)", spec.file.title, seeds),
+        panels: vec![
+            Panel {
+                title: format!("steps per training episode ({window}-episode moving average)"),
+                x_label: "episode".into(),
+                y_label: "steps".into(),
+                curves: steps,
+                reference: None,
+            },
+            Panel {
+                title: format!("greedy path length every {} episodes (runs that reach the goal)", spec.file.eval_every),
+                x_label: "episode".into(),
+                y_label: "path length".into(),
+                curves: lengths,
+                reference: Some((spec.mdp.optimal_length(), "optimal (oracle)".into())),
+            },
+            Panel {
+                title: "greedy policy reaches the goal".into(),
+                x_label: "episode".into(),
+                y_label: "% of seeds".into(),
+                curves: success,
+                reference: None,
+            },
+        ],
+        columns: 1,
+        color_per_panel: false,
+    }
+}
+
+fn cost_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigure {
+    let episodes = spec.file.episodes;
+    let window = (episodes / 100).max(1);
+    let xs: Vec<f64> = (1..=episodes).map(|e| e as f64).collect();
+    let panels = labels
+        .iter()
+        .map(|label| {
+            let samples: Vec<Vec<f64>> = runs_of(runs, label)
+                .map(|r| moving_average(&r.episodes.iter().map(|e| e.discounted_return).collect::<Vec<_>>(), window))
+                .collect();
+            Panel {
+                title: label.clone(),
+                x_label: "episode".into(),
+                y_label: format!("cost Σγ^t r ({window}-ep. avg)"),
+                curves: vec![Curve::from_samples(label, xs.clone(), &samples)],
+                reference: None,
+            }
+        })
+        .collect::<Vec<_>>();
+    let columns = if panels.len() > 3 { 2 } else { 1 };
+    PanelFigure {
+        title: format!("{} ({} seeds, mean and 95% CI)", spec.file.title, spec.file.seeds),
+        panels,
+        columns,
+        color_per_panel: true,
+    }
+}
+
+fn path_figure(spec: &Spec, runs: &[RunResult]) -> PathFigure {
+    let grid = spec.mdp.grid();
+    let (start, goal) = (grid.cell(spec.mdp.start()), grid.cell(spec.mdp.goal()));
+    let mut paths: Vec<(String, Vec<qpath_environments::Cell>)> = runs
+        .iter()
+        .filter(|r| r.seed_index == 0)
+        .map(|r| {
+            let cells = if r.final_length.is_some() { r.final_path.iter().map(|&s| grid.cell(s)).collect() } else { Vec::new() };
+            let label = match r.final_length {
+                Some(l) => format!("{} ({l:.0})", r.label),
+                None => r.label.clone(),
+            };
+            (label, cells)
+        })
+        .collect();
+    if let Some(best) = plan(grid, start, goal, spec.mdp.config().connectivity, Planner::AStar) {
+        paths.push((format!("A* optimal ({:.0})", best.length), best.cells));
+    }
+    PathFigure { title: format!("{}: greedy paths after training (seed 0)", spec.file.title), grid: grid.clone(), start, goal, paths }
+}
+
+fn ablation_figure(spec: &Spec, summaries: &[MetricSummary]) -> BarFigure {
+    let bars = |metric: &str, scale: f64| {
+        spec.algorithms
+            .iter()
+            .map(|(label, _)| match tables::find(summaries, label, metric) {
+                Some(s) => (label.clone(), s.mean * scale, s.ci_low * scale, s.ci_high * scale),
+                None => (label.clone(), f64::NAN, f64::NAN, f64::NAN),
+            })
+            .collect::<Vec<_>>()
+    };
+    BarFigure {
+        title: format!("{} ({} seeds, mean and 95% bootstrap CI)", spec.file.title, spec.file.seeds),
+        panels: vec![
+            ("final greedy policy reaches goal (% of seeds)".into(), bars("final_success", 100.0)),
+            ("final greedy path length (successful seeds)".into(), bars("final_path_length", 1.0)),
+            ("episodes to convergence (converged seeds)".into(), bars("converged_episode", 1.0)),
+        ],
+    }
+}

@@ -1,0 +1,190 @@
+//! Runs a spec's jobs — every (algorithm, seed) pair — in parallel, deterministically.
+
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use qpath_algorithms::{EpisodeStats, Observer, Policy, converged_episode, greedy_path, train};
+use qpath_environments::Mdp;
+use rayon::prelude::*;
+
+use crate::spec::Spec;
+
+/// The seed of run `seed_index`: SplitMix64 of the master seed and the index. The same for every
+/// algorithm, so runs with the same index are paired (common random numbers across methods).
+pub fn run_seed(master_seed: u64, seed_index: usize) -> u64 {
+    splitmix64(master_seed ^ splitmix64(seed_index as u64))
+}
+
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The state of a learner at one recorded episode (seed 0 only).
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    /// 0-based episode index.
+    pub episode: usize,
+    /// max_a Q(s, a) per state (NaN on blocked cells).
+    pub values: Vec<f32>,
+    /// Visits per state over all episodes so far.
+    pub visits: Vec<u32>,
+    /// The states of this training episode.
+    pub trajectory: Vec<usize>,
+}
+
+/// Everything one (algorithm, seed) run produced.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Index of the algorithm in the spec.
+    pub algorithm_index: usize,
+    /// Its label.
+    pub label: String,
+    /// 0-based seed index.
+    pub seed_index: usize,
+    /// The derived RNG seed.
+    pub seed: u64,
+    /// One entry per episode.
+    pub episodes: Vec<EpisodeStats>,
+    /// `(episodes done, greedy length)` every `eval_every` episodes.
+    pub evaluations: Vec<(usize, Option<f64>)>,
+    /// The final greedy path's states.
+    pub final_path: Vec<usize>,
+    /// Its length, `None` if it fails.
+    pub final_length: Option<f64>,
+    /// Episodes until the greedy path stayed within tolerance of optimal.
+    pub converged_episode: Option<usize>,
+    /// Environment steps over the run.
+    pub env_steps: u64,
+    /// Wall time of the run; not deterministic, so kept out of the compared tables.
+    pub wall_s: f64,
+    /// Recorded snapshots (seed 0 with a recording only).
+    pub snapshots: Vec<Snapshot>,
+}
+
+struct Collector<'a> {
+    mdp: &'a Mdp,
+    eval_every: usize,
+    record_every: Option<usize>,
+    episodes: Vec<EpisodeStats>,
+    evaluations: Vec<(usize, Option<f64>)>,
+    snapshots: Vec<Snapshot>,
+}
+
+impl Collector<'_> {
+    fn records(&self, episode: usize) -> bool {
+        self.record_every.is_some_and(|every| (episode + 1) % every == 0 || episode == 0)
+    }
+}
+
+impl Observer for Collector<'_> {
+    fn wants_path(&mut self, episode: usize) -> bool {
+        self.records(episode)
+    }
+
+    fn on_episode(&mut self, episode: usize, stats: &EpisodeStats, path: &[usize], visits: &[u32], policy: &dyn Policy) {
+        self.episodes.push(*stats);
+        if (episode + 1) % self.eval_every == 0 {
+            self.evaluations.push((episode + 1, greedy_path(self.mdp, policy).length));
+        }
+        if self.records(episode) {
+            let grid = self.mdp.grid();
+            let values = (0..self.mdp.n_states())
+                .map(|s| {
+                    if grid.is_free(grid.cell(s)) {
+                        (0..self.mdp.n_actions()).map(|a| policy.q(s, a)).fold(f64::NEG_INFINITY, f64::max) as f32
+                    } else {
+                        f32::NAN
+                    }
+                })
+                .collect();
+            self.snapshots.push(Snapshot {
+                episode,
+                values,
+                visits: visits.to_vec(),
+                trajectory: path.to_vec(),
+            });
+        }
+    }
+}
+
+/// Which slice of a spec's jobs to run: job `j` belongs to shard `j % count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, `0..count`.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole spec.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+}
+
+/// Runs the spec's jobs of `shard` in parallel (rayon) and returns them in job order
+/// (algorithm-major, then seed), so the result does not depend on the thread count.
+/// `recording` keeps snapshots of seed 0 for the Rerun recording.
+pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
+    let jobs: Vec<(usize, usize)> = (0..spec.algorithms.len())
+        .flat_map(|a| (0..spec.file.seeds).map(move |s| (a, s)))
+        .enumerate()
+        .filter(|(j, _)| j % shard.count == shard.index)
+        .map(|(_, job)| job)
+        .collect();
+    let progress = ProgressBar::with_draw_target(Some(jobs.len() as u64), ProgressDrawTarget::stderr());
+    progress.set_style(
+        ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} runs {elapsed}")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    progress.set_prefix(spec.file.name.clone());
+    let results = jobs
+        .par_iter()
+        .map(|&(algorithm_index, seed_index)| {
+            let result = run_job(spec, algorithm_index, seed_index, recording && seed_index == 0);
+            progress.inc(1);
+            result
+        })
+        .collect();
+    progress.finish_and_clear();
+    results
+}
+
+fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bool) -> RunResult {
+    let (label, algorithm) = &spec.algorithms[algorithm_index];
+    let seed = run_seed(spec.file.seed, seed_index);
+    let mut collector = Collector {
+        mdp: &spec.mdp,
+        eval_every: spec.file.eval_every,
+        record_every: recording.then(|| spec.record_every()),
+        episodes: Vec::with_capacity(spec.file.episodes),
+        evaluations: Vec::new(),
+        snapshots: Vec::new(),
+    };
+    let started = Instant::now();
+    let trained = train(&spec.mdp, algorithm, spec.file.episodes, seed, &mut collector);
+    let wall_s = started.elapsed().as_secs_f64();
+    let greedy = greedy_path(&spec.mdp, trained.policy.as_ref());
+    let converged = converged_episode(
+        &collector.evaluations,
+        spec.mdp.optimal_length(),
+        spec.file.convergence_tolerance,
+    );
+    RunResult {
+        algorithm_index,
+        label: label.clone(),
+        seed_index,
+        seed,
+        episodes: collector.episodes,
+        evaluations: collector.evaluations,
+        final_path: greedy.states,
+        final_length: greedy.length,
+        converged_episode: converged,
+        env_steps: trained.env_steps,
+        wall_s,
+        snapshots: collector.snapshots,
+    }
+}

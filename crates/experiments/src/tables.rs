@@ -1,0 +1,148 @@
+//! Tables: per-episode and per-evaluation rows to Parquet, per-run rows and summaries to CSV.
+
+use std::path::Path;
+
+use polars::prelude::*;
+
+use crate::OutputError;
+use crate::runner::RunResult;
+use crate::stats::{Summary, summarize};
+
+/// The per-algorithm summary over seeds of one metric.
+#[derive(Debug, Clone)]
+pub struct MetricSummary {
+    /// Algorithm label.
+    pub label: String,
+    /// Metric name.
+    pub metric: &'static str,
+    /// The summary, `None` when no run has a value (e.g. none converged).
+    pub summary: Option<Summary>,
+}
+
+/// Summaries of the headline metrics for each algorithm, in spec order.
+pub fn summarize_runs(labels: &[String], runs: &[RunResult]) -> Vec<MetricSummary> {
+    let mut rows = Vec::new();
+    for label in labels {
+        let mine: Vec<&RunResult> = runs.iter().filter(|r| &r.label == label).collect();
+        let metric = |metric: &'static str, values: Vec<f64>| MetricSummary {
+            label: label.clone(),
+            metric,
+            summary: summarize(&values),
+        };
+        rows.push(metric("final_path_length", mine.iter().filter_map(|r| r.final_length).collect()));
+        rows.push(metric(
+            "final_success",
+            mine.iter().map(|r| f64::from(u8::from(r.final_length.is_some()))).collect(),
+        ));
+        rows.push(metric(
+            "converged_episode",
+            mine.iter().filter_map(|r| r.converged_episode.map(|e| e as f64)).collect(),
+        ));
+        rows.push(metric(
+            "converged",
+            mine.iter().map(|r| f64::from(u8::from(r.converged_episode.is_some()))).collect(),
+        ));
+        rows.push(metric(
+            "training_success_rate",
+            mine.iter()
+                .map(|r| r.episodes.iter().filter(|e| e.reached_goal).count() as f64 / r.episodes.len() as f64)
+                .collect(),
+        ));
+        rows.push(metric(
+            "collisions_per_episode",
+            mine.iter()
+                .map(|r| r.episodes.iter().map(|e| e.collisions).sum::<usize>() as f64 / r.episodes.len() as f64)
+                .collect(),
+        ));
+        rows.push(metric("env_steps", mine.iter().map(|r| r.env_steps as f64).collect()));
+    }
+    rows
+}
+
+/// The value of one metric's summary, for the report.
+pub fn find<'a>(rows: &'a [MetricSummary], label: &str, metric: &str) -> Option<&'a Summary> {
+    rows.iter()
+        .find(|r| r.label == label && r.metric == metric)
+        .and_then(|r| r.summary.as_ref())
+}
+
+/// One row per (run, episode).
+pub fn episodes_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
+    let rows = || runs.iter().flat_map(|r| r.episodes.iter().enumerate().map(move |(i, e)| (r, i, e)));
+    df!(
+        "algorithm" => rows().map(|(r, _, _)| r.label.clone()).collect::<Vec<_>>(),
+        "seed_index" => rows().map(|(r, _, _)| r.seed_index as u32).collect::<Vec<_>>(),
+        "episode" => rows().map(|(_, i, _)| i as u32).collect::<Vec<_>>(),
+        "steps" => rows().map(|(_, _, e)| e.steps as u32).collect::<Vec<_>>(),
+        "total_reward" => rows().map(|(_, _, e)| e.total_reward).collect::<Vec<_>>(),
+        "discounted_return" => rows().map(|(_, _, e)| e.discounted_return).collect::<Vec<_>>(),
+        "reached_goal" => rows().map(|(_, _, e)| e.reached_goal).collect::<Vec<_>>(),
+        "collisions" => rows().map(|(_, _, e)| e.collisions as u32).collect::<Vec<_>>(),
+        "truncated" => rows().map(|(_, _, e)| e.truncated).collect::<Vec<_>>(),
+    )
+}
+
+/// One row per (run, evaluation point).
+pub fn evaluations_frame(runs: &[RunResult], optimal: f64) -> PolarsResult<DataFrame> {
+    let rows = || runs.iter().flat_map(|r| r.evaluations.iter().map(move |e| (r, e)));
+    df!(
+        "algorithm" => rows().map(|(r, _)| r.label.clone()).collect::<Vec<_>>(),
+        "seed_index" => rows().map(|(r, _)| r.seed_index as u32).collect::<Vec<_>>(),
+        "episode" => rows().map(|(_, e)| e.0 as u32).collect::<Vec<_>>(),
+        "greedy_length" => rows().map(|(_, e)| e.1).collect::<Vec<_>>(),
+        "optimality_gap" => rows().map(|(_, e)| e.1.map(|l| l - optimal)).collect::<Vec<_>>(),
+    )
+}
+
+/// One row per run (deterministic columns only).
+pub fn runs_frame(runs: &[RunResult], optimal: f64) -> PolarsResult<DataFrame> {
+    df!(
+        "algorithm" => runs.iter().map(|r| r.label.clone()).collect::<Vec<_>>(),
+        "seed_index" => runs.iter().map(|r| r.seed_index as u32).collect::<Vec<_>>(),
+        "seed" => runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+        "final_length" => runs.iter().map(|r| r.final_length).collect::<Vec<_>>(),
+        "optimal_length" => runs.iter().map(|_| optimal).collect::<Vec<_>>(),
+        "converged_episode" => runs.iter().map(|r| r.converged_episode.map(|e| e as u32)).collect::<Vec<_>>(),
+        "env_steps" => runs.iter().map(|r| r.env_steps).collect::<Vec<_>>(),
+    )
+}
+
+/// Wall time per run: kept apart because it differs from run to run.
+pub fn timing_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
+    df!(
+        "algorithm" => runs.iter().map(|r| r.label.clone()).collect::<Vec<_>>(),
+        "seed_index" => runs.iter().map(|r| r.seed_index as u32).collect::<Vec<_>>(),
+        "wall_s" => runs.iter().map(|r| r.wall_s).collect::<Vec<_>>(),
+        "env_steps_per_s" => runs.iter().map(|r| r.env_steps as f64 / r.wall_s.max(1e-12)).collect::<Vec<_>>(),
+    )
+}
+
+/// The summaries as a table.
+pub fn summary_frame(rows: &[MetricSummary]) -> PolarsResult<DataFrame> {
+    let get = |f: fn(&Summary) -> f64| rows.iter().map(|r| r.summary.as_ref().map(f)).collect::<Vec<_>>();
+    df!(
+        "algorithm" => rows.iter().map(|r| r.label.clone()).collect::<Vec<_>>(),
+        "metric" => rows.iter().map(|r| r.metric.to_string()).collect::<Vec<_>>(),
+        "n" => rows.iter().map(|r| r.summary.map_or(0, |s| s.n as u32)).collect::<Vec<_>>(),
+        "mean" => get(|s| s.mean),
+        "std" => get(|s| s.std),
+        "median" => get(|s| s.median),
+        "iqm" => get(|s| s.iqm),
+        "ci95_low" => get(|s| s.ci_low),
+        "ci95_high" => get(|s| s.ci_high),
+    )
+}
+
+/// Writes a frame as Parquet. The footer holds no timestamps, so the bytes depend on the data only.
+pub fn write_parquet(frame: &mut DataFrame, path: &Path) -> Result<(), OutputError> {
+    let file = std::fs::File::create(path)?;
+    ParquetWriter::new(file).finish(frame)?;
+    Ok(())
+}
+
+/// Writes a frame as CSV with a header.
+pub fn write_csv(frame: &mut DataFrame, path: &Path) -> Result<(), OutputError> {
+    let mut file = std::fs::File::create(path)?;
+    CsvWriter::new(&mut file).include_header(true).finish(frame)?;
+    Ok(())
+}

@@ -1,0 +1,28 @@
+# qpath recipes; `just` lists them.
+
+default:
+    @just --list
+
+# Run every spec and rewrite reports/ (REPORT.md, figures, tables, recordings).
+reproduce *ARGS:
+    cargo run --release -- reproduce {{ARGS}}
+
+# Smoke-sized reproduction into target/quick-report (under a minute after the build).
+quick:
+    cargo run --release -- reproduce --quick --out target/quick-report
+
+# The test suite (the same command CI runs).
+test:
+    cargo test --release --workspace
+
+# Plan the optimal path on the workshop.
+plan:
+    cargo run --release -- plan --map experiments/maps/workshop.map --start 23,22 --goal 9,3
+
+# Criterion benchmarks of the hot loops and planners.
+bench:
+    cargo bench -p qpath-algorithms
+
+# Open a recording in the Rerun viewer (pip install rerun-sdk==0.36.3).
+view NAME="fig1":
+    rerun reports/recordings/{{NAME}}.rrd

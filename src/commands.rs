@@ -1,0 +1,404 @@
+//! The subcommands.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand, ValueEnum};
+use qpath_algorithms::{Algorithm, NoObserver, Planner, converged_episode, greedy_path, plan, train, train_steps};
+use qpath_environments::{Cell, CollisionMode, Connectivity, Grid, Mdp, MdpConfig, load_map, load_scenarios};
+use serde_json::json;
+
+/// Reproducible benchmark-and-visualization suite for tabular RL path planning.
+#[derive(Debug, Parser)]
+#[command(name = "qpath", version, about)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Plan a shortest path (A*, Dijkstra, BFS), or check every line of a MovingAI scenario file.
+    Plan(PlanArgs),
+    /// Check a spec, or a map (and optionally a start and goal): size, free cells, reachability, optimal length.
+    Validate(ValidateArgs),
+    /// Train one learner and print what it learned as JSON.
+    Train(TrainArgs),
+    /// Time a learner's training loop over a fixed number of environment steps.
+    Bench(BenchArgs),
+    /// Run one experiment spec.
+    Run(qpath_experiments::cli::RunArgs),
+    /// Run every spec in experiments/ and rewrite reports/.
+    Reproduce(qpath_experiments::cli::ReproduceArgs),
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ConnectivityArg {
+    #[value(name = "4")]
+    Four,
+    #[value(name = "8")]
+    Eight,
+}
+
+impl From<ConnectivityArg> for Connectivity {
+    fn from(c: ConnectivityArg) -> Self {
+        match c {
+            ConnectivityArg::Four => Connectivity::Four,
+            ConnectivityArg::Eight => Connectivity::Eight,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum PlannerArg {
+    Astar,
+    Dijkstra,
+    Bfs,
+}
+
+impl From<PlannerArg> for Planner {
+    fn from(p: PlannerArg) -> Self {
+        match p {
+            PlannerArg::Astar => Planner::AStar,
+            PlannerArg::Dijkstra => Planner::Dijkstra,
+            PlannerArg::Bfs => Planner::Bfs,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum CollisionArg {
+    Stay,
+    Terminate,
+}
+
+#[derive(Debug, clap::Args)]
+struct PlanArgs {
+    /// Map file (MovingAI .map or plain ASCII).
+    #[arg(long)]
+    map: PathBuf,
+    /// Start cell as X,Y (x = column, y = row, origin top left).
+    #[arg(long, value_parser = parse_cell, required_unless_present = "scen", requires = "goal")]
+    start: Option<Cell>,
+    /// Goal cell as X,Y.
+    #[arg(long, value_parser = parse_cell, requires = "start")]
+    goal: Option<Cell>,
+    /// MovingAI .scen file: plan every line and compare with its optimal length.
+    #[arg(long, conflicts_with_all = ["start", "goal"])]
+    scen: Option<PathBuf>,
+    /// Moves: 4 (up/down/left/right) or 8 (diagonals √2, no corner cutting). Default: 4, or 8
+    /// with --scen, since MovingAI optimal lengths are 8-connected.
+    #[arg(long)]
+    connectivity: Option<ConnectivityArg>,
+    /// Search algorithm.
+    #[arg(long, default_value = "astar")]
+    planner: PlannerArg,
+}
+
+#[derive(Debug, clap::Args)]
+struct ValidateArgs {
+    /// An experiment spec (TOML) to check instead of a map.
+    #[arg(conflicts_with_all = ["map", "start", "goal"], required_unless_present = "map")]
+    spec: Option<PathBuf>,
+    /// Map file to check.
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// Start cell as X,Y.
+    #[arg(long, value_parser = parse_cell, requires = "goal")]
+    start: Option<Cell>,
+    /// Goal cell as X,Y.
+    #[arg(long, value_parser = parse_cell, requires = "start")]
+    goal: Option<Cell>,
+    /// Moves: 4 or 8.
+    #[arg(long, default_value = "4")]
+    connectivity: ConnectivityArg,
+}
+
+#[derive(Debug, clap::Args)]
+struct EnvironmentArgs {
+    /// Map file (MovingAI .map or plain ASCII).
+    #[arg(long)]
+    map: PathBuf,
+    /// Start cell as X,Y.
+    #[arg(long, value_parser = parse_cell)]
+    start: Option<Cell>,
+    /// Goal cell as X,Y.
+    #[arg(long, value_parser = parse_cell)]
+    goal: Option<Cell>,
+    /// Moves: 4 or 8.
+    #[arg(long, default_value = "4")]
+    connectivity: ConnectivityArg,
+    /// What a collision does: the robot stays (episode goes on) or the episode ends.
+    #[arg(long, default_value = "stay")]
+    collision: CollisionArg,
+    /// Episodes end after this many steps.
+    #[arg(long, default_value_t = 1000)]
+    step_cap: usize,
+}
+
+#[derive(Debug, clap::Args)]
+struct TrainArgs {
+    #[command(flatten)]
+    environment: EnvironmentArgs,
+    /// Learner: q-learning, sarsa, expected-sarsa, double-q, dyna-q, shaped-ql, haql, improved-ql, rnh-ql.
+    #[arg(long)]
+    algo: String,
+    /// Training episodes.
+    #[arg(long, default_value_t = 5000)]
+    episodes: usize,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Learner parameter as key=value (repeatable), e.g. --set alpha=0.1 --set reduction=safe.
+    #[arg(long = "set", value_parser = parse_key_value)]
+    params: Vec<(String, String)>,
+    /// Evaluate the greedy path every this many episodes (for converged_episode).
+    #[arg(long, default_value_t = 10)]
+    eval_every: usize,
+}
+
+#[derive(Debug, clap::Args)]
+struct BenchArgs {
+    #[command(flatten)]
+    environment: EnvironmentArgs,
+    /// Learner to time.
+    #[arg(long)]
+    algo: String,
+    /// Environment steps to run.
+    #[arg(long, default_value_t = 10_000_000)]
+    steps: u64,
+    /// Seed of the run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Learner parameter as key=value (repeatable).
+    #[arg(long = "set", value_parser = parse_key_value)]
+    params: Vec<(String, String)>,
+}
+
+fn parse_cell(text: &str) -> Result<Cell, String> {
+    let parse = |part: &str| {
+        part.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("expected X,Y with non-negative integers, found {text:?}"))
+    };
+    match text.split_once(',') {
+        Some((x, y)) => Ok(Cell::new(parse(x)?, parse(y)?)),
+        None => Err(format!("expected X,Y, found {text:?}")),
+    }
+}
+
+fn parse_key_value(text: &str) -> Result<(String, String), String> {
+    text.split_once('=')
+        .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
+        .ok_or_else(|| format!("expected key=value, found {text:?}"))
+}
+
+pub(crate) fn execute(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Plan(args) => plan_command(args),
+        Command::Validate(args) => validate_command(args),
+        Command::Train(args) => train_command(args),
+        Command::Bench(args) => bench_command(args),
+        Command::Run(args) => qpath_experiments::cli::run(&args),
+        Command::Reproduce(args) => qpath_experiments::cli::reproduce(&args),
+    }
+}
+
+fn load(path: &Path) -> Result<Grid> {
+    Ok(load_map(path)?)
+}
+
+fn check_endpoints(grid: &Grid, path: &Path, start: Cell, goal: Cell) -> Result<()> {
+    grid.check_endpoint("start", start)
+        .and_then(|()| grid.check_endpoint("goal", goal))
+        .with_context(|| format!("{}", path.display()))
+}
+
+fn print(value: serde_json::Value) {
+    println!("{value}");
+}
+
+fn plan_command(args: PlanArgs) -> Result<()> {
+    let grid = load(&args.map)?;
+    let planner = Planner::from(args.planner);
+    if let Some(scen) = &args.scen {
+        let connectivity = args.connectivity.map_or(Connectivity::Eight, Connectivity::from);
+        let scenarios = load_scenarios(scen)?;
+        let mut matched = 0;
+        let mut max_abs_error: f64 = 0.0;
+        for (index, s) in scenarios.iter().enumerate() {
+            if (s.width, s.height) != (grid.width(), grid.height()) {
+                bail!(
+                    "{}: scenario {} is for a {}x{} map, but {} is {}x{}",
+                    scen.display(),
+                    index + 1,
+                    s.width,
+                    s.height,
+                    args.map.display(),
+                    grid.width(),
+                    grid.height()
+                );
+            }
+            let length = plan(&grid, s.start, s.goal, connectivity, planner).map(|p| p.length);
+            let error = length.map_or(f64::INFINITY, |l| (l - s.optimal_length).abs());
+            // Scenario files print lengths to 8 decimals.
+            if error <= 1e-6 {
+                matched += 1;
+            }
+            max_abs_error = max_abs_error.max(error);
+        }
+        print(json!({"scenarios": scenarios.len(), "matched": matched, "max_abs_error": max_abs_error}));
+        return Ok(());
+    }
+    let (start, goal) = (args.start.expect("clap requires start"), args.goal.expect("clap requires goal"));
+    check_endpoints(&grid, &args.map, start, goal)?;
+    let connectivity = args.connectivity.map_or(Connectivity::Four, Connectivity::from);
+    let result = plan(&grid, start, goal, connectivity, planner);
+    let path: Vec<[usize; 2]> = result.iter().flat_map(|p| p.cells.iter().map(|c| [c.x, c.y])).collect();
+    print(json!({
+        "found": result.is_some(),
+        "length": result.as_ref().map(|p| p.length),
+        "path": path,
+    }));
+    Ok(())
+}
+
+fn validate_command(args: ValidateArgs) -> Result<()> {
+    if let Some(path) = &args.spec {
+        let spec = qpath_experiments::load_spec(path, false)?;
+        let labels: Vec<&str> = spec.algorithms.iter().map(|(l, _)| l.as_str()).collect();
+        print(json!({
+            "spec": path.display().to_string(),
+            "name": spec.file.name,
+            "algorithms": labels,
+            "jobs": spec.algorithms.len() * spec.file.seeds,
+            "episodes": spec.file.episodes,
+            "optimal_length": spec.mdp.optimal_length(),
+        }));
+        return Ok(());
+    }
+    let map = args.map.as_deref().expect("clap requires --map without a spec");
+    let grid = load(map)?;
+    let connectivity = Connectivity::from(args.connectivity);
+    let mut report = json!({
+        "map": map.display().to_string(),
+        "width": grid.width(),
+        "height": grid.height(),
+        "free_cells": grid.n_free(),
+    });
+    if let (Some(start), Some(goal)) = (args.start, args.goal) {
+        check_endpoints(&grid, map, start, goal)?;
+        let length = plan(&grid, start, goal, connectivity, Planner::AStar).map(|p| p.length);
+        report["reachable"] = json!(length.is_some());
+        report["optimal_length"] = json!(length);
+    }
+    print(report);
+    Ok(())
+}
+
+/// The MDP of `args`; without a start and goal, the first free cell and the free cell farthest
+/// from it, so any map can be benchmarked.
+fn build_mdp(args: &EnvironmentArgs) -> Result<Mdp> {
+    let grid = load(&args.map)?;
+    let connectivity = Connectivity::from(args.connectivity);
+    let (start, goal) = match (args.start, args.goal) {
+        (Some(start), Some(goal)) => (start, goal),
+        (None, None) => {
+            let start = grid.free_cells().next().with_context(|| format!("{}: the map has no free cell", args.map.display()))?;
+            let field = qpath_environments::DistanceField::to_goal(&grid, start, connectivity);
+            let goal = grid
+                .free_cells()
+                .filter(|c| field.distance(*c).is_some())
+                .max_by(|a, b| field.distance(*a).partial_cmp(&field.distance(*b)).expect("finite"))
+                .unwrap_or(start);
+            (start, goal)
+        }
+        _ => bail!("--start and --goal go together"),
+    };
+    let config = MdpConfig {
+        connectivity,
+        collision: match args.collision {
+            CollisionArg::Stay => CollisionMode::Stay,
+            CollisionArg::Terminate => CollisionMode::Terminate,
+        },
+        step_cap: args.step_cap,
+    };
+    if args.step_cap == 0 {
+        bail!("--step-cap must be positive");
+    }
+    Mdp::new(grid, start, goal, config).with_context(|| format!("{}", args.map.display()))
+}
+
+fn algorithm(name: &str, params: &[(String, String)]) -> Result<Algorithm> {
+    let pairs: Vec<(&str, &str)> = params.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+    Ok(Algorithm::from_params(name, &pairs)?)
+}
+
+/// Records the greedy path length every `every` episodes.
+struct Evaluations<'a> {
+    mdp: &'a Mdp,
+    every: usize,
+    points: Vec<(usize, Option<f64>)>,
+}
+
+impl qpath_algorithms::Observer for Evaluations<'_> {
+    fn on_episode(
+        &mut self,
+        episode: usize,
+        _: &qpath_algorithms::EpisodeStats,
+        _: &[usize],
+        _: &[u32],
+        policy: &dyn qpath_algorithms::Policy,
+    ) {
+        if (episode + 1) % self.every == 0 {
+            self.points.push((episode + 1, greedy_path(self.mdp, policy).length));
+        }
+    }
+}
+
+fn train_command(args: TrainArgs) -> Result<()> {
+    let mdp = build_mdp(&args.environment)?;
+    let algorithm = algorithm(&args.algo, &args.params)?;
+    if args.episodes == 0 {
+        bail!("--episodes must be positive");
+    }
+    if args.eval_every == 0 {
+        bail!("--eval-every must be positive");
+    }
+    let mut evaluations = Evaluations { mdp: &mdp, every: args.eval_every, points: Vec::new() };
+    let started = Instant::now();
+    let trained = train(&mdp, &algorithm, args.episodes, args.seed, &mut evaluations);
+    let wall_s = started.elapsed().as_secs_f64();
+    let greedy = greedy_path(&mdp, trained.policy.as_ref());
+    let optimal = mdp.optimal_length();
+    print(json!({
+        "algo": algorithm.name,
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "env_steps": trained.env_steps,
+        "greedy_path_length": greedy.length,
+        "optimal_length": optimal,
+        "converged_episode": converged_episode(&evaluations.points, optimal, 0.0),
+        "wall_s": wall_s,
+    }));
+    Ok(())
+}
+
+fn bench_command(args: BenchArgs) -> Result<()> {
+    let mdp = build_mdp(&args.environment)?;
+    let algorithm = algorithm(&args.algo, &args.params)?;
+    if args.steps == 0 {
+        bail!("--steps must be positive");
+    }
+    let started = Instant::now();
+    let trained = train_steps(&mdp, &algorithm, args.steps, args.seed, &mut NoObserver);
+    let seconds = started.elapsed().as_secs_f64();
+    print(json!({
+        "algo": algorithm.name,
+        "env_steps": trained.env_steps,
+        "ns_per_step": seconds * 1e9 / trained.env_steps as f64,
+        "env_steps_per_sec": trained.env_steps as f64 / seconds,
+    }));
+    Ok(())
+}

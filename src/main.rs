@@ -1,0 +1,37 @@
+//! `qpath`, the command line: the glue between flags and the qpath libraries.
+//!
+//! Flags are parsed by clap into raw arguments, then validated into library values; every
+//! error is printed once, as one line naming the input at fault, and exits with code 2.
+
+mod commands;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+fn main() -> ExitCode {
+    let cli = commands::Cli::parse();
+    match commands::execute(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("qpath: error: {}", chain(&err));
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// The error and its causes on one line, outermost first, skipping causes whose text the outer
+/// message already contains.
+fn chain(err: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if !line.contains(&text) {
+            if !line.is_empty() {
+                line.push_str(": ");
+            }
+            line.push_str(&text);
+        }
+    }
+    line
+}
