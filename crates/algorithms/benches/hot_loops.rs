@@ -1,1 +1,100 @@
-fn main() {}
+//! Criterion benches of every learner's training loop on the workshop, a bare hand-written
+//! Q-learning loop as the yardstick, and the planners. Each bench also checks its answer.
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use qpath_algorithms::{ALGORITHM_NAMES, Algorithm, NoObserver, Planner, plan, train_steps};
+use qpath_environments::{Cell, CollisionMode, Connectivity, Mdp, MdpConfig, load_map};
+use rand::{Rng, SeedableRng};
+
+const STEPS: u64 = 200_000;
+
+fn workshop() -> Mdp {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../experiments/maps/workshop.map");
+    let grid = load_map(path.as_ref()).expect("workshop map");
+    let config = MdpConfig { connectivity: Connectivity::Four, collision: CollisionMode::Stay, step_cap: 1000 };
+    Mdp::new(grid, Cell::new(23, 22), Cell::new(9, 3), config).expect("workshop MDP")
+}
+
+/// The yardstick: Q-learning written out by hand, same MDP, same work per step (one draw,
+/// ε-greedy with random ties, one update), nothing shared with the library's loop.
+fn bare_q_learning(mdp: &Mdp, steps: u64) -> f64 {
+    let n_actions = mdp.n_actions();
+    let mut q = vec![0.0f64; mdp.n_states() * n_actions];
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(1);
+    let (alpha, gamma, epsilon) = (0.01, 0.9, 0.1);
+    let mut state = mdp.start();
+    let mut in_episode = 0;
+    for _ in 0..steps {
+        let bits = rng.next_u64();
+        let row = &q[state * n_actions..(state + 1) * n_actions];
+        let action = if ((bits >> 11) as f64 / (1u64 << 53) as f64) < epsilon {
+            (bits & 3) as usize
+        } else {
+            let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let (mut ties, mut n_ties) = ([0usize; 4], 0);
+            for (a, &value) in row.iter().enumerate() {
+                if value == best {
+                    ties[n_ties] = a;
+                    n_ties += 1;
+                }
+            }
+            ties[((bits & 0xFFFF) as usize * n_ties) >> 16]
+        };
+        let outcome = mdp.step(state, action);
+        let next_best = q[outcome.next * n_actions..(outcome.next + 1) * n_actions].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let target = if outcome.terminal { outcome.reward } else { outcome.reward + gamma * next_best };
+        let entry = &mut q[state * n_actions + action];
+        *entry += alpha * (target - *entry);
+        in_episode += 1;
+        state = if outcome.terminal || in_episode == 1000 {
+            in_episode = 0;
+            mdp.start()
+        } else {
+            outcome.next
+        };
+    }
+    q.iter().sum()
+}
+
+fn learners(c: &mut Criterion) {
+    let mdp = workshop();
+    let mut group = c.benchmark_group("train_200k_steps");
+    group.throughput(Throughput::Elements(STEPS));
+    group.sample_size(10);
+    group.bench_function("bare-q-learning", |b| b.iter(|| bare_q_learning(&mdp, STEPS)));
+    for name in ALGORITHM_NAMES {
+        let algorithm = Algorithm::from_params(name, &[]).expect("defaults are valid");
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let trained = train_steps(&mdp, &algorithm, STEPS, 1, &mut NoObserver);
+                assert_eq!(trained.env_steps, STEPS);
+                trained
+            })
+        });
+    }
+    group.finish();
+}
+
+fn planners(c: &mut Criterion) {
+    let mdp = workshop();
+    let grid = mdp.grid();
+    let mut group = c.benchmark_group("plan_workshop");
+    for planner in Planner::ALL {
+        group.bench_function(planner.name(), |b| {
+            b.iter(|| {
+                let path = plan(grid, Cell::new(23, 22), Cell::new(9, 3), Connectivity::Four, planner).expect("reachable");
+                assert_eq!(path.length, 43.0);
+                path
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    // plotters is built without system fonts (ab_glyph), so criterion's own plots are off.
+    config = Criterion::default().without_plots();
+    targets = learners, planners
+}
+criterion_main!(benches);
