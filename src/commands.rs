@@ -5,8 +5,12 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
-use qpath_algorithms::{Algorithm, NoObserver, Planner, converged_episode, greedy_path, plan, train, train_steps};
-use qpath_environments::{Cell, CollisionMode, Connectivity, Grid, Mdp, MdpConfig, load_map, load_scenarios};
+use qpath_algorithms::{
+    Algorithm, NoObserver, Planner, converged_episode, greedy_path, plan, train, train_steps,
+};
+use qpath_environments::{
+    Cell, CollisionMode, Connectivity, Grid, Mdp, MdpConfig, load_map, load_scenarios,
+};
 use serde_json::json;
 
 /// Reproducible benchmark-and-visualization suite for tabular RL path planning.
@@ -200,8 +204,8 @@ pub(crate) fn execute(cli: Cli) -> Result<()> {
         Command::Validate(args) => validate_command(args),
         Command::Train(args) => train_command(args),
         Command::Bench(args) => bench_command(args),
-        Command::Run(args) => qpath_experiments::cli::run(&args),
-        Command::Reproduce(args) => qpath_experiments::cli::reproduce(&args),
+        Command::Run(args) => Ok(qpath_experiments::cli::run(&args)?),
+        Command::Reproduce(args) => Ok(qpath_experiments::cli::reproduce(&args)?),
     }
 }
 
@@ -223,7 +227,9 @@ fn plan_command(args: PlanArgs) -> Result<()> {
     let grid = load(&args.map)?;
     let planner = Planner::from(args.planner);
     if let Some(scen) = &args.scen {
-        let connectivity = args.connectivity.map_or(Connectivity::Eight, Connectivity::from);
+        let connectivity = args
+            .connectivity
+            .map_or(Connectivity::Eight, Connectivity::from);
         let scenarios = load_scenarios(scen)?;
         let mut matched = 0;
         let mut max_abs_error: f64 = 0.0;
@@ -242,20 +248,30 @@ fn plan_command(args: PlanArgs) -> Result<()> {
             }
             let length = plan(&grid, s.start, s.goal, connectivity, planner).map(|p| p.length);
             let error = length.map_or(f64::INFINITY, |l| (l - s.optimal_length).abs());
-            // Scenario files print lengths to 8 decimals.
-            if error <= 1e-6 {
+            // Scenario files print lengths with 5 (older files, e.g. arena) to 8 decimals.
+            if error <= 1e-4 {
                 matched += 1;
             }
             max_abs_error = max_abs_error.max(error);
         }
-        print(json!({"scenarios": scenarios.len(), "matched": matched, "max_abs_error": max_abs_error}));
+        print(
+            json!({"scenarios": scenarios.len(), "matched": matched, "max_abs_error": max_abs_error}),
+        );
         return Ok(());
     }
-    let (start, goal) = (args.start.expect("clap requires start"), args.goal.expect("clap requires goal"));
+    let (start, goal) = (
+        args.start.expect("clap requires start"),
+        args.goal.expect("clap requires goal"),
+    );
     check_endpoints(&grid, &args.map, start, goal)?;
-    let connectivity = args.connectivity.map_or(Connectivity::Four, Connectivity::from);
+    let connectivity = args
+        .connectivity
+        .map_or(Connectivity::Four, Connectivity::from);
     let result = plan(&grid, start, goal, connectivity, planner);
-    let path: Vec<[usize; 2]> = result.iter().flat_map(|p| p.cells.iter().map(|c| [c.x, c.y])).collect();
+    let path: Vec<[usize; 2]> = result
+        .iter()
+        .flat_map(|p| p.cells.iter().map(|c| [c.x, c.y]))
+        .collect();
     print(json!({
         "found": result.is_some(),
         "length": result.as_ref().map(|p| p.length),
@@ -278,7 +294,10 @@ fn validate_command(args: ValidateArgs) -> Result<()> {
         }));
         return Ok(());
     }
-    let map = args.map.as_deref().expect("clap requires --map without a spec");
+    let map = args
+        .map
+        .as_deref()
+        .expect("clap requires --map without a spec");
     let grid = load(map)?;
     let connectivity = Connectivity::from(args.connectivity);
     let mut report = json!({
@@ -305,12 +324,20 @@ fn build_mdp(args: &EnvironmentArgs) -> Result<Mdp> {
     let (start, goal) = match (args.start, args.goal) {
         (Some(start), Some(goal)) => (start, goal),
         (None, None) => {
-            let start = grid.free_cells().next().with_context(|| format!("{}: the map has no free cell", args.map.display()))?;
+            let start = grid
+                .free_cells()
+                .next()
+                .with_context(|| format!("{}: the map has no free cell", args.map.display()))?;
             let field = qpath_environments::DistanceField::to_goal(&grid, start, connectivity);
             let goal = grid
                 .free_cells()
                 .filter(|c| field.distance(*c).is_some())
-                .max_by(|a, b| field.distance(*a).partial_cmp(&field.distance(*b)).expect("finite"))
+                .max_by(|a, b| {
+                    field
+                        .distance(*a)
+                        .partial_cmp(&field.distance(*b))
+                        .expect("finite")
+                })
                 .unwrap_or(start);
             (start, goal)
         }
@@ -331,7 +358,10 @@ fn build_mdp(args: &EnvironmentArgs) -> Result<Mdp> {
 }
 
 fn algorithm(name: &str, params: &[(String, String)]) -> Result<Algorithm> {
-    let pairs: Vec<(&str, &str)> = params.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+    let pairs: Vec<(&str, &str)> = params
+        .iter()
+        .map(|(k, v)| (k.as_str(), v.as_str()))
+        .collect();
     Ok(Algorithm::from_params(name, &pairs)?)
 }
 
@@ -352,7 +382,8 @@ impl qpath_algorithms::Observer for Evaluations<'_> {
         policy: &dyn qpath_algorithms::Policy,
     ) {
         if (episode + 1) % self.every == 0 {
-            self.points.push((episode + 1, greedy_path(self.mdp, policy).length));
+            self.points
+                .push((episode + 1, greedy_path(self.mdp, policy).length));
         }
     }
 }
@@ -366,7 +397,11 @@ fn train_command(args: TrainArgs) -> Result<()> {
     if args.eval_every == 0 {
         bail!("--eval-every must be positive");
     }
-    let mut evaluations = Evaluations { mdp: &mdp, every: args.eval_every, points: Vec::new() };
+    let mut evaluations = Evaluations {
+        mdp: &mdp,
+        every: args.eval_every,
+        points: Vec::new(),
+    };
     let started = Instant::now();
     let trained = train(&mdp, &algorithm, args.episodes, args.seed, &mut evaluations);
     let wall_s = started.elapsed().as_secs_f64();

@@ -7,7 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn qpath(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_qpath")).args(args).output().expect("qpath runs")
+    Command::new(env!("CARGO_BIN_EXE_qpath"))
+        .args(args)
+        .output()
+        .expect("qpath runs")
 }
 
 fn root() -> PathBuf {
@@ -15,11 +18,18 @@ fn root() -> PathBuf {
 }
 
 fn workshop() -> String {
-    root().join("experiments/maps/workshop.map").display().to_string()
+    root()
+        .join("experiments/maps/workshop.map")
+        .display()
+        .to_string()
 }
 
 fn json(output: &Output) -> serde_json::Value {
-    assert!(output.status.success(), "stderr: {}", String::from_utf8_lossy(&output.stderr));
+    assert!(
+        output.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     serde_json::from_slice(&output.stdout).expect("stdout is one JSON object")
 }
 
@@ -42,7 +52,15 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
 
 #[test]
 fn plan_workshop_prints_the_optimal_path() {
-    let out = json(&qpath(&["plan", "--map", &workshop(), "--start", "23,22", "--goal", "9,3"]));
+    let out = json(&qpath(&[
+        "plan",
+        "--map",
+        &workshop(),
+        "--start",
+        "23,22",
+        "--goal",
+        "9,3",
+    ]));
     assert_eq!(out["found"], true);
     assert_eq!(out["length"], 43.0);
     let path = out["path"].as_array().unwrap();
@@ -55,7 +73,17 @@ fn plan_workshop_prints_the_optimal_path() {
         assert_eq!(d, 1, "4-connected steps");
     }
     for planner in ["dijkstra", "bfs"] {
-        let other = json(&qpath(&["plan", "--map", &workshop(), "--start", "23,22", "--goal", "9,3", "--planner", planner]));
+        let other = json(&qpath(&[
+            "plan",
+            "--map",
+            &workshop(),
+            "--start",
+            "23,22",
+            "--goal",
+            "9,3",
+            "--planner",
+            planner,
+        ]));
         assert_eq!(other["length"], 43.0, "{planner}");
     }
 }
@@ -64,8 +92,13 @@ fn plan_workshop_prints_the_optimal_path() {
 fn plan_unreachable_goal_is_not_an_error() {
     let dir = tempfile::tempdir().unwrap();
     let map = write(dir.path(), "split.map", "..#..\n..#..\n");
-    let out = json(&qpath(&["plan", "--map", &map, "--start", "0,0", "--goal", "4,1"]));
-    assert_eq!(out, serde_json::json!({"found": false, "length": null, "path": []}));
+    let out = json(&qpath(&[
+        "plan", "--map", &map, "--start", "0,0", "--goal", "4,1",
+    ]));
+    assert_eq!(
+        out,
+        serde_json::json!({"found": false, "length": null, "path": []})
+    );
 }
 
 #[test]
@@ -76,19 +109,36 @@ fn plan_scen_matches_movingai() {
         return;
     }
     let map = dir.join("random-32-32-20.map").display().to_string();
-    let scen = dir.join("random-32-32-20-random-1.scen").display().to_string();
+    let scen = dir
+        .join("random-32-32-20-random-1.scen")
+        .display()
+        .to_string();
     let out = json(&qpath(&["plan", "--map", &map, "--scen", &scen]));
     assert_eq!(out["scenarios"], 409);
     assert_eq!(out["matched"], 409);
     assert!(out["max_abs_error"].as_f64().unwrap() < 1e-6);
     let arena = dir.join("arena.map").display().to_string();
     let bad = qpath(&["plan", "--map", &arena, "--scen", &scen]);
-    assert_bad(&bad, &["random-32-32-20-random-1.scen", "scenario 1 is for a 32x32 map"]);
+    assert_bad(
+        &bad,
+        &[
+            "random-32-32-20-random-1.scen",
+            "scenario 1 is for a 32x32 map",
+        ],
+    );
 }
 
 #[test]
 fn validate_reports_size_and_optimal_length() {
-    let out = json(&qpath(&["validate", "--map", &workshop(), "--start", "23,22", "--goal", "9,3"]));
+    let out = json(&qpath(&[
+        "validate",
+        "--map",
+        &workshop(),
+        "--start",
+        "23,22",
+        "--goal",
+        "9,3",
+    ]));
     assert_eq!(out["width"], 30);
     assert_eq!(out["height"], 30);
     assert_eq!(out["free_cells"], 636);
@@ -101,15 +151,63 @@ fn bad_maps_and_endpoints() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let cases: Vec<(String, Vec<&str>, Vec<&str>)> = vec![
-        (d.join("missing.map").display().to_string(), vec![], vec!["missing.map", "No such file"]),
-        (write(d, "header.map", "type octile\nheight two\nwidth 3\nmap\n...\n"), vec![], vec!["header.map:2", "height must be a positive integer"]),
-        (write(d, "rows.map", "type octile\nheight 2\nwidth 3\nmap\n...\n..\n"), vec![], vec!["rows.map:6", "row has 2 cells, expected 3"]),
-        (write(d, "char.map", "..x\n...\n"), vec![], vec!["char.map:1", "unknown cell character 'x'"]),
-        (write(d, "empty.map", ""), vec![], vec!["empty.map", "the map is empty"]),
-        (write(d, "garbage.map", "\u{0}\u{1}\u{2}\u{ff}"), vec![], vec!["garbage.map"]),
-        (write(d, "huge.map", "type octile\nheight 999999999\nwidth 999999999\nmap\n"), vec![], vec!["huge.map", "outside the supported"]),
-        (write(d, "ok.map", "...\n.#.\n"), vec!["--start", "5,0", "--goal", "0,0"], vec!["ok.map", "start (5,0) is outside the 3x2 map"]),
-        (write(d, "ok2.map", "...\n.#.\n"), vec!["--start", "1,1", "--goal", "0,0"], vec!["ok2.map", "start (1,1) is on an obstacle"]),
+        (
+            d.join("missing.map").display().to_string(),
+            vec![],
+            vec!["missing.map", "No such file"],
+        ),
+        (
+            write(
+                d,
+                "header.map",
+                "type octile\nheight two\nwidth 3\nmap\n...\n",
+            ),
+            vec![],
+            vec!["header.map:2", "height must be a positive integer"],
+        ),
+        (
+            write(
+                d,
+                "rows.map",
+                "type octile\nheight 2\nwidth 3\nmap\n...\n..\n",
+            ),
+            vec![],
+            vec!["rows.map:6", "row has 2 cells, expected 3"],
+        ),
+        (
+            write(d, "char.map", "..x\n...\n"),
+            vec![],
+            vec!["char.map:1", "unknown cell character 'x'"],
+        ),
+        (
+            write(d, "empty.map", ""),
+            vec![],
+            vec!["empty.map", "the map is empty"],
+        ),
+        (
+            write(d, "garbage.map", "\u{0}\u{1}\u{2}\u{ff}"),
+            vec![],
+            vec!["garbage.map"],
+        ),
+        (
+            write(
+                d,
+                "huge.map",
+                "type octile\nheight 999999999\nwidth 999999999\nmap\n",
+            ),
+            vec![],
+            vec!["huge.map", "outside the supported"],
+        ),
+        (
+            write(d, "ok.map", "...\n.#.\n"),
+            vec!["--start", "5,0", "--goal", "0,0"],
+            vec!["ok.map", "start (5,0) is outside the 3x2 map"],
+        ),
+        (
+            write(d, "ok2.map", "...\n.#.\n"),
+            vec!["--start", "1,1", "--goal", "0,0"],
+            vec!["ok2.map", "start (1,1) is on an obstacle"],
+        ),
     ];
     for (map, extra, needles) in cases {
         let mut args = vec!["plan", "--map", map.as_str()];
@@ -120,7 +218,14 @@ fn bad_maps_and_endpoints() {
         }
         assert_bad(&qpath(&args), &needles);
     }
-    let negative = qpath(&["plan", "--map", &workshop(), "--start", "-1,2", "--goal", "9,3"]);
+    let negative = qpath(&[
+        "plan",
+        "--map",
+        &workshop(),
+        "--start=-1,2",
+        "--goal",
+        "9,3",
+    ]);
     assert_eq!(negative.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&negative.stderr).contains("expected X,Y"));
 }
@@ -129,7 +234,23 @@ fn bad_maps_and_endpoints() {
 fn train_prints_the_learned_path() {
     let dir = tempfile::tempdir().unwrap();
     let map = write(dir.path(), "room.map", ".....\n.###.\n.....\n");
-    let args = ["train", "--map", &map, "--start", "0,0", "--goal", "4,2", "--algo", "q-learning", "--episodes", "400", "--set", "alpha=0.5", "--seed", "3"];
+    let args = [
+        "train",
+        "--map",
+        &map,
+        "--start",
+        "0,0",
+        "--goal",
+        "4,2",
+        "--algo",
+        "q-learning",
+        "--episodes",
+        "400",
+        "--set",
+        "alpha=0.5",
+        "--seed",
+        "3",
+    ];
     let out = json(&qpath(&args));
     assert_eq!(out["algo"], "q-learning");
     assert_eq!(out["optimal_length"], 6.0);
@@ -142,19 +263,57 @@ fn train_prints_the_learned_path() {
 #[test]
 fn bad_train_arguments() {
     let w = workshop();
-    let base = ["train", "--map", w.as_str(), "--start", "23,22", "--goal", "9,3"];
+    let base = [
+        "train",
+        "--map",
+        w.as_str(),
+        "--start",
+        "23,22",
+        "--goal",
+        "9,3",
+    ];
     let run = |extra: &[&str]| qpath(&[&base[..], extra].concat());
-    assert_bad(&run(&["--algo", "deep-q"]), &["unknown algorithm \"deep-q\""]);
-    assert_bad(&run(&["--algo", "q-learning", "--set", "alpha=0"]), &["alpha", "(0, 1]"]);
-    assert_bad(&run(&["--algo", "q-learning", "--set", "gamma=NaN"]), &["gamma"]);
-    assert_bad(&run(&["--algo", "q-learning", "--set", "epsilon=1.5"]), &["epsilon"]);
-    assert_bad(&run(&["--algo", "sarsa", "--set", "xi=1"]), &["unknown parameter \"xi\" for sarsa"]);
-    assert_bad(&run(&["--algo", "q-learning", "--episodes", "0"]), &["--episodes must be positive"]);
+    assert_bad(
+        &run(&["--algo", "deep-q"]),
+        &["unknown algorithm \"deep-q\""],
+    );
+    assert_bad(
+        &run(&["--algo", "q-learning", "--set", "alpha=0"]),
+        &["alpha", "(0, 1]"],
+    );
+    assert_bad(
+        &run(&["--algo", "q-learning", "--set", "gamma=NaN"]),
+        &["gamma"],
+    );
+    assert_bad(
+        &run(&["--algo", "q-learning", "--set", "epsilon=1.5"]),
+        &["epsilon"],
+    );
+    assert_bad(
+        &run(&["--algo", "sarsa", "--set", "xi=1"]),
+        &["unknown parameter \"xi\" for sarsa"],
+    );
+    assert_bad(
+        &run(&["--algo", "q-learning", "--episodes", "0"]),
+        &["--episodes must be positive"],
+    );
 }
 
 #[test]
 fn bench_reports_steps() {
-    let out = json(&qpath(&["bench", "--map", &workshop(), "--start", "23,22", "--goal", "9,3", "--algo", "q-learning", "--steps", "100000"]));
+    let out = json(&qpath(&[
+        "bench",
+        "--map",
+        &workshop(),
+        "--start",
+        "23,22",
+        "--goal",
+        "9,3",
+        "--algo",
+        "q-learning",
+        "--steps",
+        "100000",
+    ]));
     assert_eq!(out["env_steps"], 100000);
     assert!(out["ns_per_step"].as_f64().unwrap() > 0.0);
 }
@@ -200,13 +359,28 @@ fn spec_bad_cases_name_the_file_and_field_and_write_nothing() {
     let dir = spec_dir();
     let d = dir.path();
     let variants = [
-        (SPEC.replace("seeds = 3", "seeds = 3\ncolour = 1"), "unknown field `colour`"),
-        (SPEC.replace("\"q-learning\"", "\"deep-q\""), "algorithms[0]"),
-        (SPEC.replace("alpha = 0.5", "alpha = 2.0"), "parameter alpha"),
+        (
+            SPEC.replace("seeds = 3", "seeds = 3\ncolour = 1"),
+            "unknown field `colour`",
+        ),
+        (
+            SPEC.replace("\"q-learning\"", "\"deep-q\""),
+            "algorithms[0]",
+        ),
+        (
+            SPEC.replace("alpha = 0.5", "alpha = 2.0"),
+            "parameter alpha",
+        ),
         (SPEC.replace("room.map", "nowhere.map"), "environment.map"),
-        (SPEC.replace("start = [0, 0]", "start = [1, 1]"), "start (1,1) is on an obstacle"),
+        (
+            SPEC.replace("start = [0, 0]", "start = [1, 1]"),
+            "start (1,1) is on an obstacle",
+        ),
         (SPEC.replace("room.map", "split.map"), "unreachable"),
-        (SPEC.replace("episodes = 120", "episodes = 0"), "field `episodes`"),
+        (
+            SPEC.replace("episodes = 120", "episodes = 0"),
+            "field `episodes`",
+        ),
         (SPEC.replace("[\"steps\"", "[\"pie\""), "unknown figure"),
     ];
     write(d, "split.map", "..#..\n..#..\n..#..\n");
@@ -215,7 +389,10 @@ fn spec_bad_cases_name_the_file_and_field_and_write_nothing() {
         let spec = write(d, &name, text);
         let out_dir = d.join(format!("out{i}"));
         assert_bad(&qpath(&["validate", &spec]), &[&name, needle]);
-        assert_bad(&qpath(&["run", &spec, "--out", &out_dir.display().to_string()]), &[&name, needle]);
+        assert_bad(
+            &qpath(&["run", &spec, "--out", &out_dir.display().to_string()]),
+            &[&name, needle],
+        );
         assert!(!out_dir.exists(), "nothing written for {name}");
     }
 }
@@ -230,17 +407,42 @@ fn spec_run_is_identical_across_repeats_and_thread_counts() {
     let spec = dir.path().join("tiny.toml").display().to_string();
     let outs: Vec<PathBuf> = (0..3).map(|i| dir.path().join(format!("out{i}"))).collect();
     for (out, threads) in outs.iter().zip(["1", "2", "2"]) {
-        let run = qpath(&["run", &spec, "--out", &out.display().to_string(), "--threads", threads]);
-        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        let run = qpath(&[
+            "run",
+            &spec,
+            "--out",
+            &out.display().to_string(),
+            "--threads",
+            threads,
+        ]);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
     }
-    for table in ["tables/tiny_runs.csv", "tables/tiny_summary.csv", "tables/tiny_episodes.parquet", "tables/tiny_evaluations.parquet"] {
+    for table in [
+        "tables/tiny_runs.csv",
+        "tables/tiny_summary.csv",
+        "tables/tiny_episodes.parquet",
+        "tables/tiny_evaluations.parquet",
+    ] {
         let first = file_bytes(&outs[0], table);
         assert!(!first.is_empty());
-        assert_eq!(first, file_bytes(&outs[1], table), "{table}: 1 vs 2 threads");
+        assert_eq!(
+            first,
+            file_bytes(&outs[1], table),
+            "{table}: 1 vs 2 threads"
+        );
         assert_eq!(first, file_bytes(&outs[2], table), "{table}: repeat");
     }
     let runs = String::from_utf8(file_bytes(&outs[0], "tables/tiny_runs.csv")).unwrap();
-    assert!(runs.starts_with("algorithm,seed_index,seed,final_length,optimal_length,converged_episode,env_steps\n"), "{runs}");
+    assert!(
+        runs.starts_with(
+            "algorithm,seed_index,seed,final_length,optimal_length,converged_episode,env_steps\n"
+        ),
+        "{runs}"
+    );
     assert_eq!(runs.lines().count(), 1 + 2 * 3);
     for figure in ["steps", "cost", "path", "ablation"] {
         for ext in ["png", "svg"] {
@@ -250,10 +452,22 @@ fn spec_run_is_identical_across_repeats_and_thread_counts() {
     }
     let rrd = outs[0].join("recordings/tiny.rrd");
     assert!(std::fs::metadata(&rrd).unwrap().len() > 1000);
-    assert!(!outs[0].join(".staging-tiny").exists(), "staging folder removed");
+    assert!(
+        !outs[0].join(".staging-tiny").exists(),
+        "staging folder removed"
+    );
     // The recording passes the official verifier when the Rerun CLI is installed.
-    match Command::new("rerun").args(["rrd", "verify", &rrd.display().to_string()]).output() {
-        Ok(verify) => assert!(verify.status.success(), "rerun rrd verify: {}", String::from_utf8_lossy(&verify.stderr)),
-        Err(_) => eprintln!("skipping rrd verify: the rerun CLI is not installed (pip install rerun-sdk==0.36.3)"),
+    match Command::new("rerun")
+        .args(["rrd", "verify", &rrd.display().to_string()])
+        .output()
+    {
+        Ok(verify) => assert!(
+            verify.status.success(),
+            "rerun rrd verify: {}",
+            String::from_utf8_lossy(&verify.stderr)
+        ),
+        Err(_) => eprintln!(
+            "skipping rrd verify: the rerun CLI is not installed (pip install rerun-sdk==0.36.3)"
+        ),
     }
 }

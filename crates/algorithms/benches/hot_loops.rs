@@ -9,9 +9,16 @@ use rand::{Rng, SeedableRng};
 const STEPS: u64 = 200_000;
 
 fn workshop() -> Mdp {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../experiments/maps/workshop.map");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../experiments/maps/workshop.map"
+    );
     let grid = load_map(path.as_ref()).expect("workshop map");
-    let config = MdpConfig { connectivity: Connectivity::Four, collision: CollisionMode::Stay, step_cap: 1000 };
+    let config = MdpConfig {
+        connectivity: Connectivity::Four,
+        collision: CollisionMode::Stay,
+        step_cap: 1000,
+    };
     Mdp::new(grid, Cell::new(23, 22), Cell::new(9, 3), config).expect("workshop MDP")
 }
 
@@ -38,11 +45,18 @@ fn bare_q_learning(mdp: &Mdp, steps: u64) -> f64 {
                     n_ties += 1;
                 }
             }
-            ties[((bits & 0xFFFF) as usize * n_ties) >> 16]
+            ties[((bits & 0x7FF) as usize * n_ties) >> 11]
         };
         let outcome = mdp.step(state, action);
-        let next_best = q[outcome.next * n_actions..(outcome.next + 1) * n_actions].iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let target = if outcome.terminal { outcome.reward } else { outcome.reward + gamma * next_best };
+        let next_best = q[outcome.next * n_actions..(outcome.next + 1) * n_actions]
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        let target = if outcome.terminal {
+            outcome.reward
+        } else {
+            outcome.reward + gamma * next_best
+        };
         let entry = &mut q[state * n_actions + action];
         *entry += alpha * (target - *entry);
         in_episode += 1;
@@ -61,7 +75,9 @@ fn learners(c: &mut Criterion) {
     let mut group = c.benchmark_group("train_200k_steps");
     group.throughput(Throughput::Elements(STEPS));
     group.sample_size(10);
-    group.bench_function("bare-q-learning", |b| b.iter(|| bare_q_learning(&mdp, STEPS)));
+    group.bench_function("bare-q-learning", |b| {
+        b.iter(|| bare_q_learning(&mdp, STEPS))
+    });
     for name in ALGORITHM_NAMES {
         let algorithm = Algorithm::from_params(name, &[]).expect("defaults are valid");
         group.bench_function(name, |b| {
@@ -82,7 +98,14 @@ fn planners(c: &mut Criterion) {
     for planner in Planner::ALL {
         group.bench_function(planner.name(), |b| {
             b.iter(|| {
-                let path = plan(grid, Cell::new(23, 22), Cell::new(9, 3), Connectivity::Four, planner).expect("reachable");
+                let path = plan(
+                    grid,
+                    Cell::new(23, 22),
+                    Cell::new(9, 3),
+                    Connectivity::Four,
+                    planner,
+                )
+                .expect("reachable");
                 assert_eq!(path.length, 43.0);
                 path
             })

@@ -24,15 +24,24 @@ pub fn greedy_path(mdp: &Mdp, policy: &dyn Policy) -> GreedyPath {
     visited[state] = true;
     while state != mdp.goal() {
         let Some(action) = greedy_action(mdp.n_actions(), policy, state) else {
-            return GreedyPath { states, length: None };
+            return GreedyPath {
+                states,
+                length: None,
+            };
         };
         let Some(next) = mdp.target(state, action) else {
-            return GreedyPath { states, length: None };
+            return GreedyPath {
+                states,
+                length: None,
+            };
         };
         length += mdp.action_cost(action);
         states.push(next);
         if visited[next] {
-            return GreedyPath { states, length: None };
+            return GreedyPath {
+                states,
+                length: None,
+            };
         }
         visited[next] = true;
         state = next;
@@ -78,10 +87,18 @@ mod tests {
 
     #[test]
     fn convergence_is_the_start_of_the_last_good_run() {
-        let evals = [(0, None), (10, Some(12.0)), (20, Some(10.0)), (30, Some(10.0))];
+        let evals = [
+            (0, None),
+            (10, Some(12.0)),
+            (20, Some(10.0)),
+            (30, Some(10.0)),
+        ];
         assert_eq!(converged_episode(&evals, 10.0, 0.0), Some(20));
         assert_eq!(converged_episode(&evals, 10.0, 2.0), Some(10));
-        assert_eq!(converged_episode(&[(0, Some(10.0)), (5, None)], 10.0, 0.0), None);
+        assert_eq!(
+            converged_episode(&[(0, Some(10.0)), (5, None)], 10.0, 0.0),
+            None
+        );
         assert_eq!(converged_episode(&[], 10.0, 0.0), None);
     }
 }

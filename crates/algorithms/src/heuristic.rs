@@ -27,7 +27,11 @@ impl Heuristic {
 
     /// The spec name.
     pub fn name(self) -> &'static str {
-        Self::NAMES.iter().find(|(_, h)| *h == self).map(|(n, _)| *n).unwrap_or("?")
+        Self::NAMES
+            .iter()
+            .find(|(_, h)| *h == self)
+            .map(|(n, _)| *n)
+            .unwrap_or("?")
     }
 
     /// D(s, goal) for every state. Cells the goal cannot be reached from get the largest
@@ -36,7 +40,12 @@ impl Heuristic {
         let grid = mdp.grid();
         let goal = grid.cell(mdp.goal());
         let oracle = mdp.oracle().lengths();
-        let unreachable = oracle.iter().copied().filter(|d| d.is_finite()).fold(0.0, f64::max) + 1.0;
+        let unreachable = oracle
+            .iter()
+            .copied()
+            .filter(|d| d.is_finite())
+            .fold(0.0, f64::max)
+            + 1.0;
         (0..mdp.n_states())
             .map(|state| {
                 let cell = grid.cell(state);

@@ -34,7 +34,7 @@ pub use evaluate::{GreedyPath, converged_episode, greedy_path};
 pub use heuristic::Heuristic;
 pub use learners::{EpisodeStats, NoObserver, Observer, Policy, Trained, train, train_steps};
 pub use params::{
-    Algorithm, Common, EpsilonSchedule, HeuristicUse, ImprovedConfig, ParamError, Reduction,
-    RnhConfig, ALGORITHM_NAMES,
+    ALGORITHM_NAMES, Algorithm, Common, EpsilonSchedule, HeuristicUse, ImprovedConfig, ParamError,
+    Reduction, RnhConfig, Variant,
 };
 pub use planners::{PlannedPath, Planner, path_length, plan};

@@ -82,10 +82,12 @@ impl EpsilonSchedule {
                 start,
                 end,
                 episodes,
-            } => {
-                let t = (episode as f64 / episodes.max(1) as f64).min(1.0);
-                start + (end - start) * t
-            }
+            } if episode >= episodes => end,
+            EpsilonSchedule::Linear {
+                start,
+                end,
+                episodes,
+            } => start + (end - start) * (episode as f64 / episodes as f64),
             EpsilonSchedule::Exponential {
                 start,
                 end,
@@ -316,6 +318,7 @@ impl Algorithm {
         let name: &'static str = ALGORITHM_NAMES
             .iter()
             .find(|n| **n == name)
+            .copied()
             .ok_or_else(|| ParamError::UnknownAlgorithm {
                 name: name.to_string(),
             })?;
@@ -336,7 +339,12 @@ impl Algorithm {
         };
         let common = read_common(&mut reader, name)?;
         let heuristic = |r: &mut Reader<'_>| {
-            r.choice("heuristic", Heuristic::Euclidean, &Heuristic::NAMES, HEURISTIC_EXPECTED)
+            r.choice(
+                "heuristic",
+                Heuristic::Euclidean,
+                &Heuristic::NAMES,
+                HEURISTIC_EXPECTED,
+            )
         };
         let variant = match name {
             "q-learning" => Variant::QLearning,
@@ -377,7 +385,12 @@ impl Algorithm {
                 let spacing = reader.number("rbf_spacing", 2.0, |v| v >= 1.0, "a number >= 1")?;
                 Variant::RnhQl(RnhConfig {
                     spacing,
-                    width: reader.number("rbf_width", spacing * 0.75, |v| v > 0.0, "a number > 0")?,
+                    width: reader.number(
+                        "rbf_width",
+                        spacing * 0.75,
+                        |v| v > 0.0,
+                        "a number > 0",
+                    )?,
                     shaping_weight: reader.number(
                         "shaping_weight",
                         1.0,
@@ -399,18 +412,41 @@ impl Algorithm {
 
 fn read_common(reader: &mut Reader<'_>, name: &str) -> Result<Common, ParamError> {
     let alpha = reader.number("alpha", 0.01, |v| v > 0.0 && v <= 1.0, "a number in (0, 1]")?;
-    let gamma = reader.number("gamma", 0.9, |v| (0.0..=1.0).contains(&v), "a number in [0, 1]")?;
-    let start = reader.number("epsilon", 0.1, |v| (0.0..=1.0).contains(&v), "a number in [0, 1]")?;
+    let gamma = reader.number(
+        "gamma",
+        0.9,
+        |v| (0.0..=1.0).contains(&v),
+        "a number in [0, 1]",
+    )?;
+    let start = reader.number(
+        "epsilon",
+        0.1,
+        |v| (0.0..=1.0).contains(&v),
+        "a number in [0, 1]",
+    )?;
     // rnh-ql's "greedy exploitation strategy" is ε decaying to zero; everyone else keeps the
     // paper's constant ε unless told otherwise.
-    let default_kind = if name == "rnh-ql" { "linear" } else { "constant" };
+    let default_kind = if name == "rnh-ql" {
+        "linear"
+    } else {
+        "constant"
+    };
     let kind = reader.choice(
         "epsilon_schedule",
         default_kind,
-        &[("constant", "constant"), ("linear", "linear"), ("exponential", "exponential")],
+        &[
+            ("constant", "constant"),
+            ("linear", "linear"),
+            ("exponential", "exponential"),
+        ],
         "one of constant, linear, exponential",
     )?;
-    let end = reader.number("epsilon_end", 0.0, |v| (0.0..=1.0).contains(&v), "a number in [0, 1]")?;
+    let end = reader.number(
+        "epsilon_end",
+        0.0,
+        |v| (0.0..=1.0).contains(&v),
+        "a number in [0, 1]",
+    )?;
     let episodes = reader.count("epsilon_decay_episodes", 2000, 1)?;
     let epsilon = match kind {
         "linear" => EpsilonSchedule::Linear {
@@ -448,24 +484,44 @@ mod tests {
     #[test]
     fn bad_parameters_are_named() {
         let err = Algorithm::from_params("q-learning", &[("alpha", "0")]).unwrap_err();
-        assert_eq!(err.to_string(), "parameter alpha = \"0\": expected a number in (0, 1]");
+        assert_eq!(
+            err.to_string(),
+            "parameter alpha = \"0\": expected a number in (0, 1]"
+        );
         let err = Algorithm::from_params("q-learning", &[("gamma", "NaN")]).unwrap_err();
-        assert_eq!(err.to_string(), "parameter gamma = \"NaN\": expected a number in [0, 1]");
+        assert_eq!(
+            err.to_string(),
+            "parameter gamma = \"NaN\": expected a number in [0, 1]"
+        );
         let err = Algorithm::from_params("sarsa", &[("xi", "1")]).unwrap_err();
-        assert!(err.to_string().starts_with("unknown parameter \"xi\" for sarsa (known: alpha,"));
+        assert!(
+            err.to_string()
+                .starts_with("unknown parameter \"xi\" for sarsa (known: alpha,")
+        );
         let err = Algorithm::from_params("deep-q", &[]).unwrap_err();
         assert!(err.to_string().starts_with("unknown algorithm \"deep-q\""));
         let err = Algorithm::from_params("improved-ql", &[("reduction", "most")]).unwrap_err();
-        assert_eq!(err.to_string(), "parameter reduction = \"most\": expected one of off, paper, safe");
+        assert_eq!(
+            err.to_string(),
+            "parameter reduction = \"most\": expected one of off, paper, safe"
+        );
     }
 
     #[test]
     fn epsilon_schedules_reach_their_end() {
-        let linear = EpsilonSchedule::Linear { start: 0.5, end: 0.1, episodes: 100 };
+        let linear = EpsilonSchedule::Linear {
+            start: 0.5,
+            end: 0.1,
+            episodes: 100,
+        };
         assert_eq!(linear.at(0), 0.5);
         assert!((linear.at(50) - 0.3).abs() < 1e-12);
         assert_eq!(linear.at(1000), 0.1);
-        let exp = EpsilonSchedule::Exponential { start: 1.0, end: 0.0, episodes: 10 };
+        let exp = EpsilonSchedule::Exponential {
+            start: 1.0,
+            end: 0.0,
+            episodes: 10,
+        };
         assert!((exp.at(10) - 0.01).abs() < 1e-12);
     }
 }

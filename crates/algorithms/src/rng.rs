@@ -23,9 +23,9 @@ pub(crate) fn unit(bits: u64) -> f64 {
     (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
-/// A uniform index in 0..n from the low 16 bits of the same draw (independent of the top
-/// bits `unit` reads). Exact for n a power of two; otherwise biased by under 2⁻¹⁶·n.
+/// A uniform index in 0..n from the low 11 bits of the same draw, which `unit` does not read.
+/// Exact for n a power of two up to 2048; otherwise biased by under 2⁻¹¹·n.
 #[inline]
 pub(crate) fn pick(bits: u64, n: usize) -> usize {
-    ((bits & 0xFFFF) as usize * n) >> 16
+    ((bits & 0x7FF) as usize * n) >> 11
 }

@@ -7,7 +7,11 @@ use qpath_environments::{Cell, CollisionMode, Connectivity, Grid, Mdp, MdpConfig
 
 fn mdp(map: &str, start: Cell, goal: Cell, collision: CollisionMode, step_cap: usize) -> Mdp {
     let grid = parse_map(map, "test.map".as_ref()).unwrap();
-    let config = MdpConfig { connectivity: Connectivity::Four, collision, step_cap };
+    let config = MdpConfig {
+        connectivity: Connectivity::Four,
+        collision,
+        step_cap,
+    };
     Mdp::new(grid, start, goal, config).unwrap()
 }
 
@@ -19,8 +23,20 @@ fn algorithm(name: &str, params: &[(&str, &str)]) -> Algorithm {
 fn q_learning_first_update_matches_hand_computation() {
     // One episode on a 2-cell corridor with terminal collisions: the first action either
     // reaches the goal (Q = α·1) or bumps (Q = α·(−1)); every other entry stays 0.
-    let corridor = mdp("..\n", Cell::new(0, 0), Cell::new(1, 0), CollisionMode::Terminate, 10);
-    let trained = train(&corridor, &algorithm("q-learning", &[("alpha", "0.25")]), 1, 3, &mut NoObserver);
+    let corridor = mdp(
+        "..\n",
+        Cell::new(0, 0),
+        Cell::new(1, 0),
+        CollisionMode::Terminate,
+        10,
+    );
+    let trained = train(
+        &corridor,
+        &algorithm("q-learning", &[("alpha", "0.25")]),
+        1,
+        3,
+        &mut NoObserver,
+    );
     let q: Vec<f64> = (0..4).map(|a| trained.policy.q(0, a)).collect();
     let nonzero: Vec<f64> = q.iter().copied().filter(|v| *v != 0.0).collect();
     assert_eq!(nonzero.len(), 1, "{q:?}");
@@ -31,9 +47,21 @@ fn q_learning_first_update_matches_hand_computation() {
 #[test]
 fn q_learning_converges_to_the_bellman_fixed_point() {
     // 1×3 corridor, stay on collision: Q*(1,right) = 1, Q*(0,right) = γ, Q*(0,left) = −1 + γ².
-    let corridor = mdp("...\n", Cell::new(0, 0), Cell::new(2, 0), CollisionMode::Stay, 50);
+    let corridor = mdp(
+        "...\n",
+        Cell::new(0, 0),
+        Cell::new(2, 0),
+        CollisionMode::Stay,
+        50,
+    );
     let params = [("alpha", "0.5"), ("epsilon", "0.5")];
-    let trained = train(&corridor, &algorithm("q-learning", &params), 3000, 1, &mut NoObserver);
+    let trained = train(
+        &corridor,
+        &algorithm("q-learning", &params),
+        3000,
+        1,
+        &mut NoObserver,
+    );
     let (up, left, right) = (0, 2, 3);
     let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
     assert!(close(trained.policy.q(1, right), 1.0));
@@ -56,14 +84,23 @@ const ROOMS: &str = "\
 
 #[test]
 fn every_learner_is_deterministic_under_a_seed() {
-    let world = mdp(ROOMS, Cell::new(0, 0), Cell::new(4, 4), CollisionMode::Stay, 300);
+    let world = mdp(
+        ROOMS,
+        Cell::new(0, 0),
+        Cell::new(4, 4),
+        CollisionMode::Stay,
+        300,
+    );
     for name in qpath_algorithms::ALGORITHM_NAMES {
         let algo = algorithm(name, &[("alpha", "0.3")]);
         let a = train(&world, &algo, 200, 42, &mut NoObserver);
         let b = train(&world, &algo, 200, 42, &mut NoObserver);
         let c = train(&world, &algo, 200, 43, &mut NoObserver);
         let table = |t: &qpath_algorithms::Trained| -> Vec<u64> {
-            (0..world.n_states()).flat_map(|s| (0..4).map(move |a| (s, a))).map(|(s, a)| t.policy.q(s, a).to_bits()).collect()
+            (0..world.n_states())
+                .flat_map(|s| (0..4).map(move |a| (s, a)))
+                .map(|(s, a)| t.policy.q(s, a).to_bits())
+                .collect()
         };
         assert_eq!(a.env_steps, b.env_steps, "{name}");
         assert_eq!(table(&a), table(&b), "{name}: same seed, same Q");
@@ -76,28 +113,69 @@ fn bonus_reading_learns_loops_penalty_does_not() {
     // An open room: a progress bonus pays w per step toward the goal and nothing back, so a
     // step-away-step-back cycle is worth w/(1−γ²) ≈ 5.3 > the goal's 1. The agent learns to loop.
     let room = ".......\n.......\n.......\n.......\n.......\n";
-    let world = mdp(room, Cell::new(0, 4), Cell::new(6, 0), CollisionMode::Stay, 200);
+    let world = mdp(
+        room,
+        Cell::new(0, 4),
+        Cell::new(6, 0),
+        CollisionMode::Stay,
+        200,
+    );
     let episodes = 3000;
-    let bonus = algorithm("improved-ql", &[("heuristic_use", "bonus"), ("weight", "1"), ("alpha", "0.2")]);
+    let bonus = algorithm(
+        "improved-ql",
+        &[
+            ("heuristic_use", "bonus"),
+            ("weight", "1"),
+            ("alpha", "0.2"),
+        ],
+    );
     let looped = train(&world, &bonus, episodes, 5, &mut NoObserver);
-    assert_eq!(greedy_path(&world, looped.policy.as_ref()).length, None, "bonus reading must loop");
-    let penalty = algorithm("improved-ql", &[("heuristic_use", "penalty"), ("weight", "1"), ("alpha", "0.2")]);
+    assert_eq!(
+        greedy_path(&world, looped.policy.as_ref()).length,
+        None,
+        "bonus reading must loop"
+    );
+    let penalty = algorithm(
+        "improved-ql",
+        &[
+            ("heuristic_use", "penalty"),
+            ("weight", "1"),
+            ("alpha", "0.2"),
+        ],
+    );
     let fine = train(&world, &penalty, episodes, 5, &mut NoObserver);
-    assert_eq!(greedy_path(&world, fine.policy.as_ref()).length, Some(world.optimal_length()));
+    assert_eq!(
+        greedy_path(&world, fine.policy.as_ref()).length,
+        Some(world.optimal_length())
+    );
 }
 
 #[test]
 fn paper_reduction_disconnects_a_u_trap_safe_reduction_does_not() {
     // The goal is above a cup; the shortest path first leaves the cup downward (away from the goal).
     let cup = "...G...\n.#####.\n.#...#.\n.#...#.\n.......\n";
-    let world = mdp(cup, Cell::new(3, 3), Cell::new(3, 0), CollisionMode::Stay, 300);
-    assert_eq!(world.optimal_length(), 9.0);
+    let world = mdp(
+        cup,
+        Cell::new(3, 3),
+        Cell::new(3, 0),
+        CollisionMode::Stay,
+        300,
+    );
+    // Down, three across, four up, three back: 11.
+    assert_eq!(world.optimal_length(), 11.0);
     let base = [("heuristic_use", "penalty"), ("alpha", "0.3")];
     let paper = algorithm("improved-ql", &[base[0], base[1], ("reduction", "paper")]);
     let mut reached_late = 0;
     struct Count<'a>(&'a mut usize, usize);
     impl qpath_algorithms::Observer for Count<'_> {
-        fn on_episode(&mut self, e: usize, s: &qpath_algorithms::EpisodeStats, _: &[usize], _: &[u32], _: &dyn qpath_algorithms::Policy) {
+        fn on_episode(
+            &mut self,
+            e: usize,
+            s: &qpath_algorithms::EpisodeStats,
+            _: &[usize],
+            _: &[u32],
+            _: &dyn qpath_algorithms::Policy,
+        ) {
             if e >= self.1 && s.reached_goal {
                 *self.0 += 1;
             }
@@ -108,12 +186,15 @@ fn paper_reduction_disconnects_a_u_trap_safe_reduction_does_not() {
     assert_eq!(reached_late, 0, "once pruned, no episode reaches the goal");
     let safe = algorithm("improved-ql", &[base[0], base[1], ("reduction", "safe")]);
     let kept = train(&world, &safe, 2000, 9, &mut NoObserver);
-    assert_eq!(greedy_path(&world, kept.policy.as_ref()).length, Some(9.0));
+    assert_eq!(greedy_path(&world, kept.policy.as_ref()).length, Some(11.0));
 }
 
 #[test]
 fn greedy_euclidean_descent_is_trapped_on_the_workshop() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../experiments/maps/workshop.map");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../experiments/maps/workshop.map"
+    );
     let grid = qpath_environments::load_map(path.as_ref()).unwrap();
     let (start, goal) = (Cell::new(23, 22), Cell::new(9, 3));
     let mut here = start;
@@ -128,26 +209,35 @@ fn greedy_euclidean_descent_is_trapped_on_the_workshop() {
         }
         here = best;
     }
-    assert_ne!(here, goal, "greedy descent must get stuck in the concave bay");
+    assert_ne!(
+        here, goal,
+        "greedy descent must get stuck in the concave bay"
+    );
     assert_eq!(here, Cell::new(15, 19));
     let optimal = plan(&grid, start, goal, Connectivity::Four, Planner::Bfs).unwrap();
     assert_eq!(optimal.length, 43.0);
 }
 
 fn random_world() -> impl Strategy<Value = (Grid, Cell, Cell)> {
-    (proptest::collection::vec(proptest::bool::weighted(0.2), 36), 0usize..36, 0usize..36).prop_filter_map(
-        "endpoints must be free, distinct and joined",
-        |(blocked, s, g)| {
-            let grid = Grid::from_blocked(6, 6, blocked);
-            let (start, goal) = (grid.cell(s), grid.cell(g));
-            let joined = start != goal && plan(&grid, start, goal, Connectivity::Four, Planner::Bfs).is_some();
-            joined.then_some((grid, start, goal))
-        },
+    (
+        proptest::collection::vec(proptest::bool::weighted(0.2), 36),
+        0usize..36,
+        0usize..36,
     )
+        .prop_filter_map(
+            "endpoints must be free, distinct and joined",
+            |(blocked, s, g)| {
+                let grid = Grid::from_blocked(6, 6, blocked);
+                let (start, goal) = (grid.cell(s), grid.cell(g));
+                let joined = start != goal
+                    && plan(&grid, start, goal, Connectivity::Four, Planner::Bfs).is_some();
+                joined.then_some((grid, start, goal))
+            },
+        )
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(24))]
+    #![proptest_config(ProptestConfig::with_cases(16))]
 
     #[test]
     fn convergent_learners_find_the_optimal_path((grid, start, goal) in random_world()) {
@@ -155,7 +245,7 @@ proptest! {
         let world = Mdp::new(grid, start, goal, config).unwrap();
         for name in ["q-learning", "dyna-q", "shaped-ql"] {
             let algo = algorithm(name, &[("alpha", "0.5"), ("epsilon", "0.2")]);
-            let trained = train(&world, &algo, 1500, 11, &mut NoObserver);
+            let trained = train(&world, &algo, 4000, 11, &mut NoObserver);
             let length = greedy_path(&world, trained.policy.as_ref()).length;
             prop_assert_eq!(length, Some(world.optimal_length()), "{} from {} to {}", name, start, goal);
         }

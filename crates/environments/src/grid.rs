@@ -236,9 +236,17 @@ mod tests {
         let mut grid = Grid::open(3, 3);
         grid.set_blocked(Cell::new(1, 0), true);
         let from = Cell::new(0, 1);
-        assert_eq!(grid.step(from, (1, -1)), None, "would cut the corner at (1,0)");
+        assert_eq!(
+            grid.step(from, (1, -1)),
+            None,
+            "would cut the corner at (1,0)"
+        );
         assert_eq!(grid.step(from, (1, 1)), Some(Cell::new(1, 2)));
-        assert_eq!(grid.step(Cell::new(0, 0), (-1, 0)), None, "off the left edge");
+        assert_eq!(
+            grid.step(Cell::new(0, 0), (-1, 0)),
+            None,
+            "off the left edge"
+        );
     }
 
     #[test]

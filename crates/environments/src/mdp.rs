@@ -54,7 +54,12 @@ pub struct Mdp {
 
 impl Mdp {
     /// Builds the MDP, checking that start and goal are on free cells and joined by a path.
-    pub fn new(grid: Grid, start: Cell, goal: Cell, config: MdpConfig) -> Result<Self, EndpointError> {
+    pub fn new(
+        grid: Grid,
+        start: Cell,
+        goal: Cell,
+        config: MdpConfig,
+    ) -> Result<Self, EndpointError> {
         grid.check_endpoint("start", start)?;
         grid.check_endpoint("goal", goal)?;
         let oracle = DistanceField::to_goal(&grid, goal, config.connectivity);
@@ -184,18 +189,30 @@ mod tests {
         let mdp = corridor(CollisionMode::Terminate);
         let (up, right) = (0, 3);
         let bump = mdp.step(0, up);
-        assert_eq!((bump.next, bump.reward, bump.terminal, bump.collided), (0, -1.0, true, true));
+        assert_eq!(
+            (bump.next, bump.reward, bump.terminal, bump.collided),
+            (0, -1.0, true, true)
+        );
         let move_on = mdp.step(0, right);
-        assert_eq!((move_on.next, move_on.reward, move_on.terminal), (1, 0.0, false));
+        assert_eq!(
+            (move_on.next, move_on.reward, move_on.terminal),
+            (1, 0.0, false)
+        );
         let arrive = mdp.step(1, right);
-        assert_eq!((arrive.next, arrive.reward, arrive.terminal), (2, 1.0, true));
+        assert_eq!(
+            (arrive.next, arrive.reward, arrive.terminal),
+            (2, 1.0, true)
+        );
     }
 
     #[test]
     fn stay_mode_keeps_the_episode_going() {
         let mdp = corridor(CollisionMode::Stay);
         let bump = mdp.step(1, 1);
-        assert_eq!((bump.next, bump.reward, bump.terminal, bump.collided), (1, -1.0, false, true));
+        assert_eq!(
+            (bump.next, bump.reward, bump.terminal, bump.collided),
+            (1, -1.0, false, true)
+        );
     }
 
     #[test]
@@ -207,7 +224,10 @@ mod tests {
             step_cap: 10,
         };
         let err = Mdp::new(grid.clone(), Cell::new(0, 0), Cell::new(2, 0), config).unwrap_err();
-        assert_eq!(err.to_string(), "goal (2,0) is unreachable from start (0,0)");
+        assert_eq!(
+            err.to_string(),
+            "goal (2,0) is unreachable from start (0,0)"
+        );
         let err = Mdp::new(grid.clone(), Cell::new(1, 0), Cell::new(0, 0), config).unwrap_err();
         assert_eq!(err.to_string(), "start (1,0) is on an obstacle");
         let err = Mdp::new(grid, Cell::new(0, 0), Cell::new(5, 0), config).unwrap_err();

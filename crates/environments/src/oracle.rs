@@ -73,7 +73,14 @@ mod tests {
         // (0,1) -> (1,2) would cut the blocked corner (1,1), so it is three straight steps.
         assert_eq!(field.distance(Cell::new(0, 1)), Some(3.0));
         let open = DistanceField::to_goal(&Grid::open(3, 3), Cell::new(2, 2), Connectivity::Eight);
-        assert_eq!(open.distance(Cell::new(0, 0)), Some(2.0 * std::f64::consts::SQRT_2));
-        assert_eq!(field.distance(Cell::new(1, 1)), None, "blocked cells have no distance");
+        assert_eq!(
+            open.distance(Cell::new(0, 0)),
+            Some(2.0 * std::f64::consts::SQRT_2)
+        );
+        assert_eq!(
+            field.distance(Cell::new(1, 1)),
+            None,
+            "blocked cells have no distance"
+        );
     }
 }

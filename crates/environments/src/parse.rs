@@ -43,7 +43,10 @@ fn parse_movingai(lines: &[&str], source: &Path) -> Result<Grid, MapError> {
     };
     let kind = header_value(0, "type")?;
     if kind != "octile" {
-        return Err(syntax(1, format!("unsupported map type {kind:?}, expected octile")));
+        return Err(syntax(
+            1,
+            format!("unsupported map type {kind:?}, expected octile"),
+        ));
     }
     let dimension = |index: usize, key: &str| -> Result<usize, MapError> {
         let value = header_value(index, key)?;
@@ -65,7 +68,10 @@ fn parse_movingai(lines: &[&str], source: &Path) -> Result<Grid, MapError> {
     if rows.len() != height {
         return Err(MapError::Invalid {
             path: source.to_path_buf(),
-            problem: format!("header says height {height} but {} map rows follow", rows.len()),
+            problem: format!(
+                "header says height {height} but {} map rows follow",
+                rows.len()
+            ),
         });
     }
     parse_rows(rows, width, 5, source)
@@ -96,7 +102,9 @@ fn check_size(width: usize, height: usize, source: &Path) -> Result<(), MapError
     if width == 0 || height == 0 || width.saturating_mul(height) > MAX_CELLS {
         return Err(MapError::Invalid {
             path: source.to_path_buf(),
-            problem: format!("a {width}x{height} map is outside the supported 1..={MAX_CELLS} cells"),
+            problem: format!(
+                "a {width}x{height} map is outside the supported 1..={MAX_CELLS} cells"
+            ),
         });
     }
     Ok(())
@@ -201,13 +209,19 @@ pub fn parse_scenarios(text: &str, source: &Path) -> Result<Vec<Scenario>, MapEr
             )));
         };
         let int = |name: &str, value: &str| {
-            value
-                .parse::<usize>()
-                .map_err(|_| syntax(format!("{name} must be a non-negative integer, found {value:?}")))
+            value.parse::<usize>().map_err(|_| {
+                syntax(format!(
+                    "{name} must be a non-negative integer, found {value:?}"
+                ))
+            })
         };
         let optimal_length = match optimal.parse::<f64>() {
             Ok(v) if v.is_finite() && v >= 0.0 => v,
-            _ => return Err(syntax(format!("optimal length must be a non-negative number, found {optimal:?}"))),
+            _ => {
+                return Err(syntax(format!(
+                    "optimal length must be a non-negative number, found {optimal:?}"
+                )));
+            }
         };
         scenarios.push(Scenario {
             bucket: int("bucket", bucket)? as u32,
@@ -229,7 +243,10 @@ fn read(path: &Path) -> Result<String, MapError> {
     })?;
     String::from_utf8(bytes).map_err(|e| MapError::Invalid {
         path: PathBuf::from(path),
-        problem: format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
+        problem: format!(
+            "not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        ),
     })
 }
 
@@ -248,7 +265,10 @@ mod tests {
         assert_eq!((grid.width(), grid.height(), grid.n_free()), (3, 2, 4));
         assert!(!grid.is_free(Cell::new(1, 0)));
         assert!(!grid.is_free(Cell::new(0, 1)));
-        assert_eq!(to_movingai(&grid), "type octile\nheight 2\nwidth 3\nmap\n.@.\n@..\n");
+        assert_eq!(
+            to_movingai(&grid),
+            "type octile\nheight 2\nwidth 3\nmap\n.@.\n@..\n"
+        );
         assert_eq!(parse_map(&to_movingai(&grid), src()).unwrap(), grid);
     }
 
@@ -286,7 +306,10 @@ mod tests {
             "t.map:2: expected `height <value>`, found \"width 3\""
         );
         assert_eq!(error_of(""), "t.map: the map is empty");
-        assert!(error_of("type octile\nheight 100000\nwidth 100000\nmap\n").contains("outside the supported"));
+        assert!(
+            error_of("type octile\nheight 100000\nwidth 100000\nmap\n")
+                .contains("outside the supported")
+        );
     }
 
     #[test]

@@ -3,7 +3,10 @@
 use std::path::{Path, PathBuf};
 
 use crate::output::{Staging, write_atomic};
-use crate::{LiveViewer, OutputError, ProduceOptions, Shard, SpecError, SpecOutcome, load_spec, produce, report, run_spec};
+use crate::{
+    LiveViewer, OutputError, ProduceOptions, Shard, SpecError, SpecOutcome, load_spec, produce,
+    report, run_spec,
+};
 
 /// Flags of `qpath run`.
 #[derive(Debug, clap::Args)]
@@ -89,14 +92,18 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
 
 /// The spec files of a folder, in name order.
 pub fn spec_files(folder: &Path) -> Result<Vec<PathBuf>, CliError> {
-    let entries = std::fs::read_dir(folder).map_err(|e| CliError::Usage(format!("{}: {e}", folder.display())))?;
+    let entries = std::fs::read_dir(folder)
+        .map_err(|e| CliError::Usage(format!("{}: {e}", folder.display())))?;
     let mut files: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
     files.sort();
     if files.is_empty() {
-        return Err(CliError::Usage(format!("{}: no *.toml spec files", folder.display())));
+        return Err(CliError::Usage(format!(
+            "{}: no *.toml spec files",
+            folder.display()
+        )));
     }
     Ok(files)
 }
@@ -124,9 +131,17 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
         staging.commit()?;
         outcomes.push(outcome);
     }
-    let text = report::render(&outcomes, &report::RunInfo::collect(args.quick, elapsed_s, pool.current_num_threads()));
+    let text = report::render(
+        &outcomes,
+        &report::RunInfo::collect(args.quick, elapsed_s, pool.current_num_threads()),
+    );
     let path = args.out.join("REPORT.md");
     write_atomic(&path, text.as_bytes())?;
-    eprintln!("wrote {} ({} specs, {:.0} s)", path.display(), outcomes.len(), elapsed_s);
+    eprintln!(
+        "wrote {} ({} specs, {:.0} s)",
+        path.display(),
+        outcomes.len(),
+        elapsed_s
+    );
     Ok(())
 }

@@ -40,11 +40,25 @@ pub struct Curve {
 impl Curve {
     /// Mean and band of `samples[seed][point]` at `xs`, skipping NaN entries (e.g. failures).
     pub fn from_samples(label: &str, xs: Vec<f64>, samples: &[Vec<f64>]) -> Curve {
-        let mut curve = Curve { label: label.to_string(), xs, mean: Vec::new(), low: Vec::new(), high: Vec::new() };
+        let mut curve = Curve {
+            label: label.to_string(),
+            xs,
+            mean: Vec::new(),
+            low: Vec::new(),
+            high: Vec::new(),
+        };
         for point in 0..curve.xs.len() {
-            let values: Vec<f64> = samples.iter().map(|s| s[point]).filter(|v| v.is_finite()).collect();
+            let values: Vec<f64> = samples
+                .iter()
+                .map(|s| s[point])
+                .filter(|v| v.is_finite())
+                .collect();
             let n = values.len() as f64;
-            let mean = if n > 0.0 { values.iter().sum::<f64>() / n } else { f64::NAN };
+            let mean = if n > 0.0 {
+                values.iter().sum::<f64>() / n
+            } else {
+                f64::NAN
+            };
             let sd = if n > 1.0 {
                 (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
             } else {
@@ -108,15 +122,26 @@ fn plot_error(e: impl std::fmt::Display) -> OutputError {
     OutputError::Plot(e.to_string())
 }
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, first_color: usize) -> Result<(), OutputError>
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    first_color: usize,
+) -> Result<(), OutputError>
 where
     DB::ErrorType: 'static,
 {
     let finite = |v: &&f64| v.is_finite();
     let all_x = panel.curves.iter().flat_map(|c| c.xs.iter()).filter(finite);
     let x_max = all_x.fold(1.0_f64, |m, &v| m.max(v));
-    let ys = panel.curves.iter().flat_map(|c| c.low.iter().chain(&c.high)).filter(finite).copied();
-    let (mut y_min, mut y_max) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let ys = panel
+        .curves
+        .iter()
+        .flat_map(|c| c.low.iter().chain(&c.high))
+        .filter(finite)
+        .copied();
+    let (mut y_min, mut y_max) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
+    });
     if let Some((reference, _)) = panel.reference {
         y_min = y_min.min(reference);
         y_max = y_max.max(reference);
@@ -143,11 +168,19 @@ where
     for (i, curve) in panel.curves.iter().enumerate() {
         let c = color(first_color + i);
         let points = |ys: &[f64]| -> Vec<(f64, f64)> {
-            curve.xs.iter().copied().zip(ys.iter().copied()).filter(|(_, y)| y.is_finite()).collect()
+            curve
+                .xs
+                .iter()
+                .copied()
+                .zip(ys.iter().copied())
+                .filter(|(_, y)| y.is_finite())
+                .collect()
         };
         let mut band = points(&curve.high);
         band.extend(points(&curve.low).into_iter().rev());
-        chart.draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled()))).map_err(plot_error)?;
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
+            .map_err(plot_error)?;
         chart
             .draw_series(LineSeries::new(points(&curve.mean), c.stroke_width(2)))
             .map_err(plot_error)?
@@ -224,9 +257,16 @@ impl Figure for PanelFigure {
     where
         DB::ErrorType: 'static,
     {
-        let area = area.titled(&self.title, ("sans-serif", 24)).map_err(plot_error)?;
+        let area = area
+            .titled(&self.title, ("sans-serif", 24))
+            .map_err(plot_error)?;
         let rows = self.panels.len().div_ceil(self.columns);
-        for (i, (panel, cell)) in self.panels.iter().zip(area.split_evenly((rows, self.columns))).enumerate() {
+        for (i, (panel, cell)) in self
+            .panels
+            .iter()
+            .zip(area.split_evenly((rows, self.columns)))
+            .enumerate()
+        {
             draw_panel(&cell, panel, if self.color_per_panel { i } else { 0 })?;
         }
         Ok(())
@@ -265,8 +305,15 @@ impl Figure for PathFigure {
             .y_label_area_size(30)
             .build_cartesian_2d(0.0..w, h..0.0)
             .map_err(plot_error)?;
-        chart.configure_mesh().disable_mesh().label_style(("sans-serif", 12)).draw().map_err(plot_error)?;
-        let blocked = (0..self.grid.n_cells()).map(|i| self.grid.cell(i)).filter(|c| !self.grid.is_free(*c));
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(plot_error)?;
+        let blocked = (0..self.grid.n_cells())
+            .map(|i| self.grid.cell(i))
+            .filter(|c| !self.grid.is_free(*c));
         chart
             .draw_series(blocked.map(|c| {
                 let (x, y) = (c.x as f64, c.y as f64);
@@ -278,19 +325,38 @@ impl Figure for PathFigure {
             let c = color(i);
             // Offset each path a little so overlapping paths stay visible.
             let shift = (i as f64 - self.paths.len() as f64 / 2.0) * 0.08;
-            let points: Vec<(f64, f64)> = cells.iter().map(centre).map(|(x, y)| (x + shift, y + shift)).collect();
-            let legend = if cells.is_empty() { format!("{label} (greedy path fails)") } else { label.clone() };
+            let points: Vec<(f64, f64)> = cells
+                .iter()
+                .map(centre)
+                .map(|(x, y)| (x + shift, y + shift))
+                .collect();
+            let legend = if cells.is_empty() {
+                format!("{label} (greedy path fails)")
+            } else {
+                label.clone()
+            };
             chart
                 .draw_series(LineSeries::new(points, c.stroke_width(3)))
                 .map_err(plot_error)?
                 .label(legend)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
+                });
         }
-        for (cell, label, c) in [(self.start, "S", RGBColor(0, 150, 0)), (self.goal, "G", RGBColor(200, 0, 0))] {
+        for (cell, label, c) in [
+            (self.start, "S", RGBColor(0, 150, 0)),
+            (self.goal, "G", RGBColor(200, 0, 0)),
+        ] {
             let (x, y) = centre(&cell);
-            chart.draw_series(std::iter::once(Circle::new((x, y), 9, c.filled()))).map_err(plot_error)?;
             chart
-                .draw_series(std::iter::once(Text::new(label, (x - 0.3, y - 0.45), ("sans-serif", 14).into_font().color(&WHITE))))
+                .draw_series(std::iter::once(Circle::new((x, y), 9, c.filled())))
+                .map_err(plot_error)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    label,
+                    (x - 0.3, y - 0.45),
+                    ("sans-serif", 14).into_font().color(&WHITE),
+                )))
                 .map_err(plot_error)?;
         }
         chart
@@ -325,11 +391,18 @@ impl Figure for BarFigure {
     where
         DB::ErrorType: 'static,
     {
-        let area = area.titled(&self.title, ("sans-serif", 22)).map_err(plot_error)?;
+        let area = area
+            .titled(&self.title, ("sans-serif", 22))
+            .map_err(plot_error)?;
         let cells = area.split_evenly((1, self.panels.len()));
         for ((axis, bars), cell) in self.panels.iter().zip(&cells) {
             let n = bars.len();
-            let x_max = bars.iter().map(|b| b.3.max(b.1)).filter(|v| v.is_finite()).fold(1e-9, f64::max) * 1.15;
+            let x_max = bars
+                .iter()
+                .map(|b| b.3.max(b.1))
+                .filter(|v| v.is_finite())
+                .fold(1e-9, f64::max)
+                * 1.15;
             let mut chart = ChartBuilder::on(cell)
                 .margin(10)
                 .x_label_area_size(40)
@@ -347,16 +420,32 @@ impl Figure for BarFigure {
             for (i, (label, mean, low, high)) in bars.iter().enumerate() {
                 let y = (n - 1 - i) as f64;
                 if mean.is_finite() {
-                    let bar = Rectangle::new([(0.0, y + 0.15), (*mean, y + 0.85)], color(i).mix(0.55).filled());
-                    chart.draw_series(std::iter::once(bar)).map_err(plot_error)?;
+                    let bar = Rectangle::new(
+                        [(0.0, y + 0.15), (*mean, y + 0.85)],
+                        color(i).mix(0.55).filled(),
+                    );
+                    chart
+                        .draw_series(std::iter::once(bar))
+                        .map_err(plot_error)?;
                 }
                 if low.is_finite() && high.is_finite() {
-                    let whisker = PathElement::new(vec![(*low, y + 0.5), (*high, y + 0.5)], BLACK.stroke_width(2));
-                    chart.draw_series(std::iter::once(whisker)).map_err(plot_error)?;
+                    let whisker = PathElement::new(
+                        vec![(*low, y + 0.5), (*high, y + 0.5)],
+                        BLACK.stroke_width(2),
+                    );
+                    chart
+                        .draw_series(std::iter::once(whisker))
+                        .map_err(plot_error)?;
                 }
-                let text = if mean.is_finite() { format!("{label}  {mean:.2}") } else { format!("{label}  n/a") };
+                let text = if mean.is_finite() {
+                    format!("{label}  {mean:.2}")
+                } else {
+                    format!("{label}  n/a")
+                };
                 let text = Text::new(text, (x_max * 0.01, y + 0.62), ("sans-serif", 12));
-                chart.draw_series(std::iter::once(text)).map_err(plot_error)?;
+                chart
+                    .draw_series(std::iter::once(text))
+                    .map_err(plot_error)?;
             }
         }
         Ok(())

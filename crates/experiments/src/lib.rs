@@ -64,24 +64,38 @@ pub fn produce(
     let name = &spec.file.name;
     let labels: Vec<String> = spec.algorithms.iter().map(|(l, _)| l.clone()).collect();
     let optimal = spec.mdp.optimal_length();
-    let mut files = Vec::new();
-    let mut stage = |staging: &mut output::Staging, relative: String| {
-        files.push(relative.clone());
-        staging.file(&relative)
+    let mut files: Vec<String> = Vec::new();
+    let mut stage = |staging: &mut output::Staging,
+                     relative: String|
+     -> Result<std::path::PathBuf, OutputError> {
+        let path = staging.file(&relative)?;
+        files.push(relative);
+        Ok(path)
     };
-    tables::write_parquet(&mut tables::episodes_frame(runs)?, &stage(staging, format!("tables/{name}_episodes.parquet"))?)?;
+    tables::write_parquet(
+        &mut tables::episodes_frame(runs)?,
+        &stage(staging, format!("tables/{name}_episodes.parquet"))?,
+    )?;
     tables::write_parquet(
         &mut tables::evaluations_frame(runs, optimal)?,
         &stage(staging, format!("tables/{name}_evaluations.parquet"))?,
     )?;
-    tables::write_csv(&mut tables::runs_frame(runs, optimal)?, &stage(staging, format!("tables/{name}_runs.csv"))?)?;
-    tables::write_csv(&mut tables::timing_frame(runs)?, &stage(staging, format!("tables/{name}_timing.csv"))?)?;
+    tables::write_csv(
+        &mut tables::runs_frame(runs, optimal)?,
+        &stage(staging, format!("tables/{name}_runs.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut tables::timing_frame(runs)?,
+        &stage(staging, format!("tables/{name}_timing.csv"))?,
+    )?;
     let summaries = tables::summarize_runs(&labels, runs);
-    tables::write_csv(&mut tables::summary_frame(&summaries)?, &stage(staging, format!("tables/{name}_summary.csv"))?)?;
+    tables::write_csv(
+        &mut tables::summary_frame(&summaries)?,
+        &stage(staging, format!("tables/{name}_summary.csv"))?,
+    )?;
     for kind in &spec.file.outputs.figures {
         let base = stage(staging, format!("figures/{name}_{kind}.png"))?;
-        files.push(format!("figures/{name}_{kind}.svg"));
-        staging.file(&format!("figures/{name}_{kind}.svg"))?;
+        stage(staging, format!("figures/{name}_{kind}.svg"))?;
         match kind.as_str() {
             "steps" => render(&steps_figure(spec, &labels, runs), &base)?,
             "cost" => render(&cost_figure(spec, &labels, runs), &base)?,
@@ -120,17 +134,34 @@ fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigu
         .iter()
         .map(|label| {
             let samples: Vec<Vec<f64>> = runs_of(runs, label)
-                .map(|r| moving_average(&r.episodes.iter().map(|e| e.steps as f64).collect::<Vec<_>>(), window))
+                .map(|r| {
+                    moving_average(
+                        &r.episodes
+                            .iter()
+                            .map(|e| e.steps as f64)
+                            .collect::<Vec<_>>(),
+                        window,
+                    )
+                })
                 .collect();
             Curve::from_samples(label, xs.clone(), &samples)
         })
         .collect();
-    let eval_xs: Vec<f64> = runs.first().map(|r| r.evaluations.iter().map(|e| e.0 as f64).collect()).unwrap_or_default();
+    let eval_xs: Vec<f64> = runs
+        .first()
+        .map(|r| r.evaluations.iter().map(|e| e.0 as f64).collect())
+        .unwrap_or_default();
     let lengths: Vec<Curve> = labels
         .iter()
         .map(|label| {
-            let samples: Vec<Vec<f64>> =
-                runs_of(runs, label).map(|r| r.evaluations.iter().map(|e| e.1.unwrap_or(f64::NAN)).collect()).collect();
+            let samples: Vec<Vec<f64>> = runs_of(runs, label)
+                .map(|r| {
+                    r.evaluations
+                        .iter()
+                        .map(|e| e.1.unwrap_or(f64::NAN))
+                        .collect()
+                })
+                .collect();
             Curve::from_samples(label, eval_xs.clone(), &samples)
         })
         .collect();
@@ -138,7 +169,12 @@ fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigu
         .iter()
         .map(|label| {
             let samples: Vec<Vec<f64>> = runs_of(runs, label)
-                .map(|r| r.evaluations.iter().map(|e| if e.1.is_some() { 100.0 } else { 0.0 }).collect())
+                .map(|r| {
+                    r.evaluations
+                        .iter()
+                        .map(|e| if e.1.is_some() { 100.0 } else { 0.0 })
+                        .collect()
+                })
                 .collect();
             Curve::from_samples(label, eval_xs.clone(), &samples)
         })
@@ -155,7 +191,10 @@ fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigu
                 reference: None,
             },
             Panel {
-                title: format!("greedy path length every {} episodes (runs that reach the goal)", spec.file.eval_every),
+                title: format!(
+                    "greedy path length every {} episodes (runs that reach the goal)",
+                    spec.file.eval_every
+                ),
                 x_label: "episode".into(),
                 y_label: "path length".into(),
                 curves: lengths,
@@ -182,7 +221,15 @@ fn cost_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigur
         .iter()
         .map(|label| {
             let samples: Vec<Vec<f64>> = runs_of(runs, label)
-                .map(|r| moving_average(&r.episodes.iter().map(|e| e.discounted_return).collect::<Vec<_>>(), window))
+                .map(|r| {
+                    moving_average(
+                        &r.episodes
+                            .iter()
+                            .map(|e| e.discounted_return)
+                            .collect::<Vec<_>>(),
+                        window,
+                    )
+                })
                 .collect();
             Panel {
                 title: label.clone(),
@@ -195,7 +242,10 @@ fn cost_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigur
         .collect::<Vec<_>>();
     let columns = if panels.len() > 3 { 2 } else { 1 };
     PanelFigure {
-        title: format!("{} ({} seeds, mean and 95% CI)", spec.file.title, spec.file.seeds),
+        title: format!(
+            "{} ({} seeds, mean and 95% CI)",
+            spec.file.title, spec.file.seeds
+        ),
         panels,
         columns,
         color_per_panel: true,
@@ -209,7 +259,11 @@ fn path_figure(spec: &Spec, runs: &[RunResult]) -> PathFigure {
         .iter()
         .filter(|r| r.seed_index == 0)
         .map(|r| {
-            let cells = if r.final_length.is_some() { r.final_path.iter().map(|&s| grid.cell(s)).collect() } else { Vec::new() };
+            let cells = if r.final_length.is_some() {
+                r.final_path.iter().map(|&s| grid.cell(s)).collect()
+            } else {
+                Vec::new()
+            };
             let label = match r.final_length {
                 Some(l) => format!("{} ({l:.0})", r.label),
                 None => r.label.clone(),
@@ -217,10 +271,22 @@ fn path_figure(spec: &Spec, runs: &[RunResult]) -> PathFigure {
             (label, cells)
         })
         .collect();
-    if let Some(best) = plan(grid, start, goal, spec.mdp.config().connectivity, Planner::AStar) {
+    if let Some(best) = plan(
+        grid,
+        start,
+        goal,
+        spec.mdp.config().connectivity,
+        Planner::AStar,
+    ) {
         paths.push((format!("A* optimal ({:.0})", best.length), best.cells));
     }
-    PathFigure { title: format!("{}: greedy paths after training (seed 0)", spec.file.title), grid: grid.clone(), start, goal, paths }
+    PathFigure {
+        title: format!("{}: greedy paths after training (seed 0)", spec.file.title),
+        grid: grid.clone(),
+        start,
+        goal,
+        paths,
+    }
 }
 
 fn ablation_figure(spec: &Spec, summaries: &[MetricSummary]) -> BarFigure {
@@ -228,17 +294,34 @@ fn ablation_figure(spec: &Spec, summaries: &[MetricSummary]) -> BarFigure {
         spec.algorithms
             .iter()
             .map(|(label, _)| match tables::find(summaries, label, metric) {
-                Some(s) => (label.clone(), s.mean * scale, s.ci_low * scale, s.ci_high * scale),
+                Some(s) => (
+                    label.clone(),
+                    s.mean * scale,
+                    s.ci_low * scale,
+                    s.ci_high * scale,
+                ),
                 None => (label.clone(), f64::NAN, f64::NAN, f64::NAN),
             })
             .collect::<Vec<_>>()
     };
     BarFigure {
-        title: format!("{} ({} seeds, mean and 95% bootstrap CI)", spec.file.title, spec.file.seeds),
+        title: format!(
+            "{} ({} seeds, mean and 95% bootstrap CI)",
+            spec.file.title, spec.file.seeds
+        ),
         panels: vec![
-            ("final greedy policy reaches goal (% of seeds)".into(), bars("final_success", 100.0)),
-            ("final greedy path length (successful seeds)".into(), bars("final_path_length", 1.0)),
-            ("episodes to convergence (converged seeds)".into(), bars("converged_episode", 1.0)),
+            (
+                "final greedy policy reaches goal (% of seeds)".into(),
+                bars("final_success", 100.0),
+            ),
+            (
+                "final greedy path length (successful seeds)".into(),
+                bars("final_path_length", 1.0),
+            ),
+            (
+                "episodes to convergence (converged seeds)".into(),
+                bars("converged_episode", 1.0),
+            ),
         ],
     }
 }

@@ -30,7 +30,10 @@ pub enum OutputError {
 }
 
 fn io_at(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
-    move |source| OutputError::Io { path: path.to_path_buf(), source }
+    move |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// A staging folder inside the output folder (same file system, so renames are atomic).
@@ -50,7 +53,12 @@ impl Staging {
             std::fs::remove_dir_all(&stage).map_err(io_at(&stage))?;
         }
         std::fs::create_dir_all(&stage).map_err(io_at(&stage))?;
-        Ok(Self { out: out.to_path_buf(), stage, files: Vec::new(), committed: false })
+        Ok(Self {
+            out: out.to_path_buf(),
+            stage,
+            files: Vec::new(),
+            committed: false,
+        })
     }
 
     /// The staging path for the output `relative` (e.g. `tables/fig1_runs.csv`).
@@ -95,11 +103,16 @@ impl Drop for Staging {
 
 /// Writes `contents` to `path` atomically (temp file in the same folder, then rename).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), OutputError> {
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent).map_err(io_at(parent))?;
     let temp = parent.join(format!(
         ".{}.tmp",
-        path.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()
+        path.file_name()
+            .map(|n| n.to_string_lossy())
+            .unwrap_or_default()
     ));
     std::fs::write(&temp, contents).map_err(io_at(&temp))?;
     std::fs::rename(&temp, path).map_err(io_at(path))

@@ -3,7 +3,9 @@
 use std::path::Path;
 
 use qpath_environments::Grid;
-use rerun::blueprint::{Blueprint, Horizontal, Spatial2DView, Tabs, TimePanel, TimeSeriesView, Vertical};
+use rerun::blueprint::{
+    Blueprint, ContainerLike, Horizontal, Spatial2DView, Tabs, TimePanel, TimeSeriesView, Vertical,
+};
 
 use crate::OutputError;
 use crate::runner::RunResult;
@@ -30,27 +32,42 @@ pub fn recording_id(spec: &Spec) -> String {
 }
 
 fn blueprint(spec: &Spec) -> Blueprint {
-    let tabs = spec.algorithms.iter().map(|(label, _)| {
-        let contents = |layer: &str| vec!["/world/map".to_string(), format!("/world/{label}/{layer}/**"), format!("/world/{label}/agent"), "/world/endpoints".to_string()];
-        Horizontal::new([
-            Spatial2DView::new(format!("{label}: value max Q"))
-                .with_origin("/world")
-                .with_contents(contents("value"))
-                .into(),
-            Spatial2DView::new(format!("{label}: visits"))
-                .with_origin("/world")
-                .with_contents(contents("visits"))
-                .into(),
-        ])
-        .with_name(label.clone())
-        .into()
-    });
+    let tabs: Vec<ContainerLike> = spec
+        .algorithms
+        .iter()
+        .map(|(label, _)| {
+            let contents = |layer: &str| {
+                vec![
+                    "/world/map".to_string(),
+                    format!("/world/{label}/{layer}/**"),
+                    format!("/world/{label}/agent"),
+                    "/world/endpoints".to_string(),
+                ]
+            };
+            Horizontal::new([
+                Spatial2DView::new(format!("{label}: value max Q"))
+                    .with_origin("/world")
+                    .with_contents(contents("value"))
+                    .into(),
+                Spatial2DView::new(format!("{label}: visits"))
+                    .with_origin("/world")
+                    .with_contents(contents("visits"))
+                    .into(),
+            ])
+            .with_name(label.clone())
+            .into()
+        })
+        .collect();
     Blueprint::new(
         Horizontal::new([
             Tabs::new(tabs).into(),
             Vertical::new([
-                TimeSeriesView::new("steps per episode (seed 0)").with_origin("/metrics/steps").into(),
-                TimeSeriesView::new("cost = discounted return (seed 0)").with_origin("/metrics/cost").into(),
+                TimeSeriesView::new("steps per episode (seed 0)")
+                    .with_origin("/metrics/steps")
+                    .into(),
+                TimeSeriesView::new("cost = discounted return (seed 0)")
+                    .with_origin("/metrics/cost")
+                    .into(),
             ])
             .into(),
         ])
@@ -79,10 +96,17 @@ pub fn record(spec: &Spec, runs: &[RunResult], sink: Sink<'_>) -> Result<(), Out
     Ok(())
 }
 
-fn log_all(rec: &rerun::RecordingStream, spec: &Spec, runs: &[RunResult]) -> Result<(), Box<dyn std::error::Error>> {
+fn log_all(
+    rec: &rerun::RecordingStream,
+    spec: &Spec,
+    runs: &[RunResult],
+) -> Result<(), Box<dyn std::error::Error>> {
     let grid = spec.mdp.grid();
     let (w, h) = (grid.width() as u32, grid.height() as u32);
-    rec.log_static("world/map", &rerun::Image::from_rgb24(map_pixels(grid), [w, h]).with_draw_order(-10.0))?;
+    rec.log_static(
+        "world/map",
+        &rerun::Image::from_rgb24(map_pixels(grid), [w, h]).with_draw_order(-10.0),
+    )?;
     let centre = |state: usize| {
         let c = grid.cell(state);
         [c.x as f32 + 0.5, c.y as f32 + 0.5]
@@ -91,7 +115,10 @@ fn log_all(rec: &rerun::RecordingStream, spec: &Spec, runs: &[RunResult]) -> Res
         "world/endpoints",
         &rerun::Points2D::new([centre(spec.mdp.start()), centre(spec.mdp.goal())])
             .with_radii([0.45f32])
-            .with_colors([rerun::Color::from_rgb(0, 170, 0), rerun::Color::from_rgb(220, 0, 0)])
+            .with_colors([
+                rerun::Color::from_rgb(0, 170, 0),
+                rerun::Color::from_rgb(220, 0, 0),
+            ])
             .with_labels(["start", "goal"])
             .with_draw_order(20.0),
     )?;
@@ -107,41 +134,75 @@ fn log_all(rec: &rerun::RecordingStream, spec: &Spec, runs: &[RunResult]) -> Res
     )?;
     for run in runs.iter().filter(|r| r.seed_index == 0) {
         let label = &run.label;
-        rec.log_static(format!("metrics/steps/{label}"), &rerun::SeriesLines::new().with_names([label.as_str()]))?;
-        rec.log_static(format!("metrics/cost/{label}"), &rerun::SeriesLines::new().with_names([label.as_str()]))?;
+        rec.log_static(
+            format!("metrics/steps/{label}"),
+            &rerun::SeriesLines::new().with_names([label.as_str()]),
+        )?;
+        rec.log_static(
+            format!("metrics/cost/{label}"),
+            &rerun::SeriesLines::new().with_names([label.as_str()]),
+        )?;
         rec.reset_time();
         for (episode, stats) in run.episodes.iter().enumerate() {
             rec.set_time_sequence("episode", episode as i64);
-            rec.log(format!("metrics/steps/{label}"), &rerun::Scalars::single(stats.steps as f64))?;
-            rec.log(format!("metrics/cost/{label}"), &rerun::Scalars::single(stats.discounted_return))?;
+            rec.log(
+                format!("metrics/steps/{label}"),
+                &rerun::Scalars::single(stats.steps as f64),
+            )?;
+            rec.log(
+                format!("metrics/cost/{label}"),
+                &rerun::Scalars::single(stats.discounted_return),
+            )?;
         }
         for snapshot in &run.snapshots {
             rec.reset_time();
             rec.set_time_sequence("episode", snapshot.episode as i64);
             let finite = snapshot.values.iter().copied().filter(|v| v.is_finite());
-            let (low, high) = finite.fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), v| (l.min(v), h.max(v)));
-            let values: Vec<f32> = snapshot.values.iter().map(|v| (v - low) / (high - low).max(1e-9)).collect();
-            rec.log(format!("world/{label}/value/heatmap"), &heatmap(grid, &values))?;
+            let (low, high) = finite.fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), v| {
+                (l.min(v), h.max(v))
+            });
+            let values: Vec<f32> = snapshot
+                .values
+                .iter()
+                .map(|v| (v - low) / (high - low).max(1e-9))
+                .collect();
+            rec.log(
+                format!("world/{label}/value/heatmap"),
+                &heatmap(grid, &values),
+            )?;
             let max_visits = snapshot.visits.iter().copied().max().unwrap_or(0).max(1) as f32;
             let visits: Vec<f32> = snapshot
                 .visits
                 .iter()
                 .enumerate()
-                .map(|(s, &v)| if grid.is_free(grid.cell(s)) { (1.0 + v as f32).ln() / (1.0 + max_visits).ln() } else { f32::NAN })
+                .map(|(s, &v)| {
+                    if grid.is_free(grid.cell(s)) {
+                        (1.0 + v as f32).ln() / (1.0 + max_visits).ln()
+                    } else {
+                        f32::NAN
+                    }
+                })
                 .collect();
-            rec.log(format!("world/{label}/visits/heatmap"), &heatmap(grid, &visits))?;
+            rec.log(
+                format!("world/{label}/visits/heatmap"),
+                &heatmap(grid, &visits),
+            )?;
             let strip: Vec<[f32; 2]> = snapshot.trajectory.iter().map(|&s| centre(s)).collect();
             for layer in ["value", "visits"] {
                 rec.log(
                     format!("world/{label}/{layer}/trajectory"),
-                    &rerun::LineStrips2D::new([strip.clone()]).with_radii([0.12f32]).with_colors([rerun::Color::from_rgb(255, 140, 0)]),
+                    &rerun::LineStrips2D::new([strip.clone()])
+                        .with_radii([0.12f32])
+                        .with_colors([rerun::Color::from_rgb(255, 140, 0)]),
                 )?;
             }
             for (step, &state) in snapshot.trajectory.iter().enumerate() {
                 rec.set_time_sequence("step", step as i64);
                 rec.log(
                     format!("world/{label}/agent"),
-                    &rerun::Points2D::new([centre(state)]).with_radii([0.35f32]).with_colors([rerun::Color::from_rgb(255, 60, 200)]),
+                    &rerun::Points2D::new([centre(state)])
+                        .with_radii([0.35f32])
+                        .with_colors([rerun::Color::from_rgb(255, 60, 200)]),
                 )?;
             }
             rec.disable_timeline("step");
@@ -149,13 +210,21 @@ fn log_all(rec: &rerun::RecordingStream, spec: &Spec, runs: &[RunResult]) -> Res
         rec.reset_time();
         rec.set_time_sequence("episode", run.episodes.len() as i64);
         let path: Vec<[f32; 2]> = run.final_path.iter().map(|&s| centre(s)).collect();
-        let color = if run.final_length.is_some() { rerun::Color::from_rgb(0, 200, 255) } else { rerun::Color::from_rgb(255, 0, 0) };
+        let color = if run.final_length.is_some() {
+            rerun::Color::from_rgb(0, 200, 255)
+        } else {
+            rerun::Color::from_rgb(255, 0, 0)
+        };
         rec.log(
             format!("world/{label}/value/greedy_path"),
-            &rerun::LineStrips2D::new([path]).with_radii([0.18f32]).with_colors([color]).with_labels([format!(
-                "{label} greedy: {}",
-                run.final_length.map_or("fails".to_string(), |l| format!("{l:.2}"))
-            )]),
+            &rerun::LineStrips2D::new([path])
+                .with_radii([0.18f32])
+                .with_colors([color])
+                .with_labels([format!(
+                    "{label} greedy: {}",
+                    run.final_length
+                        .map_or("fails".to_string(), |l| format!("{l:.2}"))
+                )]),
         )?;
     }
     Ok(())
@@ -163,13 +232,25 @@ fn log_all(rec: &rerun::RecordingStream, spec: &Spec, runs: &[RunResult]) -> Res
 
 fn map_pixels(grid: &Grid) -> Vec<u8> {
     (0..grid.n_cells())
-        .flat_map(|i| if grid.is_free(grid.cell(i)) { [245, 245, 245] } else { [60, 60, 60] })
+        .flat_map(|i| {
+            if grid.is_free(grid.cell(i)) {
+                [245, 245, 245]
+            } else {
+                [60, 60, 60]
+            }
+        })
         .collect()
 }
 
 /// Viridis-like colours for values in [0, 1]; NaN (blocked) stays dark grey.
 fn heatmap(grid: &Grid, values: &[f32]) -> rerun::Image {
-    const STOPS: [[f32; 3]; 5] = [[68.0, 1.0, 84.0], [59.0, 82.0, 139.0], [33.0, 145.0, 140.0], [94.0, 201.0, 98.0], [253.0, 231.0, 37.0]];
+    const STOPS: [[f32; 3]; 5] = [
+        [68.0, 1.0, 84.0],
+        [59.0, 82.0, 139.0],
+        [33.0, 145.0, 140.0],
+        [94.0, 201.0, 98.0],
+        [253.0, 231.0, 37.0],
+    ];
     let pixels: Vec<u8> = values
         .iter()
         .flat_map(|&v| {

@@ -29,13 +29,21 @@ impl RunInfo {
             .filter(|o| o.status.success())
             .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
             .unwrap_or_else(|| "unknown".to_string());
-        Self { commit, quick, elapsed_s, threads }
+        Self {
+            commit,
+            quick,
+            elapsed_s,
+            threads,
+        }
     }
 }
 
 fn mean_ci(s: Option<&Summary>, digits: usize) -> String {
     match s {
-        Some(s) => format!("{:.*} [{:.*}, {:.*}]", digits, s.mean, digits, s.ci_low, digits, s.ci_high),
+        Some(s) => format!(
+            "{:.*} [{:.*}, {:.*}]",
+            digits, s.mean, digits, s.ci_low, digits, s.ci_high
+        ),
         None => "—".to_string(),
     }
 }
@@ -45,7 +53,12 @@ fn percent(s: Option<&Summary>) -> String {
 }
 
 fn label_of<'a>(outcome: &'a SpecOutcome, algorithm: &str) -> Option<&'a str> {
-    outcome.spec.algorithms.iter().find(|(_, a)| a.name == algorithm).map(|(l, _)| l.as_str())
+    outcome
+        .spec
+        .algorithms
+        .iter()
+        .find(|(_, a)| a.name == algorithm)
+        .map(|(l, _)| l.as_str())
 }
 
 /// Renders the whole report.
@@ -59,7 +72,10 @@ pub fn render(outcomes: &[SpecOutcome], info: &RunInfo) -> String {
         if info.quick { " --quick" } else { "" }
     );
     if info.quick {
-        let _ = writeln!(md, "> **Quick run**: smoke-sized (few seeds, few episodes). The numbers below are not the study's.\n");
+        let _ = writeln!(
+            md,
+            "> **Quick run**: smoke-sized (few seeds, few episodes). The numbers below are not the study's.\n"
+        );
     }
     let _ = writeln!(
         md,
@@ -109,7 +125,10 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
          learning* compared with standard Q-learning and RNH-QL. Workshop, optimal length {optimal:.0}, {} episodes, {} seeds:\n",
         fig1.spec.file.episodes, fig1.spec.file.seeds
     );
-    let _ = writeln!(md, "| method | final greedy length | greedy reaches goal | episodes to optimal | converged seeds |");
+    let _ = writeln!(
+        md,
+        "| method | final greedy length | greedy reaches goal | episodes to optimal | converged seeds |"
+    );
     let _ = writeln!(md, "|---|---|---|---|---|");
     for (label, _) in &fig1.spec.algorithms {
         let s = |m: &str| find(&fig1.summaries, label, m);
@@ -130,19 +149,38 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
         Some(match (conv(a), conv(b)) {
             (Some(x), Some(y)) if fa >= fb && x.ci_high < y.ci_low => format!(
                 "**{a} learns the optimal path sooner than {b}**: {:.0} vs {:.0} episodes (95% CIs do not overlap; converged {:.0}% vs {:.0}% of seeds).",
-                x.mean, y.mean, 100.0 * fa, 100.0 * fb
+                x.mean,
+                y.mean,
+                100.0 * fa,
+                100.0 * fb
             ),
             (Some(x), Some(y)) if fa <= fb && y.ci_high < x.ci_low => format!(
                 "**{a} is slower than {b}**: {:.0} vs {:.0} episodes to the optimal path (converged {:.0}% vs {:.0}% of seeds).",
-                x.mean, y.mean, 100.0 * fa, 100.0 * fb
+                x.mean,
+                y.mean,
+                100.0 * fa,
+                100.0 * fb
             ),
             (Some(x), Some(y)) => format!(
                 "{a} vs {b}: {:.0} vs {:.0} episodes to the optimal path, converged {:.0}% vs {:.0}% of seeds — no clear winner at this sample size.",
-                x.mean, y.mean, 100.0 * fa, 100.0 * fb
+                x.mean,
+                y.mean,
+                100.0 * fa,
+                100.0 * fb
             ),
-            (Some(x), None) => format!("**{a} converges ({:.0} episodes, {:.0}% of seeds); {b} never does** within the budget.", x.mean, 100.0 * fa),
-            (None, Some(y)) => format!("**{a} never converges within the budget; {b} does** ({:.0} episodes, {:.0}% of seeds).", y.mean, 100.0 * fb),
-            (None, None) => format!("Neither {a} nor {b} reaches the optimal greedy path within the budget."),
+            (Some(x), None) => format!(
+                "**{a} converges ({:.0} episodes, {:.0}% of seeds); {b} never does** within the budget.",
+                x.mean,
+                100.0 * fa
+            ),
+            (None, Some(y)) => format!(
+                "**{a} never converges within the budget; {b} does** ({:.0} episodes, {:.0}% of seeds).",
+                y.mean,
+                100.0 * fb
+            ),
+            (None, None) => {
+                format!("Neither {a} nor {b} reaches the optimal greedy path within the budget.")
+            }
         })
     };
     let improved = label_of(fig1, "improved-ql");
@@ -158,7 +196,8 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
         .iter()
         .filter_map(|(l, _)| {
             let frac = find(&fig1.summaries, l, "converged").map_or(0.0, |s| s.mean);
-            let episode = find(&fig1.summaries, l, "converged_episode").map_or(f64::INFINITY, |s| s.mean);
+            let episode =
+                find(&fig1.summaries, l, "converged_episode").map_or(f64::INFINITY, |s| s.mean);
             Some((l, frac, episode))
         })
         .max_by(|a, b| a.1.total_cmp(&b.1).then(b.2.total_cmp(&a.2)));
@@ -208,7 +247,11 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
             .iter()
             .find(|a| a.label.as_deref().unwrap_or(&a.name) == label)
             .map(|a| {
-                let mut parts: Vec<String> = a.params.iter().map(|(k, v)| format!("{k}={}", v.to_string().trim_matches('"'))).collect();
+                let mut parts: Vec<String> = a
+                    .params
+                    .iter()
+                    .map(|(k, v)| format!("{k}={}", v.to_string().trim_matches('"')))
+                    .collect();
                 parts.insert(0, algorithm.name.to_string());
                 parts.join(", ")
             })
@@ -224,11 +267,18 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
             mean_ci(s("collisions_per_episode"), 2),
         );
     }
-    let _ = writeln!(md, "\nMeans over seeds with 95% bootstrap CIs; lengths and convergence over the seeds that have them. Tables: `tables/{}_*.csv|parquet`.\n", file.name);
+    let _ = writeln!(
+        md,
+        "\nMeans over seeds with 95% bootstrap CIs; lengths and convergence over the seeds that have them. Tables: `tables/{}_*.csv|parquet`.\n",
+        file.name
+    );
     for figure in outcome.files.iter().filter(|f| f.ends_with(".png")) {
         let _ = writeln!(md, "![{figure}]({figure})\n");
     }
     if let Some(rrd) = outcome.files.iter().find(|f| f.ends_with(".rrd")) {
-        let _ = writeln!(md, "Recording: `{rrd}` (`rerun {rrd}`; not committed, regenerated by `just reproduce`).\n");
+        let _ = writeln!(
+            md,
+            "Recording: `{rrd}` (`rerun {rrd}`; not committed, regenerated by `just reproduce`).\n"
+        );
     }
 }

@@ -75,7 +75,8 @@ struct Collector<'a> {
 
 impl Collector<'_> {
     fn records(&self, episode: usize) -> bool {
-        self.record_every.is_some_and(|every| (episode + 1) % every == 0 || episode == 0)
+        self.record_every
+            .is_some_and(|every| (episode + 1) % every == 0 || episode == 0)
     }
 }
 
@@ -84,17 +85,27 @@ impl Observer for Collector<'_> {
         self.records(episode)
     }
 
-    fn on_episode(&mut self, episode: usize, stats: &EpisodeStats, path: &[usize], visits: &[u32], policy: &dyn Policy) {
+    fn on_episode(
+        &mut self,
+        episode: usize,
+        stats: &EpisodeStats,
+        path: &[usize],
+        visits: &[u32],
+        policy: &dyn Policy,
+    ) {
         self.episodes.push(*stats);
         if (episode + 1) % self.eval_every == 0 {
-            self.evaluations.push((episode + 1, greedy_path(self.mdp, policy).length));
+            self.evaluations
+                .push((episode + 1, greedy_path(self.mdp, policy).length));
         }
         if self.records(episode) {
             let grid = self.mdp.grid();
             let values = (0..self.mdp.n_states())
                 .map(|s| {
                     if grid.is_free(grid.cell(s)) {
-                        (0..self.mdp.n_actions()).map(|a| policy.q(s, a)).fold(f64::NEG_INFINITY, f64::max) as f32
+                        (0..self.mdp.n_actions())
+                            .map(|a| policy.q(s, a))
+                            .fold(f64::NEG_INFINITY, f64::max) as f32
                     } else {
                         f32::NAN
                     }
@@ -134,7 +145,8 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
         .filter(|(j, _)| j % shard.count == shard.index)
         .map(|(_, job)| job)
         .collect();
-    let progress = ProgressBar::with_draw_target(Some(jobs.len() as u64), ProgressDrawTarget::stderr());
+    let progress =
+        ProgressBar::with_draw_target(Some(jobs.len() as u64), ProgressDrawTarget::stderr());
     progress.set_style(
         ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} runs {elapsed}")
             .expect("static template")
@@ -144,7 +156,12 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
     let results = jobs
         .par_iter()
         .map(|&(algorithm_index, seed_index)| {
-            let result = run_job(spec, algorithm_index, seed_index, recording && seed_index == 0);
+            let result = run_job(
+                spec,
+                algorithm_index,
+                seed_index,
+                recording && seed_index == 0,
+            );
             progress.inc(1);
             result
         })
@@ -165,7 +182,13 @@ fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bo
         snapshots: Vec::new(),
     };
     let started = Instant::now();
-    let trained = train(&spec.mdp, algorithm, spec.file.episodes, seed, &mut collector);
+    let trained = train(
+        &spec.mdp,
+        algorithm,
+        spec.file.episodes,
+        seed,
+        &mut collector,
+    );
     let wall_s = started.elapsed().as_secs_f64();
     let greedy = greedy_path(&spec.mdp, trained.policy.as_ref());
     let converged = converged_episode(

@@ -157,7 +157,10 @@ pub struct Spec {
 impl Spec {
     /// Heatmap and trajectory cadence.
     pub fn record_every(&self) -> usize {
-        self.file.outputs.record_every.unwrap_or(self.file.eval_every)
+        self.file
+            .outputs
+            .record_every
+            .unwrap_or(self.file.eval_every)
     }
 }
 
@@ -200,16 +203,30 @@ fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
         positive("outputs.record_every", every)?;
     }
     if !(file.convergence_tolerance.is_finite() && file.convergence_tolerance >= 0.0) {
-        return Err(field("convergence_tolerance", "must be a number >= 0".to_string()));
+        return Err(field(
+            "convergence_tolerance",
+            "must be a number >= 0".to_string(),
+        ));
     }
-    if file.name.is_empty() || !file.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_') {
-        return Err(field("name", "must be non-empty letters, digits, '-' or '_'".to_string()));
+    if file.name.is_empty()
+        || !file
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(field(
+            "name",
+            "must be non-empty letters, digits, '-' or '_'".to_string(),
+        ));
     }
     for figure in &file.outputs.figures {
         if !FIGURE_KINDS.contains(&figure.as_str()) {
             return Err(field(
                 "outputs.figures",
-                format!("unknown figure {figure:?} (known: {})", FIGURE_KINDS.join(", ")),
+                format!(
+                    "unknown figure {figure:?} (known: {})",
+                    FIGURE_KINDS.join(", ")
+                ),
             ));
         }
     }
@@ -217,7 +234,12 @@ fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
     let connectivity = match env.connectivity {
         4 => Connectivity::Four,
         8 => Connectivity::Eight,
-        other => return Err(field("environment.connectivity", format!("must be 4 or 8, found {other}"))),
+        other => {
+            return Err(field(
+                "environment.connectivity",
+                format!("must be 4 or 8, found {other}"),
+            ));
+        }
     };
     let collision = match env.collision.as_str() {
         "stay" => CollisionMode::Stay,
@@ -238,9 +260,13 @@ fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
     };
     let start = Cell::new(env.start[0], env.start[1]);
     let goal = Cell::new(env.goal[0], env.goal[1]);
-    let mdp = Mdp::new(grid, start, goal, config).map_err(|e| field("environment", e.to_string()))?;
+    let mdp =
+        Mdp::new(grid, start, goal, config).map_err(|e| field("environment", e.to_string()))?;
     if file.algorithms.is_empty() {
-        return Err(field("algorithms", "at least one algorithm is needed".to_string()));
+        return Err(field(
+            "algorithms",
+            "at least one algorithm is needed".to_string(),
+        ));
     }
     let mut algorithms: Vec<(String, Algorithm)> = Vec::new();
     for (index, spec) in file.algorithms.iter().enumerate() {
@@ -256,11 +282,18 @@ fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
                 (k.clone(), text)
             })
             .collect();
-        let pairs: Vec<(&str, &str)> = values.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
-        let algorithm = Algorithm::from_params(&spec.name, &pairs).map_err(|e| field(&name, e.to_string()))?;
+        let pairs: Vec<(&str, &str)> = values
+            .iter()
+            .map(|(k, v)| (k.as_str(), v.as_str()))
+            .collect();
+        let algorithm =
+            Algorithm::from_params(&spec.name, &pairs).map_err(|e| field(&name, e.to_string()))?;
         let label = spec.label.clone().unwrap_or_else(|| spec.name.clone());
         if algorithms.iter().any(|(l, _)| *l == label) {
-            return Err(field(&format!("{name}.label"), format!("duplicate label {label:?}")));
+            return Err(field(
+                &format!("{name}.label"),
+                format!("duplicate label {label:?}"),
+            ));
         }
         algorithms.push((label, algorithm));
     }

@@ -29,32 +29,50 @@ pub fn summarize_runs(labels: &[String], runs: &[RunResult]) -> Vec<MetricSummar
             metric,
             summary: summarize(&values),
         };
-        rows.push(metric("final_path_length", mine.iter().filter_map(|r| r.final_length).collect()));
+        rows.push(metric(
+            "final_path_length",
+            mine.iter().filter_map(|r| r.final_length).collect(),
+        ));
         rows.push(metric(
             "final_success",
-            mine.iter().map(|r| f64::from(u8::from(r.final_length.is_some()))).collect(),
+            mine.iter()
+                .map(|r| f64::from(u8::from(r.final_length.is_some())))
+                .collect(),
         ));
         rows.push(metric(
             "converged_episode",
-            mine.iter().filter_map(|r| r.converged_episode.map(|e| e as f64)).collect(),
+            mine.iter()
+                .filter_map(|r| r.converged_episode.map(|e| e as f64))
+                .collect(),
         ));
         rows.push(metric(
             "converged",
-            mine.iter().map(|r| f64::from(u8::from(r.converged_episode.is_some()))).collect(),
+            mine.iter()
+                .map(|r| f64::from(u8::from(r.converged_episode.is_some())))
+                .collect(),
         ));
         rows.push(metric(
             "training_success_rate",
             mine.iter()
-                .map(|r| r.episodes.iter().filter(|e| e.reached_goal).count() as f64 / r.episodes.len() as f64)
+                .map(|r| {
+                    r.episodes.iter().filter(|e| e.reached_goal).count() as f64
+                        / r.episodes.len() as f64
+                })
                 .collect(),
         ));
         rows.push(metric(
             "collisions_per_episode",
             mine.iter()
-                .map(|r| r.episodes.iter().map(|e| e.collisions).sum::<usize>() as f64 / r.episodes.len() as f64)
+                .map(|r| {
+                    r.episodes.iter().map(|e| e.collisions).sum::<usize>() as f64
+                        / r.episodes.len() as f64
+                })
                 .collect(),
         ));
-        rows.push(metric("env_steps", mine.iter().map(|r| r.env_steps as f64).collect()));
+        rows.push(metric(
+            "env_steps",
+            mine.iter().map(|r| r.env_steps as f64).collect(),
+        ));
     }
     rows
 }
@@ -68,7 +86,10 @@ pub fn find<'a>(rows: &'a [MetricSummary], label: &str, metric: &str) -> Option<
 
 /// One row per (run, episode).
 pub fn episodes_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
-    let rows = || runs.iter().flat_map(|r| r.episodes.iter().enumerate().map(move |(i, e)| (r, i, e)));
+    let rows = || {
+        runs.iter()
+            .flat_map(|r| r.episodes.iter().enumerate().map(move |(i, e)| (r, i, e)))
+    };
     df!(
         "algorithm" => rows().map(|(r, _, _)| r.label.clone()).collect::<Vec<_>>(),
         "seed_index" => rows().map(|(r, _, _)| r.seed_index as u32).collect::<Vec<_>>(),
@@ -84,7 +105,10 @@ pub fn episodes_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
 
 /// One row per (run, evaluation point).
 pub fn evaluations_frame(runs: &[RunResult], optimal: f64) -> PolarsResult<DataFrame> {
-    let rows = || runs.iter().flat_map(|r| r.evaluations.iter().map(move |e| (r, e)));
+    let rows = || {
+        runs.iter()
+            .flat_map(|r| r.evaluations.iter().map(move |e| (r, e)))
+    };
     df!(
         "algorithm" => rows().map(|(r, _)| r.label.clone()).collect::<Vec<_>>(),
         "seed_index" => rows().map(|(r, _)| r.seed_index as u32).collect::<Vec<_>>(),
@@ -119,7 +143,11 @@ pub fn timing_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
 
 /// The summaries as a table.
 pub fn summary_frame(rows: &[MetricSummary]) -> PolarsResult<DataFrame> {
-    let get = |f: fn(&Summary) -> f64| rows.iter().map(|r| r.summary.as_ref().map(f)).collect::<Vec<_>>();
+    let get = |f: fn(&Summary) -> f64| {
+        rows.iter()
+            .map(|r| r.summary.as_ref().map(f))
+            .collect::<Vec<_>>()
+    };
     df!(
         "algorithm" => rows.iter().map(|r| r.label.clone()).collect::<Vec<_>>(),
         "metric" => rows.iter().map(|r| r.metric.to_string()).collect::<Vec<_>>(),
@@ -143,6 +171,8 @@ pub fn write_parquet(frame: &mut DataFrame, path: &Path) -> Result<(), OutputErr
 /// Writes a frame as CSV with a header.
 pub fn write_csv(frame: &mut DataFrame, path: &Path) -> Result<(), OutputError> {
     let mut file = std::fs::File::create(path)?;
-    CsvWriter::new(&mut file).include_header(true).finish(frame)?;
+    CsvWriter::new(&mut file)
+        .include_header(true)
+        .finish(frame)?;
     Ok(())
 }

@@ -5,9 +5,9 @@ use qpath_environments::{CollisionMode, Mdp, Outcome};
 
 use super::tabular::QLearning;
 use super::{Agent, Policy, epsilon_greedy};
+use crate::Heuristic;
 use crate::params::{Common, HeuristicUse, ImprovedConfig, Reduction};
 use crate::rng::Rng;
-use crate::Heuristic;
 
 /// Where each (state, action) leads: the target, or the state itself after a collision.
 fn landing(mdp: &Mdp, state: usize, action: usize) -> usize {
@@ -109,7 +109,13 @@ impl Agent for Haql {
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         let n_actions = self.q_learning.table.n_actions();
         let epsilon = self.q_learning.epsilon;
-        epsilon_greedy(n_actions, epsilon, rng, |a| self.preference(state, a), |_| true)
+        epsilon_greedy(
+            n_actions,
+            epsilon,
+            rng,
+            |a| self.preference(state, a),
+            |_| true,
+        )
     }
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, next: usize, rng: &mut Rng) {
         self.q_learning.learn(state, action, outcome, next, rng);
@@ -136,7 +142,13 @@ pub(crate) struct Improved {
 impl Improved {
     pub(crate) fn new(mdp: &Mdp, common: Common, config: ImprovedConfig) -> Self {
         let distances = config.heuristic.distances(mdp);
-        let terms = heuristic_terms(mdp, &distances, config.heuristic_use, config.weight, common.gamma);
+        let terms = heuristic_terms(
+            mdp,
+            &distances,
+            config.heuristic_use,
+            config.weight,
+            common.gamma,
+        );
         let n_actions = mdp.n_actions();
         let farther = (0..mdp.n_states() * n_actions)
             .map(|pair| {
@@ -166,7 +178,9 @@ impl Improved {
         let n_actions = self.q_learning.table.n_actions();
         for &state in &self.newly_visited {
             let row = state * n_actions..(state + 1) * n_actions;
-            let keeps_a_move = row.clone().any(|pair| self.allowed[pair] && !self.farther[pair]);
+            let keeps_a_move = row
+                .clone()
+                .any(|pair| self.allowed[pair] && !self.farther[pair]);
             if keeps_a_move {
                 for pair in row {
                     self.allowed[pair] &= !self.farther[pair];
@@ -202,7 +216,10 @@ fn dead_end_filled_moves(mdp: &Mdp) -> Vec<bool> {
         }
     }
     (0..mdp.n_states() * n_actions)
-        .map(|pair| mdp.target(pair / n_actions, pair % n_actions).is_none_or(|next| !removed[next]))
+        .map(|pair| {
+            mdp.target(pair / n_actions, pair % n_actions)
+                .is_none_or(|next| !removed[next])
+        })
         .collect()
 }
 
@@ -213,7 +230,9 @@ impl Policy for Improved {
     fn preference(&self, state: usize, action: usize) -> f64 {
         let q = self.q(state, action);
         match self.config.heuristic_use {
-            HeuristicUse::ActionBias => q + self.terms[state * self.q_learning.table.n_actions() + action],
+            HeuristicUse::ActionBias => {
+                q + self.terms[state * self.q_learning.table.n_actions() + action]
+            }
             _ => q,
         }
     }

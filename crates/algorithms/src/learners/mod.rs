@@ -84,7 +84,10 @@ pub fn train(
     seed: u64,
     observer: &mut dyn Observer,
 ) -> Trained {
-    let budget = Budget { episodes, env_steps: u64::MAX };
+    let budget = Budget {
+        episodes,
+        env_steps: u64::MAX,
+    };
     train_with_budget(mdp, algorithm, budget, seed, observer)
 }
 
@@ -97,7 +100,10 @@ pub fn train_steps(
     seed: u64,
     observer: &mut dyn Observer,
 ) -> Trained {
-    let budget = Budget { episodes: usize::MAX, env_steps };
+    let budget = Budget {
+        episodes: usize::MAX,
+        env_steps,
+    };
     train_with_budget(mdp, algorithm, budget, seed, observer)
 }
 
@@ -117,12 +123,34 @@ fn train_with_budget(
 ) -> Trained {
     let common = algorithm.common;
     match algorithm.variant {
-        Variant::QLearning => run(mdp, tabular::QLearning::new(mdp, common), budget, seed, observer),
-        Variant::Sarsa => run(mdp, tabular::Sarsa::new(mdp, common), budget, seed, observer),
-        Variant::ExpectedSarsa => {
-            run(mdp, tabular::ExpectedSarsa::new(mdp, common), budget, seed, observer)
-        }
-        Variant::DoubleQ => run(mdp, tabular::DoubleQ::new(mdp, common), budget, seed, observer),
+        Variant::QLearning => run(
+            mdp,
+            tabular::QLearning::new(mdp, common),
+            budget,
+            seed,
+            observer,
+        ),
+        Variant::Sarsa => run(
+            mdp,
+            tabular::Sarsa::new(mdp, common),
+            budget,
+            seed,
+            observer,
+        ),
+        Variant::ExpectedSarsa => run(
+            mdp,
+            tabular::ExpectedSarsa::new(mdp, common),
+            budget,
+            seed,
+            observer,
+        ),
+        Variant::DoubleQ => run(
+            mdp,
+            tabular::DoubleQ::new(mdp, common),
+            budget,
+            seed,
+            observer,
+        ),
         Variant::DynaQ { planning_steps } => run(
             mdp,
             tabular::DynaQ::new(mdp, common, planning_steps),
@@ -144,7 +172,13 @@ fn train_with_budget(
             seed,
             observer,
         ),
-        Variant::RnhQl(config) => run(mdp, rnh::RnhQl::new(mdp, common, config), budget, seed, observer),
+        Variant::RnhQl(config) => run(
+            mdp,
+            rnh::RnhQl::new(mdp, common, config),
+            budget,
+            seed,
+            observer,
+        ),
     }
 }
 
@@ -159,7 +193,14 @@ pub(crate) trait Agent: Policy + Send + Sync + 'static {
     /// The behaviour policy's action in `state`.
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize;
     /// Learns from one transition; `next_action` is meaningful only when `ON_POLICY`.
-    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, next_action: usize, rng: &mut Rng);
+    fn learn(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: Outcome,
+        next_action: usize,
+        rng: &mut Rng,
+    );
 }
 
 /// The one hot loop. Allocation-free per step: the path buffer is reused and grows only when an
@@ -261,7 +302,10 @@ impl QTable {
 
     #[inline]
     pub(crate) fn max(&self, state: usize) -> f64 {
-        self.row(state).iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        self.row(state)
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// Moves Q(s, a) a step α toward `target`.

@@ -13,9 +13,9 @@ use qpath_environments::{Mdp, Outcome};
 
 use super::guided::heuristic_terms;
 use super::{Agent, Policy, epsilon_greedy, td_target};
+use crate::Heuristic;
 use crate::params::{Common, HeuristicUse, RnhConfig};
 use crate::rng::Rng;
-use crate::Heuristic;
 
 pub(crate) struct RnhQl {
     common: Common,
@@ -40,7 +40,10 @@ impl RnhQl {
                 points.push(p);
                 p += config.spacing;
             }
-            if points.last().is_none_or(|&last| last < extent as f64 - 1.0 - 1e-9) {
+            if points
+                .last()
+                .is_none_or(|&last| last < extent as f64 - 1.0 - 1e-9)
+            {
                 points.push(extent as f64 - 1.0);
             }
             points
@@ -76,7 +79,13 @@ impl RnhQl {
             centres,
             activations,
             weights: vec![common.q_init; xs.len() * ys.len() * mdp.n_actions()],
-            shaping: heuristic_terms(mdp, &scaled, HeuristicUse::Potential, config.shaping_weight, common.gamma),
+            shaping: heuristic_terms(
+                mdp,
+                &scaled,
+                HeuristicUse::Potential,
+                config.shaping_weight,
+                common.gamma,
+            ),
         }
     }
 
@@ -89,7 +98,9 @@ impl RnhQl {
     }
 
     fn max_q(&self, state: usize) -> f64 {
-        (0..self.n_actions).map(|a| self.q(state, a)).fold(f64::NEG_INFINITY, f64::max)
+        (0..self.n_actions)
+            .map(|a| self.q(state, a))
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 }
 
@@ -109,14 +120,23 @@ impl Agent for RnhQl {
         self.epsilon = self.common.epsilon.at(episode);
     }
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
-        epsilon_greedy(self.n_actions, self.epsilon, rng, |a| self.q(state, a), |_| true)
+        epsilon_greedy(
+            self.n_actions,
+            self.epsilon,
+            rng,
+            |a| self.q(state, a),
+            |_| true,
+        )
     }
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
         let shaping = self.shaping[state * self.n_actions + action];
         let target = td_target(&outcome, self.common.gamma, self.max_q(outcome.next)) + shaping;
         let step = self.common.alpha * (target - self.q(state, action));
         let range = self.offsets[state] as usize..self.offsets[state + 1] as usize;
-        for (&c, &phi) in self.centres[range.clone()].iter().zip(&self.activations[range]) {
+        for (&c, &phi) in self.centres[range.clone()]
+            .iter()
+            .zip(&self.activations[range])
+        {
             self.weights[c as usize * self.n_actions + action] += step * phi;
         }
     }

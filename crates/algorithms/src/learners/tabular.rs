@@ -31,8 +31,15 @@ impl QLearning {
 
     /// One Q-learning update, `extra_reward` added to the environment's reward (shaping).
     #[inline]
-    pub(super) fn q_update(&mut self, state: usize, action: usize, outcome: &Outcome, extra_reward: f64) {
-        let target = td_target(outcome, self.common.gamma, self.table.max(outcome.next)) + extra_reward;
+    pub(super) fn q_update(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: &Outcome,
+        extra_reward: f64,
+    ) {
+        let target =
+            td_target(outcome, self.common.gamma, self.table.max(outcome.next)) + extra_reward;
         self.table.update(state, action, self.common.alpha, target);
     }
 }
@@ -86,11 +93,20 @@ impl Agent for Sarsa {
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         self.0.behave(state, rng)
     }
-    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, next_action: usize, _: &mut Rng) {
+    fn learn(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: Outcome,
+        next_action: usize,
+        _: &mut Rng,
+    ) {
         let inner = &mut self.0;
         let next_q = inner.table.get(outcome.next, next_action);
         let target = td_target(&outcome, inner.common.gamma, next_q);
-        inner.table.update(state, action, inner.common.alpha, target);
+        inner
+            .table
+            .update(state, action, inner.common.alpha, target);
     }
 }
 
@@ -128,7 +144,9 @@ impl Agent for ExpectedSarsa {
         let mean = row.iter().sum::<f64>() / row.len() as f64;
         let expected = inner.epsilon * mean + (1.0 - inner.epsilon) * best;
         let target = td_target(&outcome, inner.common.gamma, expected);
-        inner.table.update(state, action, inner.common.alpha, target);
+        inner
+            .table
+            .update(state, action, inner.common.alpha, target);
     }
 }
 
@@ -241,7 +259,7 @@ impl Agent for DynaQ {
         for _ in 0..self.planning_steps {
             let bits = rng::draw(rng);
             // `pick` is exact only for 16-bit ranges; the seen list can be longer.
-            let index = ((bits >> 11) as u128 * self.seen.len() as u128 >> 53) as usize;
+            let index = (((bits >> 11) as u128 * self.seen.len() as u128) >> 53) as usize;
             let pair = self.seen[index] as usize;
             let remembered = self.model[pair].expect("seen pairs have a model entry");
             self.q_learning
