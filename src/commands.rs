@@ -381,7 +381,7 @@ impl qpath_algorithms::Observer for Evaluations<'_> {
         _: &[u32],
         policy: &dyn qpath_algorithms::Policy,
     ) {
-        if (episode + 1) % self.every == 0 {
+        if (episode + 1).is_multiple_of(self.every) {
             self.points
                 .push((episode + 1, greedy_path(self.mdp, policy).length));
         }

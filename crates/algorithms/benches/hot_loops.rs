@@ -1,6 +1,8 @@
 //! Criterion benches of every learner's training loop on the workshop, a bare hand-written
 //! Q-learning loop as the yardstick, and the planners. Each bench also checks its answer.
 
+// criterion's macros expand to undocumented functions.
+#![allow(missing_docs)]
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use qpath_algorithms::{ALGORITHM_NAMES, Algorithm, NoObserver, Planner, plan, train_steps};
 use qpath_environments::{Cell, CollisionMode, Connectivity, Mdp, MdpConfig, load_map};

@@ -78,11 +78,7 @@ impl EpsilonSchedule {
     pub fn at(&self, episode: usize) -> f64 {
         match *self {
             EpsilonSchedule::Constant(epsilon) => epsilon,
-            EpsilonSchedule::Linear {
-                start,
-                end,
-                episodes,
-            } if episode >= episodes => end,
+            EpsilonSchedule::Linear { end, episodes, .. } if episode >= episodes => end,
             EpsilonSchedule::Linear {
                 start,
                 end,

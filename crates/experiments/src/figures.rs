@@ -372,13 +372,16 @@ impl Figure for PathFigure {
     }
 }
 
+/// One bar: label, mean, CI low, CI high.
+pub type Bar = (String, f64, f64, f64);
+
 /// Horizontal bars with CI whiskers, one per labelled value (the ablation figure).
 #[derive(Debug, Clone)]
 pub struct BarFigure {
     /// Title.
     pub title: String,
     /// One panel per metric: `(axis label, [(bar label, mean, ci low, ci high)])`.
-    pub panels: Vec<(String, Vec<(String, f64, f64, f64)>)>,
+    pub panels: Vec<(String, Vec<Bar>)>,
 }
 
 impl Figure for BarFigure {

@@ -194,11 +194,11 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
         .spec
         .algorithms
         .iter()
-        .filter_map(|(l, _)| {
+        .map(|(l, _)| {
             let frac = find(&fig1.summaries, l, "converged").map_or(0.0, |s| s.mean);
             let episode =
                 find(&fig1.summaries, l, "converged_episode").map_or(f64::INFINITY, |s| s.mean);
-            Some((l, frac, episode))
+            (l, frac, episode)
         })
         .max_by(|a, b| a.1.total_cmp(&b.1).then(b.2.total_cmp(&a.2)));
     if let Some((label, frac, episode)) = best {

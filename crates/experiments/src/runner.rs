@@ -76,7 +76,7 @@ struct Collector<'a> {
 impl Collector<'_> {
     fn records(&self, episode: usize) -> bool {
         self.record_every
-            .is_some_and(|every| (episode + 1) % every == 0 || episode == 0)
+            .is_some_and(|every| (episode + 1).is_multiple_of(every) || episode == 0)
     }
 }
 
@@ -94,7 +94,7 @@ impl Observer for Collector<'_> {
         policy: &dyn Policy,
     ) {
         self.episodes.push(*stats);
-        if (episode + 1) % self.eval_every == 0 {
+        if (episode + 1).is_multiple_of(self.eval_every) {
             self.evaluations
                 .push((episode + 1, greedy_path(self.mdp, policy).length));
         }
