@@ -25,15 +25,6 @@ impl Heuristic {
         ("geodesic", Heuristic::Geodesic),
     ];
 
-    /// The spec name.
-    pub fn name(self) -> &'static str {
-        Self::NAMES
-            .iter()
-            .find(|(_, h)| *h == self)
-            .map(|(n, _)| *n)
-            .unwrap_or("?")
-    }
-
     /// D(s, goal) for every state. Cells the goal cannot be reached from get the largest
     /// finite geodesic distance plus one, so comparisons stay finite.
     pub fn distances(self, mdp: &Mdp) -> Vec<f64> {

@@ -76,9 +76,6 @@ impl Staging {
         let mut placed = Vec::new();
         for relative in &self.files {
             let from = self.stage.join(relative);
-            if !from.exists() {
-                continue; // e.g. the PNG and SVG of one figure share a staged base name
-            }
             let to = self.out.join(relative);
             if let Some(parent) = to.parent() {
                 std::fs::create_dir_all(parent).map_err(io_at(parent))?;

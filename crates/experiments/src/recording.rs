@@ -41,6 +41,7 @@ fn blueprint(spec: &Spec) -> Blueprint {
                     "/world/map".to_string(),
                     format!("/world/{label}/{layer}/**"),
                     format!("/world/{label}/agent"),
+                    format!("/world/{label}/trajectory"),
                     "/world/endpoints".to_string(),
                 ]
             };
@@ -188,14 +189,12 @@ fn log_all(
                 &heatmap(grid, &visits),
             )?;
             let strip: Vec<[f32; 2]> = snapshot.trajectory.iter().map(|&s| centre(s)).collect();
-            for layer in ["value", "visits"] {
-                rec.log(
-                    format!("world/{label}/{layer}/trajectory"),
-                    &rerun::LineStrips2D::new([strip.clone()])
-                        .with_radii([0.12f32])
-                        .with_colors([rerun::Color::from_rgb(255, 140, 0)]),
-                )?;
-            }
+            rec.log(
+                format!("world/{label}/trajectory"),
+                &rerun::LineStrips2D::new([strip])
+                    .with_radii([0.12f32])
+                    .with_colors([rerun::Color::from_rgb(255, 140, 0)]),
+            )?;
             for (step, &state) in snapshot.trajectory.iter().enumerate() {
                 rec.set_time_sequence("step", step as i64);
                 rec.log(
