@@ -176,16 +176,6 @@ impl Policy for DoubleQ {
     }
 }
 
-fn argmax(row: &[f64]) -> usize {
-    let mut best = 0;
-    for (a, &q) in row.iter().enumerate() {
-        if q > row[best] {
-            best = a;
-        }
-    }
-    best
-}
-
 impl Agent for DoubleQ {
     fn common(&self) -> &Common {
         &self.common
@@ -203,7 +193,11 @@ impl Agent for DoubleQ {
         } else {
             (&mut self.second, &self.first)
         };
-        let next_value = judge.get(outcome.next, argmax(learner.row(outcome.next)));
+        // The learner's own argmax, ties broken at random: a fixed lowest-index rule would keep
+        // judging untried "up" moves, often walls, and drag every estimate down.
+        let row = learner.row(outcome.next);
+        let best = epsilon_greedy(row.len(), 0.0, rng, |a| row[a], |_| true);
+        let next_value = judge.get(outcome.next, best);
         let target = td_target(&outcome, self.common.gamma, next_value);
         learner.update(state, action, self.common.alpha, target);
     }
