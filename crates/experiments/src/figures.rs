@@ -73,20 +73,6 @@ impl Curve {
     }
 }
 
-/// Trailing moving average over `window` points.
-pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
-    let mut out = Vec::with_capacity(values.len());
-    let mut sum = 0.0;
-    for (i, v) in values.iter().enumerate() {
-        sum += v;
-        if i >= window {
-            sum -= values[i - window];
-        }
-        out.push(sum / (i + 1).min(window) as f64);
-    }
-    out
-}
-
 /// A panel of curves.
 #[derive(Debug, Clone)]
 pub struct Panel {
@@ -116,6 +102,12 @@ fn color(index: usize) -> RGBColor {
         RGBColor(23, 190, 207),
     ];
     COLORS[index % COLORS.len()]
+}
+
+/// Tick labels without spurious decimals: `1000`, not `1000.0`; `0.25` stays.
+fn tick(value: f64) -> String {
+    let text = format!("{value:.3}");
+    text.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 fn plot_error(e: impl std::fmt::Display) -> OutputError {
@@ -161,6 +153,8 @@ where
         .configure_mesh()
         .x_desc(&panel.x_label)
         .y_desc(&panel.y_label)
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
         .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 15))
         .draw()
@@ -250,7 +244,8 @@ pub struct PanelFigure {
 impl Figure for PanelFigure {
     fn size(&self) -> (u32, u32) {
         let rows = self.panels.len().div_ceil(self.columns) as u32;
-        (620 * self.columns as u32, 60 + 380 * rows)
+        let width = if self.columns == 1 { 960 } else { 640 };
+        (width * self.columns as u32, 70 + 380 * rows)
     }
 
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
@@ -308,6 +303,8 @@ impl Figure for PathFigure {
         chart
             .configure_mesh()
             .disable_mesh()
+            .x_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v))
             .label_style(("sans-serif", 12))
             .draw()
             .map_err(plot_error)?;
@@ -344,26 +341,20 @@ impl Figure for PathFigure {
                 });
         }
         for (cell, label, c) in [
-            (self.start, "S", RGBColor(0, 150, 0)),
-            (self.goal, "G", RGBColor(200, 0, 0)),
+            (self.start, "start", RGBColor(0, 150, 0)),
+            (self.goal, "goal", RGBColor(200, 0, 0)),
         ] {
-            let (x, y) = centre(&cell);
             chart
-                .draw_series(std::iter::once(Circle::new((x, y), 9, c.filled())))
-                .map_err(plot_error)?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    label,
-                    (x - 0.3, y - 0.45),
-                    ("sans-serif", 14).into_font().color(&WHITE),
-                )))
-                .map_err(plot_error)?;
+                .draw_series(std::iter::once(Circle::new(centre(&cell), 9, c.filled())))
+                .map_err(plot_error)?
+                .label(format!("{label} {cell}"))
+                .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
         }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.0))
-            .border_style(TRANSPARENT)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
             .label_font(("sans-serif", 14))
             .legend_area_size(25)
             .draw()

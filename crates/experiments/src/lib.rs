@@ -22,7 +22,8 @@ pub use output::OutputError;
 pub use runner::{RunResult, Shard, run_seed, run_spec};
 pub use spec::{Spec, SpecError, load_spec};
 
-use figures::{BarFigure, Curve, Panel, PanelFigure, PathFigure, moving_average, render};
+use figures::{BarFigure, Curve, Panel, PanelFigure, PathFigure, render};
+use stats::moving_average;
 use tables::MetricSummary;
 
 /// What one spec's run left for the report.
@@ -128,7 +129,7 @@ fn runs_of<'a>(runs: &'a [RunResult], label: &'a str) -> impl Iterator<Item = &'
 
 fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigure {
     let episodes = spec.file.episodes;
-    let window = (episodes / 100).max(1);
+    let window = stats::smoothing_window(episodes);
     let xs: Vec<f64> = (1..=episodes).map(|e| e as f64).collect();
     let steps: Vec<Curve> = labels
         .iter()
@@ -215,7 +216,7 @@ fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigu
 
 fn cost_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigure {
     let episodes = spec.file.episodes;
-    let window = (episodes / 100).max(1);
+    let window = stats::smoothing_window(episodes);
     let xs: Vec<f64> = (1..=episodes).map(|e| e as f64).collect();
     let panels = labels
         .iter()

@@ -89,8 +89,11 @@ pub fn render(outcomes: &[SpecOutcome], info: &RunInfo) -> String {
         info.elapsed_s
     );
     claims(&mut md, outcomes);
+    cost_claim(&mut md, outcomes);
+    collision_choice(&mut md, outcomes);
     let _ = writeln!(md, "## Reading the paper (DESIGN.md §4)\n");
     let _ = writeln!(md, "{}", READING_NOTES);
+    ablation_findings(&mut md, outcomes);
     for outcome in outcomes {
         spec_section(&mut md, outcome);
     }
@@ -183,11 +186,17 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
             }
         })
     };
-    let improved = label_of(fig1, "improved-ql");
     let _ = writeln!(md);
-    for other in ["q-learning", "rnh-ql"] {
-        if let Some(line) = verdict(improved, label_of(fig1, other)) {
-            let _ = writeln!(md, "- {line}");
+    let improved = fig1
+        .spec
+        .algorithms
+        .iter()
+        .filter(|(_, a)| a.name == "improved-ql");
+    for (label, _) in improved {
+        for other in ["q-learning", "rnh-ql"] {
+            if let Some(line) = verdict(Some(label.as_str()), label_of(fig1, other)) {
+                let _ = writeln!(md, "- {line}");
+            }
         }
     }
     let best = fig1
@@ -210,6 +219,137 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
     }
     let _ = writeln!(md);
 }
+
+fn find_spec<'a>(outcomes: &'a [SpecOutcome], name: &str) -> Option<&'a SpecOutcome> {
+    outcomes.iter().find(|o| o.spec.file.name == name)
+}
+
+fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
+    let Some(fig2) = find_spec(outcomes, "fig2") else {
+        return;
+    };
+    let _ = writeln!(
+        md,
+        "Claim (Fig. 2): the improved method's cost value (Eq. 12, the discounted return) \"becomes stable\" at about \
+         12000 rounds against about 6000 for standard Q-learning, which the paper calls better. With reward only at the \
+         goal, a *higher* discounted return means a shorter, collision-free path, and settling *later* is not better. \
+         Measured over {} episodes ({} seeds; settling = the first episode after which the {}-episode moving average stays \
+         within 10% of the curve's range of its final level; final cost = mean over the last tenth of the episodes):\n",
+        fig2.spec.file.episodes,
+        fig2.spec.file.seeds,
+        crate::stats::smoothing_window(fig2.spec.file.episodes)
+    );
+    let _ = writeln!(
+        md,
+        "| method | cost settles at episode | final cost | training episodes reaching goal |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|");
+    for (label, _) in &fig2.spec.algorithms {
+        let s = |m: &str| find(&fig2.summaries, label, m);
+        let _ = writeln!(
+            md,
+            "| {label} | {} | {} | {} |",
+            mean_ci(s("cost_settled_episode"), 0),
+            mean_ci(s("final_cost"), 3),
+            percent(s("training_success_rate")),
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nA curve that never leaves its band (a learner that never reaches the goal) \"settles\" early at a low cost: \
+         read the settling episode together with the final cost.\n"
+    );
+}
+
+fn collision_choice(md: &mut String, outcomes: &[SpecOutcome]) {
+    let (Some(stay), Some(terminate)) = (
+        find_spec(outcomes, "fig1"),
+        find_spec(outcomes, "collision-terminate"),
+    ) else {
+        return;
+    };
+    let _ = writeln!(md, "### Collision semantics (DESIGN.md §4 item 5)\n");
+    let _ = writeln!(
+        md,
+        "The paper does not say whether moving into an obstacle ends the episode. The same Fig. 1 setting under both \
+         rules (share of training episodes that reach the goal / greedy policy reaches the goal at the end):\n"
+    );
+    let _ = writeln!(md, "| method | `stay` (default) | `terminate` |");
+    let _ = writeln!(md, "|---|---|---|");
+    for (label, _) in &stay.spec.algorithms {
+        let cell = |o: &SpecOutcome| {
+            format!(
+                "{} / {}",
+                percent(find(&o.summaries, label, "training_success_rate")),
+                percent(find(&o.summaries, label, "final_success"))
+            )
+        };
+        let _ = writeln!(md, "| {label} | {} | {} |", cell(stay), cell(terminate));
+    }
+    let _ = writeln!(
+        md,
+        "\nThe specs use `stay`: it is the rule under which standard Q-learning learns at all at α = 0.01, which is what the \
+         paper's Fig. 1 shows it doing.\n"
+    );
+}
+
+fn ablation_findings(md: &mut String, outcomes: &[SpecOutcome]) {
+    let Some(ablation) = find_spec(outcomes, "ablation") else {
+        return;
+    };
+    let converged =
+        |label: &str| find(&ablation.summaries, label, "converged").map_or(0.0, |s| s.mean);
+    let (good, bad): (Vec<&str>, Vec<&str>) = ablation
+        .spec
+        .algorithms
+        .iter()
+        .map(|(l, _)| l.as_str())
+        .partition(|l| converged(l) >= 0.5);
+    let with_episodes: Vec<String> = good
+        .iter()
+        .map(|l| {
+            let episodes =
+                find(&ablation.summaries, l, "converged_episode").map_or(f64::NAN, |s| s.mean);
+            format!(
+                "{l} ({:.0}% of seeds, {episodes:.0} episodes)",
+                100.0 * converged(l)
+            )
+        })
+        .collect();
+    let _ = writeln!(
+        md,
+        "### What each reading did on the workshop (the `ablation` spec)\n"
+    );
+    let _ = writeln!(
+        md,
+        "- Reach the optimal greedy path in at least half the seeds: {}.",
+        with_episodes.join("; ")
+    );
+    let _ = writeln!(md, "- Do not: {}.\n", bad.join(", "));
+    let _ = writeln!(md, "{}", MECHANISMS);
+}
+
+/// Interpretation of the ablation, written by hand from diagnostic runs; each point names the rows
+/// of the ablation table that test it.
+const MECHANISMS: &str = "\
+Interpretation (from the rows above and from diagnostic runs; read it against the table):
+- **The concave bay defeats every Euclidean-guided reading.** Greedy Euclidean descent from the start is trapped \
+in the bay (`tests`: `greedy_euclidean_descent_is_trapped_on_the_workshop`); `iQL literal`, `iQL action-bias` and \
+`HAQL` follow the heuristic into it. Compare the same methods with the exact distance (the `… geodesic` rows). The paper's speed-up therefore depends on the heuristic being right about the map.
+- **The paper's reduction disconnects the goal.** With `reduction = paper` the moves out of the bay (which first lead \
+away from the goal) are deleted after the first visit; the agent is left bumping into walls (see the rows' collisions \
+per episode). Dead-end filling (`safe`) keeps every shortest path but removes almost nothing on this open map. With \
+the exact distance the paper's rule is safe (moves along a shortest path always get closer), see \
+`improved-QL, exact distance` in Fig. 1.
+- **Potential-based shaping is policy-invariant but slow here.** With γ = 0.9 and Φ = −w·D, a step-away/step-back cycle \
+costs almost nothing in shaped return, so the agent cycles; `Shaped-QL` fails even with the exact distance. This is \
+the DESIGN §4 caveat in practice: invariance of the optimum says nothing about learning speed.
+- **The progress bonus loops** (`iQL bonus`; see the test `bonus_reading_learns_loops_penalty_does_not`).
+- **On-policy and pessimistic learners stall at α = 0.01.** SARSA, Expected SARSA and Double Q propagate the −1 of \
+exploratory wall bumps into their values, so states near walls look worse than open floor and the agent settles in \
+open areas without finding the goal (a separate Python SARSA loop at these settings reached the goal in 1 of its \
+first 1000 episodes, Q-learning in 62). Plain Q-learning and Dyna-Q, whose max operator ignores exploratory bumps, learn.
+";
 
 fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     let spec = &outcome.spec;

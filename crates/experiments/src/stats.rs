@@ -61,6 +61,49 @@ pub fn summarize(values: &[f64]) -> Option<Summary> {
     })
 }
 
+/// Trailing moving average over `window` points.
+pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(values.len());
+    let mut sum = 0.0;
+    for (i, v) in values.iter().enumerate() {
+        sum += v;
+        if i >= window {
+            sum -= values[i - window];
+        }
+        out.push(sum / (i + 1).min(window) as f64);
+    }
+    out
+}
+
+/// The mean of the last tenth of a curve (at least one point): its final level.
+pub fn tail_mean(values: &[f64]) -> f64 {
+    let tail = &values[values.len() - (values.len() / 10).max(1)..];
+    tail.iter().sum::<f64>() / tail.len() as f64
+}
+
+/// The moving-average window for per-episode curves: 1% of the episodes.
+pub fn smoothing_window(episodes: usize) -> usize {
+    (episodes / 100).max(1)
+}
+
+/// The episode from which a learning curve has settled: the first index after which its
+/// `window`-point moving average stays within 10% of the curve's range of its final level (the
+/// mean of the last tenth). A curve that never leaves that band settled at 0.
+pub fn settled_index(values: &[f64], window: usize) -> usize {
+    let smooth = moving_average(values, window);
+    let level = tail_mean(&smooth);
+    let (low, high) = smooth
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
+            (l.min(*v), h.max(*v))
+        });
+    let band = 0.1 * (high - low);
+    smooth
+        .iter()
+        .rposition(|v| (v - level).abs() > band)
+        .map_or(0, |i| i + 1)
+}
+
 /// Linear-interpolation quantile of sorted data.
 fn quantile(sorted: &[f64], q: f64) -> f64 {
     let position = q * (sorted.len() - 1) as f64;
@@ -82,5 +125,17 @@ mod tests {
         assert!(s.ci_low < s.mean && s.mean < s.ci_high);
         assert_eq!(summarize(&[7.0]).unwrap().ci_low, 7.0);
         assert!(summarize(&[]).is_none());
+    }
+
+    #[test]
+    fn moving_average_and_settling() {
+        assert_eq!(
+            moving_average(&[2.0, 4.0, 6.0, 8.0], 2),
+            vec![2.0, 3.0, 5.0, 7.0]
+        );
+        // Falls from 10 to 0 at index 5 and stays: settled once the 1-point average is 0.
+        let curve: Vec<f64> = (0..20).map(|i| if i < 5 { 10.0 } else { 0.0 }).collect();
+        assert_eq!(settled_index(&curve, 1), 5);
+        assert_eq!(settled_index(&[1.0; 10], 3), 0);
     }
 }

@@ -6,7 +6,7 @@ use polars::prelude::*;
 
 use crate::OutputError;
 use crate::runner::RunResult;
-use crate::stats::{Summary, summarize};
+use crate::stats::{Summary, settled_index, smoothing_window, summarize, tail_mean};
 
 /// The per-algorithm summary over seeds of one metric.
 #[derive(Debug, Clone)]
@@ -68,6 +68,24 @@ pub fn summarize_runs(labels: &[String], runs: &[RunResult]) -> Vec<MetricSummar
                         / r.episodes.len() as f64
                 })
                 .collect(),
+        ));
+        let costs = || {
+            mine.iter().map(|r| {
+                r.episodes
+                    .iter()
+                    .map(|e| e.discounted_return)
+                    .collect::<Vec<f64>>()
+            })
+        };
+        rows.push(metric(
+            "cost_settled_episode",
+            costs()
+                .map(|c| settled_index(&c, smoothing_window(c.len())) as f64)
+                .collect(),
+        ));
+        rows.push(metric(
+            "final_cost",
+            costs().map(|c| tail_mean(&c)).collect(),
         ));
         rows.push(metric(
             "env_steps",
