@@ -14,7 +14,9 @@ fn qpath(args: &[&str]) -> Output {
 }
 
 fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    // Read at run time (cargo sets it), so a target folder shared between checkouts cannot point
+    // the tests at another checkout's files.
+    PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo"))
 }
 
 fn workshop() -> String {
@@ -470,4 +472,78 @@ fn spec_run_is_identical_across_repeats_and_thread_counts() {
             "skipping rrd verify: the rerun CLI is not installed (pip install rerun-sdk==0.36.3)"
         ),
     }
+}
+
+/// The columns of a runs table that say how well a learner learned.
+fn quality_rows(csv: &str) -> Vec<Vec<String>> {
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+/// The quality regression gate: the deterministic learning metrics of `tests/specs/quality.toml`
+/// must equal `tests/baselines/quality_runs.csv`, row by row. A change prints which learner and
+/// seed moved, and whether it got worse; an intended change regenerates the baseline in the same
+/// commit with `QPATH_UPDATE_BASELINE=1 cargo test --release --test cli quality`.
+#[test]
+fn quality_matches_the_committed_baseline() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = root()
+        .join("tests/specs/quality.toml")
+        .display()
+        .to_string();
+    let run = qpath(&["run", &spec, "--out", &dir.path().display().to_string()]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let measured = String::from_utf8(file_bytes(dir.path(), "tables/quality_runs.csv")).unwrap();
+    let baseline_path = root().join("tests/baselines/quality_runs.csv");
+    if std::env::var_os("QPATH_UPDATE_BASELINE").is_some() {
+        std::fs::write(&baseline_path, &measured).unwrap();
+        eprintln!("rewrote {}", baseline_path.display());
+        return;
+    }
+    let baseline = std::fs::read_to_string(&baseline_path).unwrap();
+    assert_eq!(
+        measured.lines().next(),
+        baseline.lines().next(),
+        "runs table columns changed"
+    );
+    let length = |v: &str| v.parse::<f64>().unwrap_or(f64::INFINITY);
+    let mut changes = Vec::new();
+    for (now, then) in quality_rows(&measured)
+        .iter()
+        .zip(quality_rows(&baseline).iter())
+    {
+        if now != then {
+            // algorithm, seed_index, seed, final_length, optimal_length, converged_episode, env_steps
+            let worse = length(&now[3]) > length(&then[3]) || length(&now[5]) > length(&then[5]);
+            changes.push(format!(
+                "{} seed {}: final length {} -> {}, converged at {} -> {}, env steps {} -> {}{}",
+                now[0],
+                now[1],
+                then[3],
+                now[3],
+                then[5],
+                now[5],
+                then[6],
+                now[6],
+                if worse { "  (WORSE)" } else { "" }
+            ));
+        }
+    }
+    let (now, then) = (quality_rows(&measured).len(), quality_rows(&baseline).len());
+    assert_eq!(
+        now, then,
+        "the quality suite has {now} runs, the baseline {then}"
+    );
+    assert!(
+        changes.is_empty(),
+        "learning quality differs from tests/baselines/quality_runs.csv (empty = missing):\n{}\n\
+         if intended, rerun with QPATH_UPDATE_BASELINE=1 and commit the baseline",
+        changes.join("\n")
+    );
 }

@@ -11,10 +11,7 @@ use rand::{Rng, SeedableRng};
 const STEPS: u64 = 200_000;
 
 fn workshop() -> Mdp {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../experiments/maps/workshop.map"
-    );
+    let path = format!("{}/../../experiments/maps/workshop.map", manifest_dir());
     let grid = load_map(path.as_ref()).expect("workshop map");
     let config = MdpConfig {
         connectivity: Connectivity::Four,
@@ -123,3 +120,9 @@ criterion_group! {
     targets = learners, planners
 }
 criterion_main!(benches);
+
+/// The package folder, read when the test runs (cargo sets it), not baked in at compile time,
+/// so a build shared between checkouts never reads another checkout's files.
+fn manifest_dir() -> String {
+    std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo")
+}

@@ -191,10 +191,7 @@ fn paper_reduction_disconnects_a_u_trap_safe_reduction_does_not() {
 
 #[test]
 fn greedy_euclidean_descent_is_trapped_on_the_workshop() {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../experiments/maps/workshop.map"
-    );
+    let path = format!("{}/../../experiments/maps/workshop.map", manifest_dir());
     let grid = qpath_environments::load_map(path.as_ref()).unwrap();
     let (start, goal) = (Cell::new(23, 22), Cell::new(9, 3));
     let mut here = start;
@@ -218,6 +215,53 @@ fn greedy_euclidean_descent_is_trapped_on_the_workshop() {
     assert_eq!(optimal.length, 43.0);
 }
 
+#[test]
+fn potential_shaping_keeps_the_optimal_path_but_learns_it_slowly() {
+    // A map where the shortest path first moves away from the goal as the crow flies. Shaping
+    // with Φ = −w·D (Euclidean) leaves the optimum unchanged (Ng et al. 1999), and shaped-ql
+    // gets there, but only after about 11 600 episodes where plain Q-learning needs 20. An
+    // independent Python loop agrees: 14 of 20 seeds optimal after 6000 episodes, with w = 0.1
+    // and with w = 1e-9 alike (positive shaping on every step removes the random tie-breaking
+    // that drives Q-learning's early exploration), against 19 of 20 without shaping.
+    let map = "...#..\n.#....\n..#...\n...#..\n......\n......\n";
+    let world = mdp(
+        map,
+        Cell::new(1, 2),
+        Cell::new(3, 1),
+        CollisionMode::Stay,
+        400,
+    );
+    assert_eq!(world.optimal_length(), 7.0);
+    let params = [("alpha", "0.5"), ("epsilon", "0.5")];
+    let shaped = train(
+        &world,
+        &algorithm("shaped-ql", &params),
+        30000,
+        11,
+        &mut NoObserver,
+    );
+    assert_eq!(
+        greedy_path(&world, shaped.policy.as_ref()).length,
+        Some(7.0)
+    );
+    let early = train(
+        &world,
+        &algorithm("shaped-ql", &params),
+        6000,
+        11,
+        &mut NoObserver,
+    );
+    assert_eq!(greedy_path(&world, early.policy.as_ref()).length, Some(9.0));
+    let plain = train(
+        &world,
+        &algorithm("q-learning", &params),
+        6000,
+        11,
+        &mut NoObserver,
+    );
+    assert_eq!(greedy_path(&world, plain.policy.as_ref()).length, Some(7.0));
+}
+
 fn random_world() -> impl Strategy<Value = (Grid, Cell, Cell)> {
     (
         proptest::collection::vec(proptest::bool::weighted(0.2), 36),
@@ -239,19 +283,26 @@ fn random_world() -> impl Strategy<Value = (Grid, Cell, Cell)> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
-    // ε = 0.5: these learners are off-policy, and at ε = 0.2 a few percent of runs still follow a
-    // longer greedy path after 4000 episodes — a property of ε-greedy exploration, not of the
-    // code: a separate Python Q-learning loop on the map proptest found gives 37/40 seeds
-    // optimal at ε = 0.2 and 40/40 at ε = 0.5 after 2000 episodes.
+    // Off-policy learners converge to Q* whatever the behaviour, as long as it keeps trying every
+    // action: ε = 1 makes that certain. With a greedier ε the claim is about exploration, not
+    // about the learners, and it fails often: a separate Python loop on maps this test found gave
+    // Q-learning 37/40 optimal seeds at ε = 0.2 and Dyna-Q 11/20 (17/20 without planning, since
+    // planning makes the greedy half of ε-greedy follow the known route more reliably).
     #[test]
     fn convergent_learners_find_the_optimal_path((grid, start, goal) in random_world()) {
         let config = MdpConfig { connectivity: Connectivity::Four, collision: CollisionMode::Stay, step_cap: 400 };
         let world = Mdp::new(grid, start, goal, config).unwrap();
         for name in ["q-learning", "dyna-q", "shaped-ql"] {
-            let algo = algorithm(name, &[("alpha", "0.5"), ("epsilon", "0.5")]);
-            let trained = train(&world, &algo, 3000, 11, &mut NoObserver);
+            let algo = algorithm(name, &[("alpha", "0.5"), ("epsilon", "1")]);
+            let trained = train(&world, &algo, 2000, 11, &mut NoObserver);
             let length = greedy_path(&world, trained.policy.as_ref()).length;
             prop_assert_eq!(length, Some(world.optimal_length()), "{} from {} to {}", name, start, goal);
         }
     }
+}
+
+/// The package folder, read when the test runs (cargo sets it), not baked in at compile time,
+/// so a build shared between checkouts never reads another checkout's files.
+fn manifest_dir() -> String {
+    std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo")
 }

@@ -53,7 +53,8 @@ proptest! {
 const SCENARIO_TOLERANCE: f64 = 1e-4;
 
 fn benchmarks() -> Option<PathBuf> {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/benchmarks/movingai");
+    let dir = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo"))
+        .join("../../../shared/benchmarks/movingai");
     if dir.is_dir() {
         Some(dir)
     } else {

@@ -81,6 +81,10 @@ fn blueprint(spec: &Spec) -> Blueprint {
 pub fn record(spec: &Spec, runs: &[RunResult], sink: Sink<'_>) -> Result<(), OutputError> {
     let builder = rerun::RecordingStreamBuilder::new("qpath")
         .recording_id(recording_id(spec))
+        // A name for the viewer's list; the start time is pinned so nothing depends on the clock.
+        .recording_name(format!("{}: {}", spec.file.name, spec.file.title))
+        .recording_started(0i64)
+        .send_properties(true)
         .enabled(true)
         .with_blueprint(blueprint(spec));
     let rec = match sink {
