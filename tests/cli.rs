@@ -384,6 +384,10 @@ fn spec_bad_cases_name_the_file_and_field_and_write_nothing() {
             "field `episodes`",
         ),
         (SPEC.replace("[\"steps\"", "[\"pie\""), "unknown figure"),
+        (
+            SPEC.replace("episodes = 120", "episodes = 999999999999"),
+            "must be at most 10000000",
+        ),
     ];
     write(d, "split.map", "..#..\n..#..\n..#..\n");
     for (i, (text, needle)) in variants.iter().enumerate() {
@@ -546,4 +550,72 @@ fn quality_matches_the_committed_baseline() {
          if intended, rerun with QPATH_UPDATE_BASELINE=1 and commit the baseline",
         changes.join("\n")
     );
+}
+
+#[test]
+fn spec_run_killed_midway_leaves_previous_outputs_intact() {
+    let dir = spec_dir();
+    let out = dir.path().join("out");
+    let spec = dir.path().join("tiny.toml").display().to_string();
+    let out_arg = out.display().to_string();
+    assert!(qpath(&["run", &spec, "--out", &out_arg]).status.success());
+    let before = file_bytes(&out, "tables/tiny_runs.csv");
+    let listing = |dir: &Path| -> Vec<String> {
+        let mut names: Vec<String> = walk(dir)
+            .into_iter()
+            .filter(|p| !p.contains(".staging-"))
+            .collect();
+        names.sort();
+        names
+    };
+    let files_before = listing(&out);
+    // The same spec name, made long enough to be killed while it trains.
+    let slow = write(
+        dir.path(),
+        "slow.toml",
+        &SPEC.replace("episodes = 120", "episodes = 3000000"),
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_qpath"))
+        .args(["run", &slow, "--out", &out_arg])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the slow run must still be running when killed"
+    );
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert_eq!(
+        file_bytes(&out, "tables/tiny_runs.csv"),
+        before,
+        "previous table untouched"
+    );
+    assert_eq!(
+        listing(&out),
+        files_before,
+        "no new or missing files outside the staging folder"
+    );
+    // A rerun cleans the interrupted staging folder and reproduces the same bytes.
+    assert!(qpath(&["run", &spec, "--out", &out_arg]).status.success());
+    assert_eq!(file_bytes(&out, "tables/tiny_runs.csv"), before);
+    assert!(!out.join(".staging-tiny").exists());
+}
+
+/// Every file under `dir`, relative, as text.
+fn walk(dir: &Path) -> Vec<String> {
+    let mut found = Vec::new();
+    let mut pending = vec![dir.to_path_buf()];
+    while let Some(folder) = pending.pop() {
+        for entry in std::fs::read_dir(&folder).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                pending.push(path);
+            } else {
+                found.push(path.strip_prefix(dir).unwrap().display().to_string());
+            }
+        }
+    }
+    found
 }

@@ -197,6 +197,24 @@ fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
     };
     positive("seeds", file.seeds)?;
     positive("episodes", file.episodes)?;
+    // Per-episode rows are kept in memory for the tables: refuse sizes no machine here holds.
+    let at_most = |name: &str, value: usize, limit: usize| {
+        if value > limit {
+            Err(field(
+                name,
+                format!("must be at most {limit}, found {value}"),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    at_most("seeds", file.seeds, 10_000)?;
+    at_most("episodes", file.episodes, 10_000_000)?;
+    at_most(
+        "seeds × episodes",
+        file.seeds.saturating_mul(file.episodes),
+        100_000_000,
+    )?;
     positive("eval_every", file.eval_every)?;
     positive("environment.step_cap", file.environment.step_cap)?;
     if let Some(every) = file.outputs.record_every {
