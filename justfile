@@ -26,3 +26,7 @@ bench:
 # Open a recording in the Rerun viewer (pip install rerun-sdk==0.36.3).
 view NAME="fig1":
     rerun reports/recordings/{{NAME}}.rrd
+
+# Fuzz a parser (map_parser | scenario_parser) for SECONDS; cargo-fuzz on the stable toolchain.
+fuzz TARGET="map_parser" SECONDS="120":
+    cd fuzz && RUSTC_BOOTSTRAP=1 cargo fuzz run -O {{TARGET}} -- -max_total_time={{SECONDS}} -max_len=4096
