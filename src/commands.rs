@@ -35,6 +35,8 @@ enum Command {
     Run(qpath_experiments::cli::RunArgs),
     /// Run every spec in experiments/ and rewrite reports/.
     Reproduce(qpath_experiments::cli::ReproduceArgs),
+    /// Combine the shards of a `run --shard I/N` sweep into the outputs of an unsharded run.
+    Merge(qpath_experiments::cli::MergeArgs),
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -206,6 +208,7 @@ pub(crate) fn execute(cli: Cli) -> Result<()> {
         Command::Bench(args) => bench_command(args),
         Command::Run(args) => Ok(qpath_experiments::cli::run(&args)?),
         Command::Reproduce(args) => Ok(qpath_experiments::cli::reproduce(&args)?),
+        Command::Merge(args) => Ok(qpath_experiments::cli::merge(&args)?),
     }
 }
 

@@ -619,3 +619,117 @@ fn walk(dir: &Path) -> Vec<String> {
     }
     found
 }
+
+#[test]
+fn spec_shards_merged_equal_the_unsharded_run() {
+    let dir = spec_dir();
+    let d = dir.path();
+    let spec = d.join("tiny.toml").display().to_string();
+    let out = |name: &str| d.join(name).display().to_string();
+    assert!(
+        qpath(&["run", &spec, "--out", &out("full")])
+            .status
+            .success()
+    );
+    for slice in ["1/2", "0/2"] {
+        let run = qpath(&["run", &spec, "--shard", slice, "--out", &out("parts")]);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+    }
+    // Slice j of the 6 jobs (2 learners × 3 seeds) holds every job with index j mod 2.
+    let mut parts = walk(&d.join("parts"));
+    parts.sort();
+    assert_eq!(parts.len(), 10, "{parts:?}");
+    assert!(parts.contains(&"shards/tiny/1-of-2/manifest.json".to_string()));
+
+    // Only one slice: the merge names the missing one and writes nothing.
+    let lone = qpath(&[
+        "merge",
+        &out("parts/shards/tiny/0-of-2"),
+        "--out",
+        &out("m0"),
+    ]);
+    assert_bad(&lone, &["missing shard(s) [1] of 2", "tiny"]);
+    assert!(!d.join("m0").exists());
+
+    let merge = qpath(&["merge", &out("parts"), "--out", &out("merged")]);
+    assert!(
+        merge.status.success(),
+        "{}",
+        String::from_utf8_lossy(&merge.stderr)
+    );
+    let full = d.join("full");
+    let merged = d.join("merged");
+    let mut compared = 0;
+    for relative in walk(&full) {
+        // Wall times differ between any two runs; Rerun stamps its rows with time-based ids.
+        if relative.contains("_timing.") || relative.ends_with(".rrd") {
+            continue;
+        }
+        assert_eq!(
+            file_bytes(&full, &relative),
+            file_bytes(&merged, &relative),
+            "{relative}: merged shards differ from the unsharded run"
+        );
+        compared += 1;
+    }
+    assert_eq!(compared, 4 + 8, "4 tables and 4 figures × 2 formats");
+    assert!(merged.join("recordings/tiny.rrd").is_file());
+
+    // The same slice twice, a slicing mismatch and an edited spec are refused.
+    assert!(
+        qpath(&["run", &spec, "--shard", "0/3", "--out", &out("three")])
+            .status
+            .success()
+    );
+    let mixed = qpath(&[
+        "merge",
+        &out("parts/shards/tiny/0-of-2"),
+        &out("three"),
+        "--out",
+        &out("m1"),
+    ]);
+    assert_bad(&mixed, &["0-of-3", "shard 0/3 in a set of 2 shards"]);
+    let copy = d.join("copy");
+    std::fs::create_dir(&copy).unwrap();
+    for file in ["manifest.json", "runs.parquet"] {
+        std::fs::copy(
+            d.join("parts/shards/tiny/1-of-2").join(file),
+            copy.join(file),
+        )
+        .unwrap();
+    }
+    let twice = qpath(&["merge", &out("parts"), &out("copy"), "--out", &out("m1")]);
+    assert_bad(&twice, &["shard 1 given twice"]);
+    let mixed = qpath(&[
+        "merge",
+        &out("parts/shards/tiny/1-of-2"),
+        &out("three"),
+        "--out",
+        &out("m1"),
+    ]);
+    assert_bad(&mixed, &["1-of-2", "shard 1/2 in a set of 3 shards"]);
+    write(d, "tiny.toml", &SPEC.replace("seeds = 3", "seeds = 4"));
+    let edited = qpath(&["merge", &out("parts"), "--out", &out("m2")]);
+    assert_bad(&edited, &["tiny.toml", "changed since the shards were run"]);
+    assert!(!d.join("m1").exists() && !d.join("m2").exists());
+}
+
+#[test]
+fn bad_shard_arguments() {
+    let dir = spec_dir();
+    let spec = dir.path().join("tiny.toml").display().to_string();
+    for slice in ["2/2", "1", "a/b", "0/0"] {
+        let output = qpath(&["run", &spec, "--shard", slice]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{slice}: {stderr}");
+        assert!(stderr.contains("expected I/N"), "{slice}: {stderr}");
+    }
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let output = qpath(&["merge", &empty.display().to_string()]);
+    assert_bad(&output, &["empty", "no shard manifest.json"]);
+}

@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::output::{Staging, write_atomic};
+use crate::shards::{ShardError, read_manifests, read_results, spec_digest, write_shard};
 use crate::{
     LiveViewer, OutputError, ProduceOptions, Shard, SpecError, SpecOutcome, load_spec, produce,
     report, run_spec,
@@ -28,6 +29,24 @@ pub struct RunArgs {
     /// Also stream the recording to a Rerun viewer started for it (needs `rerun` on PATH).
     #[arg(long)]
     pub spawn: bool,
+    /// Run only slice I of N of the jobs (job j belongs to slice j mod N) and write its
+    /// partial tables to OUT/shards/NAME/I-of-N; `qpath merge` combines the slices.
+    #[arg(long, value_name = "I/N", conflicts_with_all = ["connect", "spawn"])]
+    pub shard: Option<Shard>,
+}
+
+/// Flags of `qpath merge`.
+#[derive(Debug, clap::Args)]
+pub struct MergeArgs {
+    /// Shard folders, or folders to search for them (e.g. OUT/shards/NAME).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    /// The spec (default: the path recorded by the shards).
+    #[arg(long)]
+    pub spec: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "reports")]
+    pub out: PathBuf,
 }
 
 /// Flags of `qpath reproduce`.
@@ -56,6 +75,9 @@ pub enum CliError {
     /// An output could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// Shards that cannot be merged.
+    #[error(transparent)]
+    Shard(#[from] ShardError),
     /// Something else about the arguments.
     #[error("{0}")]
     Usage(String),
@@ -81,12 +103,41 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     };
     let pool = pool(args.threads)?;
     let mut staging = Staging::new(&args.out, &spec.file.name)?;
-    let runs = pool.install(|| run_spec(&spec, Shard::ALL, spec.file.outputs.recording));
-    let outcome = produce(&spec, &runs, &mut staging, ProduceOptions { live })?;
+    let shard = args.shard.unwrap_or(Shard::ALL);
+    let runs = pool.install(|| run_spec(&spec, shard, spec.file.outputs.recording));
+    let files = match args.shard {
+        Some(shard) => write_shard(&spec, args.quick, shard, &runs, &mut staging)?,
+        None => produce(&spec, &runs, &mut staging, ProduceOptions { live })?.files,
+    };
     staging.commit()?;
-    for file in &outcome.files {
-        eprintln!("wrote {}", args.out.join(file).display());
+    report_written(&args.out, &files);
+    Ok(())
+}
+
+fn report_written(out: &Path, files: &[String]) {
+    for file in files {
+        eprintln!("wrote {}", out.join(file).display());
     }
+}
+
+/// Combines a complete set of shards of one spec into the outputs `run` writes unsharded.
+pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
+    let (manifest, folders) = read_manifests(&args.shards)?;
+    let spec_path = args.spec.clone().unwrap_or(manifest.spec_path.clone());
+    let spec = load_spec(&spec_path, manifest.quick)?;
+    if spec_digest(&spec) != manifest.digest {
+        return Err(CliError::Usage(format!(
+            "{}: the spec or its map changed since the shards were run (digest {} vs {})",
+            spec_path.display(),
+            &spec_digest(&spec)[..12],
+            &manifest.digest[..12.min(manifest.digest.len())]
+        )));
+    }
+    let runs = read_results(&spec, &folders)?;
+    let mut staging = Staging::new(&args.out, &spec.file.name)?;
+    let outcome = produce(&spec, &runs, &mut staging, ProduceOptions::default())?;
+    staging.commit()?;
+    report_written(&args.out, &outcome.files);
     Ok(())
 }
 

@@ -12,6 +12,7 @@ pub mod output;
 pub mod recording;
 pub mod report;
 pub mod runner;
+pub mod shards;
 pub mod spec;
 pub mod stats;
 pub mod tables;
