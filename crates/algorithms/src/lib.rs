@@ -1,6 +1,11 @@
 //! Tabular reinforcement-learning learners and grid planners over the qpath MDP.
 //!
 //! - [`plan`]: A*, Dijkstra and BFS through the `pathfinding` crate.
+//! - [`DStarLite`]: incremental replanning (D* Lite) while cells become blocked or free under a
+//!   moving start.
+//! - [`execute`]: drives a robot among movers with a controller — a learned policy
+//!   ([`policy_moves`]), a fixed path ([`path_moves`]) or D* Lite ([`dstar_moves`]) — and an
+//!   [`Avoidance`] rule; [`train_in`] trains a learner among movers.
 //! - [`train`]: runs one learner ([`Algorithm`]) on an [`Mdp`](qpath_environments::Mdp) for a
 //!   number of episodes from a seed, reporting each episode to an [`Observer`]. Every learner
 //!   shares one hot loop: a flat Q table, the MDP's precomputed transitions, one draw of a
@@ -23,6 +28,8 @@
 //! assert_eq!(path.length, Some(6.0));
 //! ```
 
+mod dstar;
+mod dynamic;
 mod evaluate;
 mod heuristic;
 mod learners;
@@ -30,9 +37,13 @@ mod params;
 mod planners;
 mod rng;
 
+pub use dstar::DStarLite;
+pub use dynamic::{Avoidance, Execution, dstar_moves, execute, path_moves, policy_moves};
 pub use evaluate::{GreedyPath, converged_episode, greedy_path};
 pub use heuristic::Heuristic;
-pub use learners::{EpisodeStats, NoObserver, Observer, Policy, Trained, train, train_steps};
+pub use learners::{
+    EpisodeStats, NoObserver, Observer, Policy, Trained, train, train_in, train_steps,
+};
 pub use params::{
     ALGORITHM_NAMES, Algorithm, Common, EpsilonSchedule, HeuristicUse, ImprovedConfig, ParamError,
     Reduction, RnhConfig, Variant,

@@ -10,6 +10,10 @@
 //! - [`Mdp`]: the paper's reward (+1 goal, −1 collision, 0 otherwise) over a precomputed
 //!   transition table, with a [`CollisionMode`] and a step cap.
 //! - [`DistanceField`]: the exact optimal length from every cell to the goal (the oracle).
+//! - [`generate()`]: seeded, machine-independent map families ([`Family`]: random obstacles,
+//!   mazes, rooms, warehouses), with [`far_endpoints`] to pick a far-apart reachable pair.
+//! - [`Mover`] and [`Traffic`]: moving obstacles (patrols, random walkers) whose positions are
+//!   a pure function of the seed and the time step, and the one collision rule among them.
 //!
 //! ```
 //! use qpath_environments::{parse_map, Cell, Connectivity, DistanceField};
@@ -18,14 +22,20 @@
 //! assert_eq!(oracle.distance(Cell::new(0, 0)), Some(4.0));
 //! ```
 
+mod dynamic;
 mod error;
+mod generate;
 mod grid;
 mod mdp;
+mod movers;
 mod oracle;
 mod parse;
 
+pub use dynamic::{DynamicMdp, Environment, episode_seed};
 pub use error::{EndpointError, MapError};
+pub use generate::{Family, GenerateError, far_endpoints, generate};
 pub use grid::{Cell, Connectivity, Grid};
 pub use mdp::{CollisionMode, Mdp, MdpConfig, Outcome};
+pub use movers::{Motion, Mover, MoverError, Traffic};
 pub use oracle::DistanceField;
 pub use parse::{Scenario, load_map, load_scenarios, parse_map, parse_scenarios, to_movingai};

@@ -6,7 +6,7 @@ use crate::{Cell, Grid, MapError};
 
 /// Maps larger than this many cells are refused: they would not fit a Q table in memory, and a
 /// header claiming more is far likelier to be a typo or garbage than a real map.
-const MAX_CELLS: usize = 1 << 26;
+pub(crate) const MAX_CELLS: usize = 1 << 26;
 
 /// Reads a map file, MovingAI (`type ...` header) or plain ASCII (rows of cells, nothing else).
 pub fn load_map(path: &Path) -> Result<Grid, MapError> {

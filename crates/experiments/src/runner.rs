@@ -3,11 +3,14 @@
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use qpath_algorithms::{EpisodeStats, Observer, Policy, converged_episode, greedy_path, train};
-use qpath_environments::Mdp;
+use qpath_algorithms::{
+    Avoidance, EpisodeStats, Execution, Observer, Planner, Policy, converged_episode, dstar_moves,
+    execute, greedy_path, path_moves, plan, policy_moves, train_in,
+};
+use qpath_environments::{DynamicMdp, Mdp};
 use rayon::prelude::*;
 
-use crate::spec::Spec;
+use crate::spec::{DrivePlanner, Spec};
 
 /// The seed of run `seed_index`: SplitMix64 of the master seed and the index. The same for every
 /// algorithm, so runs with the same index are paired (common random numbers across methods).
@@ -62,6 +65,19 @@ pub struct RunResult {
     pub wall_s: f64,
     /// Recorded snapshots (seed 0 with a recording only).
     pub snapshots: Vec<Snapshot>,
+    /// The trained greedy policy driven among the movers (dynamic specs only).
+    pub drive: Option<Execution>,
+}
+
+/// A planner baseline's drive among the movers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerDrive {
+    /// Which baseline.
+    pub planner: DrivePlanner,
+    /// 0-based seed index: the traffic it met is [`Spec::traffic`] of this index.
+    pub seed_index: usize,
+    /// What happened.
+    pub drive: Execution,
 }
 
 struct Collector<'a> {
@@ -182,14 +198,30 @@ fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bo
         snapshots: Vec::new(),
     };
     let started = Instant::now();
-    let trained = train(
-        &spec.mdp,
-        algorithm,
-        spec.file.episodes,
-        seed,
-        &mut collector,
-    );
+    let episodes = spec.file.episodes;
+    let trained = match &spec.dynamic {
+        Some(dynamic) if spec.online(algorithm_index) => train_in(
+            &mut DynamicMdp::new(&spec.mdp, &dynamic.movers, seed),
+            algorithm,
+            episodes,
+            seed,
+            &mut collector,
+        ),
+        _ => train_in(&mut &spec.mdp, algorithm, episodes, seed, &mut collector),
+    };
     let wall_s = started.elapsed().as_secs_f64();
+    let drive = spec.traffic(seed_index).map(|traffic| {
+        let dynamic = spec.dynamic.as_ref().expect("traffic comes from [dynamic]");
+        let grid = spec.mdp.grid();
+        execute(
+            &traffic,
+            grid.cell(spec.mdp.start()),
+            grid.cell(spec.mdp.goal()),
+            dynamic.budget,
+            dynamic.avoidance,
+            policy_moves(&spec.mdp, trained.policy.as_ref()),
+        )
+    });
     let greedy = greedy_path(&spec.mdp, trained.policy.as_ref());
     let converged = converged_episode(
         &collector.evaluations,
@@ -209,5 +241,62 @@ fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bo
         env_steps: trained.env_steps,
         wall_s,
         snapshots: collector.snapshots,
+        drive,
     }
+}
+
+/// Every planner baseline of a dynamic spec on every seed's traffic, in (planner, seed) order;
+/// empty for a static spec. Milliseconds of work, so it is recomputed wherever it is needed
+/// (and merged shards need not carry it).
+pub fn run_planner_drives(spec: &Spec) -> Vec<PlannerDrive> {
+    let Some(dynamic) = &spec.dynamic else {
+        return Vec::new();
+    };
+    let grid = spec.mdp.grid();
+    let (start, goal) = (grid.cell(spec.mdp.start()), grid.cell(spec.mdp.goal()));
+    let connectivity = spec.mdp.config().connectivity;
+    let path = plan(grid, start, goal, connectivity, Planner::AStar)
+        .expect("the spec checked the goal is reachable")
+        .cells;
+    let jobs: Vec<(DrivePlanner, usize)> = dynamic
+        .planners
+        .iter()
+        .flat_map(|&p| (0..spec.file.seeds).map(move |s| (p, s)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(planner, seed_index)| {
+            let traffic = spec.traffic(seed_index).expect("dynamic spec");
+            let budget = dynamic.budget;
+            let drive = match planner {
+                DrivePlanner::DStarLite => execute(
+                    &traffic,
+                    start,
+                    goal,
+                    budget,
+                    dynamic.avoidance,
+                    dstar_moves(grid, goal, connectivity, &traffic, dynamic.sense_radius),
+                ),
+                DrivePlanner::AStar | DrivePlanner::AStarWait => {
+                    let avoidance = if planner == DrivePlanner::AStar {
+                        Avoidance::Blind
+                    } else {
+                        Avoidance::Wait
+                    };
+                    execute(
+                        &traffic,
+                        start,
+                        goal,
+                        budget,
+                        avoidance,
+                        path_moves(path.clone()),
+                    )
+                }
+            };
+            PlannerDrive {
+                planner,
+                seed_index,
+                drive,
+            }
+        })
+        .collect()
 }

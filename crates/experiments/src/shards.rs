@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use polars::prelude::*;
-use qpath_algorithms::EpisodeStats;
+use qpath_algorithms::{EpisodeStats, Execution};
 use serde::{Deserialize, Serialize};
 
 use crate::output::{OutputError, Staging};
@@ -136,7 +136,7 @@ pub fn write_shard(
     };
     let text = serde_json::to_string_pretty(&manifest).map_err(std::io::Error::other)?;
     std::fs::write(stage("manifest.json")?, text)?;
-    write_parquet(&mut runs_frame(runs)?, &stage(TABLES[0])?)?;
+    write_parquet(&mut runs_frame(spec, runs)?, &stage(TABLES[0])?)?;
     write_parquet(&mut episodes_frame(runs)?, &stage(TABLES[1])?)?;
     // The optimality gap column is derived; 0 keeps the lossless greedy length next to it.
     write_parquet(&mut evaluations_frame(runs, 0.0)?, &stage(TABLES[2])?)?;
@@ -158,7 +158,13 @@ fn u32_list(name: &str, rows: impl Iterator<Item = Vec<u32>>) -> Column {
     list_column(name, items, DataType::UInt32)
 }
 
-fn runs_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
+fn runs_frame(spec: &Spec, runs: &[RunResult]) -> PolarsResult<DataFrame> {
+    let grid = spec.mdp.grid();
+    let drive = |f: fn(&Execution) -> u64| {
+        runs.iter()
+            .map(|r| r.drive.as_ref().map(f))
+            .collect::<Vec<_>>()
+    };
     let mut frame = df!(
         "algorithm" => runs.iter().map(|r| r.label.clone()).collect::<Vec<_>>(),
         "seed_index" => runs.iter().map(|r| r.seed_index as u32).collect::<Vec<_>>(),
@@ -167,7 +173,19 @@ fn runs_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
         "converged_episode" => runs.iter().map(|r| r.converged_episode.map(|e| e as u64)).collect::<Vec<_>>(),
         "env_steps" => runs.iter().map(|r| r.env_steps).collect::<Vec<_>>(),
         "wall_s" => runs.iter().map(|r| r.wall_s).collect::<Vec<_>>(),
+        "drive_reached" => runs.iter().map(|r| r.drive.as_ref().map(|d| d.reached)).collect::<Vec<_>>(),
+        "drive_collisions" => drive(|d| d.collisions as u64),
+        "drive_waits" => drive(|d| d.waits as u64),
+        "drive_length" => runs.iter().map(|r| r.drive.as_ref().map(|d| d.length)).collect::<Vec<_>>(),
     )?;
+    frame.with_column(u32_list(
+        "drive_cells",
+        runs.iter().map(|r| {
+            r.drive.as_ref().map_or_else(Vec::new, |d| {
+                d.cells.iter().map(|&c| grid.index(c) as u32).collect()
+            })
+        }),
+    ))?;
     frame.with_column(u32_list(
         "final_path",
         runs.iter()
@@ -317,13 +335,12 @@ fn read_table(path: &Path) -> Result<DataFrame, ShardError> {
 /// The results of every shard folder (as validated by [`read_manifests`]) for `spec`, in job
 /// order: the same vector [`crate::run_spec`] returns for the whole spec.
 pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, ShardError> {
-    let labels: Vec<&str> = spec.algorithms.iter().map(|(l, _)| l.as_str()).collect();
     let mut runs = Vec::new();
     for folder in folders {
-        runs.extend(read_shard(&labels, folder)?);
+        runs.extend(read_shard(spec, folder)?);
     }
     runs.sort_by_key(|r| (r.algorithm_index, r.seed_index));
-    let expected = labels.len() * spec.file.seeds;
+    let expected = spec.algorithms.len() * spec.file.seeds;
     if runs.len() != expected {
         return Err(corrupt(
             folders.first().map_or(Path::new("."), |f| f.as_path()),
@@ -338,7 +355,8 @@ pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, 
 
 type Key = (String, u32);
 
-fn read_shard(labels: &[&str], folder: &Path) -> Result<Vec<RunResult>, ShardError> {
+fn read_shard(spec: &Spec, folder: &Path) -> Result<Vec<RunResult>, ShardError> {
+    let grid = spec.mdp.grid();
     let path = folder.join(TABLES[0]);
     let table = read_table(&path)?;
     let bad = |e: PolarsError| corrupt(&path, e);
@@ -351,15 +369,34 @@ fn read_shard(labels: &[&str], folder: &Path) -> Result<Vec<RunResult>, ShardErr
     let env_steps = column("env_steps")?.u64().map_err(bad)?;
     let wall_s = column("wall_s")?.f64().map_err(bad)?;
     let final_path = column("final_path")?.list().map_err(bad)?;
+    let drive_reached = column("drive_reached")?.bool().map_err(bad)?;
+    let drive_collisions = column("drive_collisions")?.u64().map_err(bad)?;
+    let drive_waits = column("drive_waits")?.u64().map_err(bad)?;
+    let drive_length = column("drive_length")?.f64().map_err(bad)?;
+    let drive_cells = column("drive_cells")?.list().map_err(bad)?;
     let mut runs = Vec::with_capacity(table.height());
     let mut index: BTreeMap<Key, usize> = BTreeMap::new();
     for row in 0..table.height() {
         let label = algorithm.get(row).unwrap_or_default().to_string();
-        let algorithm_index = labels
+        let algorithm_index = spec
+            .algorithms
             .iter()
-            .position(|l| *l == label)
+            .position(|(l, _)| *l == label)
             .ok_or_else(|| corrupt(&path, format!("algorithm {label:?} is not in the spec")))?;
         let seed_index = seed_index.get(row).unwrap_or_default();
+        let drive = match drive_reached.get(row) {
+            None => None,
+            Some(reached) => Some(Execution {
+                cells: u32s(drive_cells.get_as_series(row), &path)?
+                    .into_iter()
+                    .map(|i| grid.cell(i as usize))
+                    .collect(),
+                reached,
+                collisions: drive_collisions.get(row).unwrap_or_default() as usize,
+                waits: drive_waits.get(row).unwrap_or_default() as usize,
+                length: drive_length.get(row).unwrap_or_default(),
+            }),
+        };
         index.insert((label.clone(), seed_index), runs.len());
         runs.push(RunResult {
             algorithm_index,
@@ -377,6 +414,7 @@ fn read_shard(labels: &[&str], folder: &Path) -> Result<Vec<RunResult>, ShardErr
             env_steps: env_steps.get(row).unwrap_or_default(),
             wall_s: wall_s.get(row).unwrap_or_default(),
             snapshots: Vec::new(),
+            drive,
         });
     }
     read_episodes(&folder.join(TABLES[1]), &index, &mut runs)?;

@@ -3,8 +3,10 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use qpath_algorithms::Algorithm;
-use qpath_environments::{Cell, CollisionMode, Connectivity, Mdp, MdpConfig, load_map};
+use qpath_algorithms::{Algorithm, Avoidance};
+use qpath_environments::{
+    Cell, CollisionMode, Connectivity, Mdp, MdpConfig, Motion, Mover, Traffic, load_map,
+};
 use serde::Deserialize;
 
 /// A spec that cannot be used; every variant names the spec file.
@@ -69,6 +71,8 @@ pub struct SpecFile {
     /// Overrides for `--quick`.
     #[serde(default)]
     pub quick: QuickSpec,
+    /// How methods are driven among the movers (only with `environment.movers`).
+    pub dynamic: Option<DynamicSpec>,
 }
 
 /// The environment part of a spec.
@@ -89,6 +93,92 @@ pub struct EnvironmentSpec {
     pub collision: String,
     /// Steps per episode before it is cut.
     pub step_cap: usize,
+    /// Moving obstacles (the dynamic workshop).
+    #[serde(default)]
+    pub movers: Vec<MoverSpec>,
+}
+
+/// One moving obstacle of a spec: a patrol `route` or a `random_walk` start, and a speed.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MoverSpec {
+    /// Names it in errors, tables and recordings.
+    pub name: String,
+    /// Waypoints `[[x, y], ...]` of a closed route (consecutive ones on one row or column).
+    pub route: Option<Vec<[usize; 2]>>,
+    /// Start `[x, y]` of a random walker.
+    pub random_walk: Option<[usize; 2]>,
+    /// Cells per time step, in (0, 1].
+    pub speed: f64,
+}
+
+/// The `[dynamic]` part of a spec: how every method is driven among the movers.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DynamicSpec {
+    /// What a learned policy or D* Lite does when its move would collide: `blind`, `wait` or
+    /// `next-best` (default).
+    #[serde(default = "default_avoidance")]
+    pub avoidance: String,
+    /// Time steps per drive before the robot counts as trapped.
+    pub budget: usize,
+    /// How far (Chebyshev cells) D* Lite senses movers.
+    #[serde(default = "default_sense_radius")]
+    pub sense_radius: usize,
+    /// Planner baselines driven beside the learners (default: all of [`DrivePlanner`]).
+    pub planners: Option<Vec<String>>,
+}
+
+fn default_avoidance() -> String {
+    "next-best".to_string()
+}
+
+fn default_sense_radius() -> usize {
+    3
+}
+
+/// A planner baseline among movers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DrivePlanner {
+    /// D* Lite replanning around sensed movers, with the spec's avoidance.
+    DStarLite,
+    /// The static A* path, driven blind.
+    AStar,
+    /// The static A* path, waiting whenever the next cell is taken.
+    AStarWait,
+}
+
+impl DrivePlanner {
+    /// Every planner baseline.
+    pub const ALL: [DrivePlanner; 3] = [
+        DrivePlanner::DStarLite,
+        DrivePlanner::AStar,
+        DrivePlanner::AStarWait,
+    ];
+
+    /// Its name in specs and tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            DrivePlanner::DStarLite => "dstar-lite",
+            DrivePlanner::AStar => "astar",
+            DrivePlanner::AStarWait => "astar-wait",
+        }
+    }
+}
+
+/// The validated `[dynamic]` part.
+#[derive(Debug, Clone)]
+pub struct DynamicConfig {
+    /// The movers, checked against the map.
+    pub movers: Vec<Mover>,
+    /// Avoidance for learned policies and D* Lite.
+    pub avoidance: Avoidance,
+    /// Steps per drive.
+    pub budget: usize,
+    /// D* Lite's sensing radius.
+    pub sense_radius: usize,
+    /// Planner baselines.
+    pub planners: Vec<DrivePlanner>,
 }
 
 fn default_connectivity() -> u8 {
@@ -110,13 +200,17 @@ pub struct AlgorithmSpec {
     /// Learner parameters.
     #[serde(default)]
     pub params: BTreeMap<String, toml::Value>,
+    /// Train among the movers (online, in the dynamic workshop) instead of on the static map.
+    #[serde(default)]
+    pub online: bool,
 }
 
 /// Which outputs a spec produces.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
-    /// Figures: `steps` (Fig. 1), `cost` (Fig. 2), `path` (Fig. 3), `ablation`.
+    /// Figures: `steps` (Fig. 1), `cost` (Fig. 2), `path` (greedy paths), `ablation`,
+    /// `dynamic` (Fig. 3: drives among the movers).
     #[serde(default)]
     pub figures: Vec<String>,
     /// Whether to write a Rerun recording.
@@ -139,7 +233,7 @@ pub struct QuickSpec {
 }
 
 /// The figures a spec may ask for.
-pub const FIGURE_KINDS: [&str; 4] = ["steps", "cost", "path", "ablation"];
+pub const FIGURE_KINDS: [&str; 5] = ["steps", "cost", "path", "ablation", "dynamic"];
 
 /// A validated spec: the MDP built, the learners configured.
 #[derive(Debug, Clone)]
@@ -152,9 +246,25 @@ pub struct Spec {
     pub mdp: Mdp,
     /// `(label, learner)` in spec order.
     pub algorithms: Vec<(String, Algorithm)>,
+    /// The movers and how methods are driven among them; `None` for a static spec.
+    pub dynamic: Option<DynamicConfig>,
 }
 
 impl Spec {
+    /// Whether learner `index` trains among the movers.
+    pub fn online(&self, index: usize) -> bool {
+        self.file.algorithms[index].online
+    }
+
+    /// The traffic every method meets on drive `seed_index`: the same for all of them, so
+    /// drives are paired across methods like training runs.
+    pub fn traffic(&self, seed_index: usize) -> Option<Traffic> {
+        self.dynamic.as_ref().map(|d| {
+            let seed = crate::run_seed(self.file.seed, seed_index);
+            Traffic::new(self.mdp.grid(), &d.movers, seed, d.budget)
+        })
+    }
+
     /// Heatmap and trajectory cadence.
     pub fn record_every(&self) -> usize {
         self.file
@@ -315,10 +425,114 @@ fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
         }
         algorithms.push((label, algorithm));
     }
+    let dynamic = validate_dynamic(&file, &mdp, &field)?;
+    for (index, spec) in file.algorithms.iter().enumerate() {
+        if spec.online && dynamic.is_none() {
+            return Err(field(
+                &format!("algorithms[{index}].online"),
+                "needs environment.movers to learn among".to_string(),
+            ));
+        }
+    }
     Ok(Spec {
         path: path.to_path_buf(),
         file,
         mdp,
         algorithms,
+        dynamic,
     })
+}
+
+fn validate_dynamic(
+    file: &SpecFile,
+    mdp: &Mdp,
+    field: &impl Fn(&str, String) -> SpecError,
+) -> Result<Option<DynamicConfig>, SpecError> {
+    let movers_spec = &file.environment.movers;
+    let Some(dynamic) = &file.dynamic else {
+        if movers_spec.is_empty() {
+            return Ok(None);
+        }
+        return Err(field(
+            "dynamic",
+            "a spec with environment.movers needs a [dynamic] table (at least `budget`)"
+                .to_string(),
+        ));
+    };
+    if movers_spec.is_empty() {
+        return Err(field(
+            "dynamic",
+            "needs at least one [[environment.movers]]".to_string(),
+        ));
+    }
+    let mut movers = Vec::new();
+    for (index, spec) in movers_spec.iter().enumerate() {
+        let name = format!("environment.movers[{index}]");
+        let cell = |[x, y]: [usize; 2]| Cell::new(x, y);
+        let motion = match (&spec.route, spec.random_walk) {
+            (Some(route), None) => Motion::Patrol(route.iter().copied().map(cell).collect()),
+            (None, Some(start)) => Motion::RandomWalk(cell(start)),
+            _ => {
+                return Err(field(
+                    &name,
+                    format!(
+                        "mover {:?}: give exactly one of `route` and `random_walk`",
+                        spec.name
+                    ),
+                ));
+            }
+        };
+        if movers.iter().any(|m: &Mover| m.name() == spec.name) {
+            return Err(field(
+                &name,
+                format!("duplicate mover name {:?}", spec.name),
+            ));
+        }
+        movers.push(
+            Mover::new(&spec.name, motion, spec.speed, mdp.grid())
+                .map_err(|e| field(&name, e.to_string()))?,
+        );
+    }
+    let avoidance = Avoidance::from_name(&dynamic.avoidance).ok_or_else(|| {
+        field(
+            "dynamic.avoidance",
+            format!(
+                "must be \"blind\", \"wait\" or \"next-best\", found {:?}",
+                dynamic.avoidance
+            ),
+        )
+    })?;
+    if dynamic.budget == 0 || dynamic.budget > 1_000_000 {
+        return Err(field(
+            "dynamic.budget",
+            format!("must be in 1..=1000000, found {}", dynamic.budget),
+        ));
+    }
+    let planners = match &dynamic.planners {
+        None => DrivePlanner::ALL.to_vec(),
+        Some(names) => names
+            .iter()
+            .map(|name| {
+                DrivePlanner::ALL
+                    .into_iter()
+                    .find(|p| p.name() == name)
+                    .ok_or_else(|| {
+                        field(
+                            "dynamic.planners",
+                            format!(
+                                "unknown planner {name:?} (known: {})",
+                                DrivePlanner::ALL.map(DrivePlanner::name).join(", ")
+                            ),
+                        )
+                    })
+            })
+            .collect::<Result<_, _>>()?,
+    };
+    Ok(Some(DynamicConfig {
+        movers,
+        avoidance,
+        budget: dynamic.budget,
+        sense_radius: dynamic.sense_radius,
+        planners,
+    }))
 }

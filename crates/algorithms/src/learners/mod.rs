@@ -4,7 +4,7 @@ mod guided;
 mod rnh;
 mod tabular;
 
-use qpath_environments::{Mdp, Outcome};
+use qpath_environments::{Environment, Mdp, Outcome};
 
 use crate::params::{Algorithm, Common, Variant};
 use crate::rng::{self, Rng};
@@ -84,11 +84,23 @@ pub fn train(
     seed: u64,
     observer: &mut dyn Observer,
 ) -> Trained {
+    train_in(&mut &*mdp, algorithm, episodes, seed, observer)
+}
+
+/// Trains like [`train`] in any [`Environment`], e.g. among movers
+/// ([`DynamicMdp`](qpath_environments::DynamicMdp)).
+pub fn train_in<E: Environment>(
+    env: &mut E,
+    algorithm: &Algorithm,
+    episodes: usize,
+    seed: u64,
+    observer: &mut dyn Observer,
+) -> Trained {
     let budget = Budget {
         episodes,
         env_steps: u64::MAX,
     };
-    train_with_budget(mdp, algorithm, budget, seed, observer)
+    train_with_budget(env, algorithm, budget, seed, observer)
 }
 
 /// Trains for exactly `env_steps` environment steps (the last episode is cut short), for
@@ -104,7 +116,7 @@ pub fn train_steps(
         episodes: usize::MAX,
         env_steps,
     };
-    train_with_budget(mdp, algorithm, budget, seed, observer)
+    train_with_budget(&mut &*mdp, algorithm, budget, seed, observer)
 }
 
 /// When training stops: after `episodes` episodes or `env_steps` steps, whichever comes first.
@@ -114,8 +126,8 @@ struct Budget {
     env_steps: u64,
 }
 
-fn train_with_budget(
-    mdp: &Mdp,
+fn train_with_budget<E: Environment>(
+    env: &mut E,
     algorithm: &Algorithm,
     budget: Budget,
     seed: u64,
@@ -123,62 +135,38 @@ fn train_with_budget(
 ) -> Trained {
     let common = algorithm.common;
     match algorithm.variant {
-        Variant::QLearning => run(
-            mdp,
-            tabular::QLearning::new(mdp, common),
-            budget,
-            seed,
-            observer,
-        ),
-        Variant::Sarsa => run(
-            mdp,
-            tabular::Sarsa::new(mdp, common),
-            budget,
-            seed,
-            observer,
-        ),
-        Variant::ExpectedSarsa => run(
-            mdp,
-            tabular::ExpectedSarsa::new(mdp, common),
-            budget,
-            seed,
-            observer,
-        ),
-        Variant::DoubleQ => run(
-            mdp,
-            tabular::DoubleQ::new(mdp, common),
-            budget,
-            seed,
-            observer,
-        ),
-        Variant::DynaQ { planning_steps } => run(
-            mdp,
-            tabular::DynaQ::new(mdp, common, planning_steps),
-            budget,
-            seed,
-            observer,
-        ),
-        Variant::Haql { heuristic, xi, eta } => run(
-            mdp,
-            guided::Haql::new(mdp, common, heuristic, xi, eta),
-            budget,
-            seed,
-            observer,
-        ),
-        Variant::Improved(config) => run(
-            mdp,
-            guided::Improved::new(mdp, common, config),
-            budget,
-            seed,
-            observer,
-        ),
-        Variant::RnhQl(config) => run(
-            mdp,
-            rnh::RnhQl::new(mdp, common, config),
-            budget,
-            seed,
-            observer,
-        ),
+        Variant::QLearning => {
+            let agent = tabular::QLearning::new(env.mdp(), common);
+            run(env, agent, budget, seed, observer)
+        }
+        Variant::Sarsa => {
+            let agent = tabular::Sarsa::new(env.mdp(), common);
+            run(env, agent, budget, seed, observer)
+        }
+        Variant::ExpectedSarsa => {
+            let agent = tabular::ExpectedSarsa::new(env.mdp(), common);
+            run(env, agent, budget, seed, observer)
+        }
+        Variant::DoubleQ => {
+            let agent = tabular::DoubleQ::new(env.mdp(), common);
+            run(env, agent, budget, seed, observer)
+        }
+        Variant::DynaQ { planning_steps } => {
+            let agent = tabular::DynaQ::new(env.mdp(), common, planning_steps);
+            run(env, agent, budget, seed, observer)
+        }
+        Variant::Haql { heuristic, xi, eta } => {
+            let agent = guided::Haql::new(env.mdp(), common, heuristic, xi, eta);
+            run(env, agent, budget, seed, observer)
+        }
+        Variant::Improved(config) => {
+            let agent = guided::Improved::new(env.mdp(), common, config);
+            run(env, agent, budget, seed, observer)
+        }
+        Variant::RnhQl(config) => {
+            let agent = rnh::RnhQl::new(env.mdp(), common, config);
+            run(env, agent, budget, seed, observer)
+        }
     }
 }
 
@@ -205,8 +193,8 @@ pub(crate) trait Agent: Policy + Send + Sync + 'static {
 
 /// The one hot loop. Allocation-free per step: the path buffer is reused and grows only when an
 /// observer asks for paths.
-fn run<A: Agent>(
-    mdp: &Mdp,
+fn run<A: Agent, E: Environment>(
+    env: &mut E,
     mut agent: A,
     budget: Budget,
     seed: u64,
@@ -214,8 +202,9 @@ fn run<A: Agent>(
 ) -> Trained {
     let mut rng = rng::seeded(seed);
     let gamma = agent.common().gamma;
-    let step_cap = mdp.config().step_cap;
-    let mut visits = vec![0u32; mdp.n_states()];
+    let (start, goal) = (env.mdp().start(), env.mdp().goal());
+    let step_cap = env.mdp().config().step_cap;
+    let mut visits = vec![0u32; env.mdp().n_states()];
     let mut path = Vec::new();
     let mut env_steps = 0u64;
     for episode in 0..budget.episodes {
@@ -224,10 +213,11 @@ fn run<A: Agent>(
         }
         let step_cap = step_cap.min((budget.env_steps - env_steps).min(usize::MAX as u64) as usize);
         agent.begin_episode(episode);
+        env.begin_episode(episode);
         let record = observer.wants_path(episode);
         path.clear();
         let mut stats = EpisodeStats::default();
-        let mut state = mdp.start();
+        let mut state = start;
         let mut discount = 1.0;
         let mut action = agent.select(state, &mut rng);
         loop {
@@ -235,7 +225,7 @@ fn run<A: Agent>(
             if record {
                 path.push(state);
             }
-            let outcome = mdp.step(state, action);
+            let outcome = env.step(state, action);
             stats.steps += 1;
             stats.total_reward += outcome.reward;
             stats.discounted_return += discount * outcome.reward;
@@ -249,7 +239,7 @@ fn run<A: Agent>(
             agent.learn(state, action, outcome, next_action, &mut rng);
             state = outcome.next;
             if outcome.terminal || stats.steps >= step_cap {
-                stats.reached_goal = state == mdp.goal();
+                stats.reached_goal = state == goal;
                 stats.truncated = !outcome.terminal;
                 break;
             }

@@ -1,0 +1,96 @@
+//! What the training loop steps through: the static MDP, or the MDP with moving obstacles.
+
+use crate::movers::{Mover, Traffic};
+use crate::{CollisionMode, Mdp, Outcome};
+
+/// An episodic world over the [`Mdp`]'s states and actions. The static MDP (`&Mdp`) is one; a
+/// [`DynamicMdp`] adds traffic. Generic (not `dyn`), so the static hot loop pays nothing.
+pub trait Environment {
+    /// The states, actions, start, goal and step cap.
+    fn mdp(&self) -> &Mdp;
+    /// Called before every episode.
+    fn begin_episode(&mut self, episode: usize);
+    /// One step; time advances by one.
+    fn step(&mut self, state: usize, action: usize) -> Outcome;
+}
+
+impl Environment for &Mdp {
+    fn mdp(&self) -> &Mdp {
+        self
+    }
+
+    #[inline]
+    fn begin_episode(&mut self, _episode: usize) {}
+
+    #[inline]
+    fn step(&mut self, state: usize, action: usize) -> Outcome {
+        Mdp::step(self, state, action)
+    }
+}
+
+/// The MDP among movers: a move that collides with a mover is a collision like a wall (reward
+/// −1; the robot stays, or the episode ends in `terminate` mode). Each episode is a new shift:
+/// it starts at step 0 of traffic seeded by (seed, episode), so the learner meets the movers
+/// at many phases. The state is still the robot's cell only; the movers are not observed.
+#[derive(Debug, Clone)]
+pub struct DynamicMdp<'a> {
+    mdp: &'a Mdp,
+    movers: &'a [Mover],
+    seed: u64,
+    traffic: Traffic,
+    time: usize,
+}
+
+impl<'a> DynamicMdp<'a> {
+    /// The MDP with `movers`, their traffic seeded from `seed`.
+    pub fn new(mdp: &'a Mdp, movers: &'a [Mover], seed: u64) -> Self {
+        Self {
+            mdp,
+            movers,
+            seed,
+            traffic: Traffic::new(mdp.grid(), movers, seed, 0),
+            time: 0,
+        }
+    }
+}
+
+/// The traffic seed of episode `episode` of a run seeded `seed`.
+pub fn episode_seed(seed: u64, episode: usize) -> u64 {
+    seed.rotate_left(17) ^ (episode as u64).wrapping_mul(0xD1B5_4A32_D192_ED03)
+}
+
+impl Environment for DynamicMdp<'_> {
+    fn mdp(&self) -> &Mdp {
+        self.mdp
+    }
+
+    fn begin_episode(&mut self, episode: usize) {
+        let horizon = self.mdp.config().step_cap;
+        self.traffic = Traffic::new(
+            self.mdp.grid(),
+            self.movers,
+            episode_seed(self.seed, episode),
+            horizon,
+        );
+        self.time = 0;
+    }
+
+    fn step(&mut self, state: usize, action: usize) -> Outcome {
+        let outcome = self.mdp.step(state, action);
+        let grid = self.mdp.grid();
+        let hit = self
+            .traffic
+            .collides(grid.cell(state), grid.cell(outcome.next), self.time);
+        self.time += 1;
+        if hit {
+            Outcome {
+                next: state,
+                reward: -1.0,
+                terminal: self.mdp.config().collision == CollisionMode::Terminate,
+                collided: true,
+            }
+        } else {
+            outcome
+        }
+    }
+}

@@ -1,0 +1,442 @@
+//! Seeded generators of map families: random obstacles, perfect mazes, rooms and warehouses.
+//!
+//! Every map is a pure function of (family, size, seed): Xoshiro256++ is specified bit for bit,
+//! and the draws are turned into choices with integer arithmetic only (bounded integers by a
+//! 128-bit multiply, densities by comparing the top 53 bits), so nothing depends on the
+//! platform's float library or on `rand`'s distribution code, whose output may change between
+//! releases. Generated maps have no outer wall: stepping off the grid is already a collision.
+
+use std::collections::VecDeque;
+
+use rand::rngs::Xoshiro256PlusPlus;
+use rand::{Rng as _, SeedableRng};
+
+use crate::parse::MAX_CELLS;
+use crate::{Cell, Grid};
+
+/// A family of generated maps.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Family {
+    /// Independent random obstacles at this density, in [0, 1).
+    Random {
+        /// The probability that a cell is blocked.
+        density: f64,
+    },
+    /// A perfect maze (randomized depth-first / recursive backtracker) with 1-cell corridors
+    /// and walls: exactly one path between any two free cells.
+    Maze,
+    /// A lattice of rooms (about 8–12 cells wide) joined by 1-cell doors in the walls.
+    Rooms,
+    /// A warehouse / packaging workshop: packing stations along the top, below them parallel
+    /// rows of pallet racks (blocked runs) with aisles between and cross aisles every 8–14
+    /// cells, inside a 2-cell perimeter aisle. A scaled-up `experiments/maps/workshop.map`.
+    Warehouse,
+}
+
+impl Family {
+    /// Parses `"random"`, `"maze"`, `"rooms"` or `"warehouse"`. `density` is required for
+    /// `random` and refused for the others, so that a density given by mistake is not ignored.
+    pub fn from_name(name: &str, density: Option<f64>) -> Result<Family, GenerateError> {
+        let family = match name {
+            "random" => Family::Random {
+                density: density.ok_or(GenerateError::MissingDensity)?,
+            },
+            "maze" => Family::Maze,
+            "rooms" => Family::Rooms,
+            "warehouse" => Family::Warehouse,
+            _ => {
+                return Err(GenerateError::UnknownFamily {
+                    name: name.to_string(),
+                });
+            }
+        };
+        if let (Family::Maze | Family::Rooms | Family::Warehouse, Some(density)) = (family, density)
+        {
+            return Err(GenerateError::UnexpectedDensity {
+                family: family.name(),
+                density,
+            });
+        }
+        family.check_density()?;
+        Ok(family)
+    }
+
+    /// The name [`Family::from_name`] reads.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Family::Random { .. } => "random",
+            Family::Maze => "maze",
+            Family::Rooms => "rooms",
+            Family::Warehouse => "warehouse",
+        }
+    }
+
+    /// The smallest `(width, height)` on which the family's layout still fits.
+    fn min_size(self) -> (usize, usize) {
+        match self {
+            Family::Random { .. } => (1, 1),
+            // Two maze cells each way with the wall between them.
+            Family::Maze => (3, 3),
+            Family::Rooms | Family::Warehouse => (10, 10),
+        }
+    }
+
+    fn check_density(self) -> Result<(), GenerateError> {
+        match self {
+            // `contains` is false for NaN, and the range excludes the infinities.
+            Family::Random { density } if !(0.0..1.0).contains(&density) => {
+                Err(GenerateError::InvalidDensity { density })
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Why a map could not be generated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GenerateError {
+    /// A random-obstacle density outside [0, 1) or not finite.
+    #[error("density must be in [0, 1), found {density}")]
+    InvalidDensity {
+        /// The density asked for.
+        density: f64,
+    },
+    /// The `random` family was named without a density.
+    #[error("the random family needs a density in [0, 1)")]
+    MissingDensity,
+    /// A density was given to a family that has none.
+    #[error("the {family} family takes no density, found {density}")]
+    UnexpectedDensity {
+        /// The family named.
+        family: &'static str,
+        /// The density given.
+        density: f64,
+    },
+    /// The family name is not one of the known ones.
+    #[error("unknown map family {name:?}, expected one of: random, maze, rooms, warehouse")]
+    UnknownFamily {
+        /// The name given.
+        name: String,
+    },
+    /// The map is too small for the family's layout.
+    #[error("a {family} map needs at least {min_width}x{min_height} cells, found {width}x{height}")]
+    TooSmall {
+        /// The family asked for.
+        family: &'static str,
+        /// Width asked for.
+        width: usize,
+        /// Height asked for.
+        height: usize,
+        /// The family's minimum width.
+        min_width: usize,
+        /// The family's minimum height.
+        min_height: usize,
+    },
+    /// The map has more cells than any map may have.
+    #[error("a {width}x{height} map exceeds the supported {max_cells} cells")]
+    TooLarge {
+        /// Width asked for.
+        width: usize,
+        /// Height asked for.
+        height: usize,
+        /// The limit.
+        max_cells: usize,
+    },
+}
+
+/// Generates a `width`×`height` map of `family` from `seed`, the same bit for bit on every
+/// machine. Maze, rooms and warehouse maps have all their free cells 4-connected; random maps
+/// need not be (use [`far_endpoints`] to pick a reachable pair).
+pub fn generate(
+    family: Family,
+    width: usize,
+    height: usize,
+    seed: u64,
+) -> Result<Grid, GenerateError> {
+    family.check_density()?;
+    // Size checks come before any allocation, so that absurd sizes fail instead of aborting.
+    if width.saturating_mul(height) > MAX_CELLS {
+        return Err(GenerateError::TooLarge {
+            width,
+            height,
+            max_cells: MAX_CELLS,
+        });
+    }
+    let (min_width, min_height) = family.min_size();
+    if width < min_width || height < min_height {
+        return Err(GenerateError::TooSmall {
+            family: family.name(),
+            width,
+            height,
+            min_width,
+            min_height,
+        });
+    }
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    Ok(match family {
+        Family::Random { density } => random(width, height, density, &mut rng),
+        Family::Maze => maze(width, height, &mut rng),
+        Family::Rooms => rooms(width, height, &mut rng),
+        Family::Warehouse => warehouse(width, height, &mut rng),
+    })
+}
+
+/// Two far-apart free cells of the largest 4-connected component (ties: the component found
+/// first in row-major order): its free cell nearest the top-left corner (least `x + y`, then
+/// least row-major index), and the cell farthest from that one by 4-connected BFS distance
+/// (ties: least index). `None` when that component has fewer than 2 cells.
+pub fn far_endpoints(grid: &Grid) -> Option<(Cell, Cell)> {
+    let n = grid.n_cells();
+    let mut label = vec![usize::MAX; n];
+    let mut queue = VecDeque::new();
+    // (size, label) of the largest component so far; `>` keeps the first of equal sizes.
+    let mut largest = (0, usize::MAX);
+    for first in 0..n {
+        if label[first] != usize::MAX || !grid.is_free(grid.cell(first)) {
+            continue;
+        }
+        let mut size = 0;
+        bfs(grid, first, &mut queue, |index, _| {
+            if label[index] != usize::MAX {
+                return false;
+            }
+            label[index] = first;
+            size += 1;
+            true
+        });
+        if size > largest.0 {
+            largest = (size, first);
+        }
+    }
+    let (size, component) = largest;
+    if size < 2 {
+        return None;
+    }
+    let start = (0..n).filter(|&i| label[i] == component).min_by_key(|&i| {
+        let cell = grid.cell(i);
+        (cell.x + cell.y, i)
+    })?;
+    let mut depth = vec![usize::MAX; n];
+    // BFS visits depths in increasing order, so the farthest is the last depth's least index.
+    let mut farthest = (0, start);
+    bfs(grid, start, &mut queue, |index, d| {
+        if depth[index] != usize::MAX {
+            return false;
+        }
+        depth[index] = d;
+        if d > farthest.0 || (d == farthest.0 && index < farthest.1) {
+            farthest = (d, index);
+        }
+        true
+    });
+    Some((grid.cell(start), grid.cell(farthest.1)))
+}
+
+/// Breadth-first search over free 4-neighbours from `source`. `visit(index, depth)` claims a
+/// cell and returns whether it was new; the search expands only new cells.
+fn bfs(
+    grid: &Grid,
+    source: usize,
+    queue: &mut VecDeque<(usize, usize)>,
+    mut visit: impl FnMut(usize, usize) -> bool,
+) {
+    let (width, height) = (grid.width(), grid.height());
+    queue.clear();
+    if visit(source, 0) {
+        queue.push_back((source, 0));
+    }
+    while let Some((index, depth)) = queue.pop_front() {
+        let (x, y) = (index % width, index / width);
+        let neighbours = [
+            (y > 0).then(|| index - width),
+            (y + 1 < height).then(|| index + width),
+            (x > 0).then(|| index - 1),
+            (x + 1 < width).then(|| index + 1),
+        ];
+        for next in neighbours.into_iter().flatten() {
+            if grid.is_free(grid.cell(next)) && visit(next, depth + 1) {
+                queue.push_back((next, depth + 1));
+            }
+        }
+    }
+}
+
+/// A uniform integer in `0..n` (`n > 0`): the high half of a 64×64-bit product, biased by at
+/// most n/2⁶⁴, and unlike `rand`'s range sampling fixed forever.
+fn below(rng: &mut Xoshiro256PlusPlus, n: usize) -> usize {
+    ((u128::from(rng.next_u64()) * n as u128) >> 64) as usize
+}
+
+/// A uniform integer in `low..=high`.
+fn between(rng: &mut Xoshiro256PlusPlus, low: usize, high: usize) -> usize {
+    low + below(rng, high - low + 1)
+}
+
+fn random(width: usize, height: usize, density: f64, rng: &mut Xoshiro256PlusPlus) -> Grid {
+    // The top 53 bits scaled by 2⁻⁵³ is exact, so the comparison is the same everywhere.
+    let scale = 1.0 / (1u64 << 53) as f64;
+    let blocked = (0..width * height)
+        .map(|_| ((rng.next_u64() >> 11) as f64 * scale) < density)
+        .collect();
+    Grid::from_blocked(width, height, blocked)
+}
+
+/// Randomized depth-first search (the recursive backtracker) over a `columns`×`rows` lattice:
+/// calls `join(a, b)` for each edge of the spanning tree it grows, `a` and `b` as
+/// `(column, row)`, `b` newly reached. The stack is explicit because a maze path can be 2²⁴
+/// nodes long, far beyond the call stack.
+fn spanning_tree(
+    columns: usize,
+    rows: usize,
+    rng: &mut Xoshiro256PlusPlus,
+    mut join: impl FnMut((usize, usize), (usize, usize)),
+) {
+    let mut visited = vec![false; columns * rows];
+    visited[0] = true;
+    let mut stack = vec![(0, 0)];
+    let mut options = Vec::with_capacity(4);
+    while let Some(&(x, y)) = stack.last() {
+        options.clear();
+        let candidates = [
+            (y > 0).then(|| (x, y - 1)),
+            (y + 1 < rows).then(|| (x, y + 1)),
+            (x > 0).then(|| (x - 1, y)),
+            (x + 1 < columns).then(|| (x + 1, y)),
+        ];
+        options.extend(
+            candidates
+                .into_iter()
+                .flatten()
+                .filter(|&(nx, ny)| !visited[ny * columns + nx]),
+        );
+        if options.is_empty() {
+            stack.pop();
+            continue;
+        }
+        let next = options[below(rng, options.len())];
+        visited[next.1 * columns + next.0] = true;
+        join((x, y), next);
+        stack.push(next);
+    }
+}
+
+fn maze(width: usize, height: usize, rng: &mut Xoshiro256PlusPlus) -> Grid {
+    // Maze cells at even coordinates, walls at odd ones; an even size leaves its last column
+    // (row) solid, which keeps every corridor and wall exactly one cell thick.
+    let mut grid = Grid::from_blocked(width, height, vec![true; width * height]);
+    grid.set_blocked(Cell::new(0, 0), false);
+    spanning_tree(width.div_ceil(2), height.div_ceil(2), rng, |a, b| {
+        grid.set_blocked(Cell::new(a.0 + b.0, a.1 + b.1), false);
+        grid.set_blocked(Cell::new(2 * b.0, 2 * b.1), false);
+    });
+    grid
+}
+
+/// Positions of the 1-cell walls that split `length` cells into rooms about 10 wide: evenly
+/// spaced, each moved by −1, 0 or +1, so rooms are 8–12 wide on large maps and at least 2 on
+/// the smallest (spacing ≥ 5.5 there, shrunk by at most 3 by jitter and rounding).
+fn wall_positions(length: usize, rng: &mut Xoshiro256PlusPlus) -> Vec<usize> {
+    let rooms = ((length + 1 + 5) / 11).max(2);
+    (1..rooms)
+        .map(|i| i * (length + 1) / rooms - 1 + below(rng, 3) - 1)
+        .collect()
+}
+
+/// The `[first, last]` cell spans between walls, walls excluded.
+fn spans(walls: &[usize], length: usize) -> Vec<(usize, usize)> {
+    let starts = std::iter::once(0).chain(walls.iter().map(|&w| w + 1));
+    let ends = walls
+        .iter()
+        .map(|&w| w - 1)
+        .chain(std::iter::once(length - 1));
+    starts.zip(ends).collect()
+}
+
+fn rooms(width: usize, height: usize, rng: &mut Xoshiro256PlusPlus) -> Grid {
+    let wall_xs = wall_positions(width, rng);
+    let wall_ys = wall_positions(height, rng);
+    let (columns, rows) = (spans(&wall_xs, width), spans(&wall_ys, height));
+    let mut grid = Grid::open(width, height);
+    for &x in &wall_xs {
+        (0..height).for_each(|y| grid.set_blocked(Cell::new(x, y), true));
+    }
+    for &y in &wall_ys {
+        (0..width).for_each(|x| grid.set_blocked(Cell::new(x, y), true));
+    }
+    // Walls between lattice neighbours, indexed (room, 0 = east wall / 1 = south wall). A
+    // spanning tree of doors connects every room; the other walls get a door with one chance
+    // in four, for the loops that give more than one route.
+    let n_columns = columns.len();
+    let mut in_tree = vec![false; n_columns * rows.len() * 2];
+    spanning_tree(n_columns, rows.len(), rng, |a, b| {
+        let (low, high) = (a.min(b), a.max(b));
+        in_tree[(low.1 * n_columns + low.0) * 2 + usize::from(high.1 != low.1)] = true;
+    });
+    for (row, &(top, bottom)) in rows.iter().enumerate() {
+        for (column, &(left, right)) in columns.iter().enumerate() {
+            let room = row * n_columns + column;
+            if column + 1 < n_columns && (in_tree[room * 2] || below(rng, 4) == 0) {
+                let door = Cell::new(wall_xs[column], between(rng, top, bottom));
+                grid.set_blocked(door, false);
+            }
+            if row + 1 < rows.len() && (in_tree[room * 2 + 1] || below(rng, 4) == 0) {
+                let door = Cell::new(between(rng, left, right), wall_ys[row]);
+                grid.set_blocked(door, false);
+            }
+        }
+    }
+    grid
+}
+
+/// Rows 0..PACKING_ROWS hold the packing stations: 2 rows of stations with a free row above
+/// and below, so they never touch the racks or the top edge.
+const PACKING_ROWS: usize = 4;
+/// Free aisle between the racks and the left, right and bottom edges.
+const PERIMETER_AISLE: usize = 2;
+
+fn warehouse(width: usize, height: usize, rng: &mut Xoshiro256PlusPlus) -> Grid {
+    // Every obstacle is a rectangle with a free cell on each side (no two even touch at a
+    // corner) and none touches an edge; walking up and around obstacles then reaches the
+    // free top row from anywhere, so all free cells are 4-connected.
+    let mut grid = Grid::open(width, height);
+    let mut fill = |x: usize, y: usize, w: usize, h: usize| {
+        for cy in y..y + h {
+            (x..x + w).for_each(|cx| grid.set_blocked(Cell::new(cx, cy), true));
+        }
+    };
+    // Packing stations, one per 16 columns, each 2–3 wide somewhere inside its own slot with
+    // a free column either side.
+    let slots = (width / 16).max(1);
+    for slot in 0..slots {
+        let (start, end) = (slot * width / slots, (slot + 1) * width / slots);
+        let station = between(rng, 2, 3);
+        fill(between(rng, start + 1, end - 1 - station), 1, station, 2);
+    }
+    // Rack runs along x, 8–14 long, separated by cross aisles 1–2 wide that line up in every
+    // rack row; a leftover under 4 cells joins the last run rather than standing alone.
+    let right = width - PERIMETER_AISLE;
+    let mut runs = Vec::new();
+    let mut x = PERIMETER_AISLE;
+    while x < right {
+        let mut end = (x + between(rng, 8, 14)).min(right);
+        if right - end < 4 {
+            end = right;
+        }
+        runs.push((x, end - x));
+        x = end + between(rng, 1, 2);
+    }
+    // Rack rows 1–2 deep (single or back to back) with aisles 1–3 wide between them.
+    let bottom = height - PERIMETER_AISLE;
+    let mut y = PACKING_ROWS;
+    loop {
+        let depth = between(rng, 1, 2);
+        if y + depth > bottom {
+            break;
+        }
+        for &(x, length) in &runs {
+            fill(x, y, length, depth);
+        }
+        y += depth + between(rng, 1, 3);
+    }
+    grid
+}
