@@ -620,25 +620,98 @@ fn walk(dir: &Path) -> Vec<String> {
     found
 }
 
-#[test]
-fn spec_shards_merged_equal_the_unsharded_run() {
-    let dir = spec_dir();
-    let d = dir.path();
-    let spec = d.join("tiny.toml").display().to_string();
-    let out = |name: &str| d.join(name).display().to_string();
+/// The tiny spec with a shuttle across the bottom row and a walker, driven among them.
+fn dynamic_spec() -> String {
+    SPEC.replace("step_cap = 200", DYNAMIC).replace(
+        "figures = [\"steps\", \"cost\", \"path\", \"ablation\"]",
+        "figures = [\"dynamic\"]",
+    )
+}
+
+const DYNAMIC: &str = r#"step_cap = 200
+
+[[environment.movers]]
+name = "shuttle"
+route = [[0, 2], [4, 2]]
+speed = 0.5
+
+[[environment.movers]]
+name = "walker"
+random_walk = [4, 0]
+speed = 1.0
+
+[dynamic]
+budget = 40
+avoidance = "next-best"
+
+[[algorithms]]
+name = "q-learning"
+label = "online"
+params = { alpha = 0.5 }
+online = true
+"#;
+
+/// Runs `spec` whole and in two slices, merges the slices, and checks that every output but
+/// the wall times and the recording bytes is identical; returns how many files were compared.
+fn assert_shards_merge_to_the_full_run(dir: &Path, spec: &str) -> usize {
+    let out = |name: &str| dir.join(name).display().to_string();
     assert!(
-        qpath(&["run", &spec, "--out", &out("full")])
+        qpath(&["run", spec, "--out", &out("full")])
             .status
             .success()
     );
     for slice in ["1/2", "0/2"] {
-        let run = qpath(&["run", &spec, "--shard", slice, "--out", &out("parts")]);
+        let run = qpath(&["run", spec, "--shard", slice, "--out", &out("parts")]);
         assert!(
             run.status.success(),
             "{}",
             String::from_utf8_lossy(&run.stderr)
         );
     }
+    let merge = qpath(&["merge", &out("parts"), "--out", &out("merged")]);
+    assert!(
+        merge.status.success(),
+        "{}",
+        String::from_utf8_lossy(&merge.stderr)
+    );
+    let (full, merged) = (dir.join("full"), dir.join("merged"));
+    let mut compared = 0;
+    for relative in walk(&full) {
+        // Wall times differ between any two runs; Rerun stamps its rows with time-based ids.
+        if relative.contains("_timing.") || relative.ends_with(".rrd") {
+            continue;
+        }
+        assert_eq!(
+            file_bytes(&full, &relative),
+            file_bytes(&merged, &relative),
+            "{relative}: merged shards differ from the unsharded run"
+        );
+        compared += 1;
+    }
+    assert!(merged.join("recordings/tiny.rrd").is_file());
+    compared
+}
+
+#[test]
+fn spec_dynamic_shards_merged_equal_the_unsharded_run() {
+    let dir = spec_dir();
+    let spec = write(dir.path(), "tiny.toml", &dynamic_spec());
+    let compared = assert_shards_merge_to_the_full_run(dir.path(), &spec);
+    assert_eq!(
+        compared,
+        6 + 2,
+        "6 tables (drives included) and the dynamic figure × 2 formats"
+    );
+}
+
+#[test]
+fn spec_shards_merged_equal_the_unsharded_run() {
+    let dir = spec_dir();
+    let d = dir.path();
+    let spec = d.join("tiny.toml").display().to_string();
+    let out = |name: &str| d.join(name).display().to_string();
+    let compared = assert_shards_merge_to_the_full_run(d, &spec);
+    assert_eq!(compared, 4 + 8, "4 tables and 4 figures × 2 formats");
     // Slice j of the 6 jobs (2 learners × 3 seeds) holds every job with index j mod 2.
     let mut parts = walk(&d.join("parts"));
     parts.sort();
@@ -654,30 +727,6 @@ fn spec_shards_merged_equal_the_unsharded_run() {
     ]);
     assert_bad(&lone, &["missing shard(s) [1] of 2", "tiny"]);
     assert!(!d.join("m0").exists());
-
-    let merge = qpath(&["merge", &out("parts"), "--out", &out("merged")]);
-    assert!(
-        merge.status.success(),
-        "{}",
-        String::from_utf8_lossy(&merge.stderr)
-    );
-    let full = d.join("full");
-    let merged = d.join("merged");
-    let mut compared = 0;
-    for relative in walk(&full) {
-        // Wall times differ between any two runs; Rerun stamps its rows with time-based ids.
-        if relative.contains("_timing.") || relative.ends_with(".rrd") {
-            continue;
-        }
-        assert_eq!(
-            file_bytes(&full, &relative),
-            file_bytes(&merged, &relative),
-            "{relative}: merged shards differ from the unsharded run"
-        );
-        compared += 1;
-    }
-    assert_eq!(compared, 4 + 8, "4 tables and 4 figures × 2 formats");
-    assert!(merged.join("recordings/tiny.rrd").is_file());
 
     // The same slice twice, a slicing mismatch and an edited spec are refused.
     assert!(
@@ -732,4 +781,146 @@ fn bad_shard_arguments() {
     std::fs::create_dir(&empty).unwrap();
     let output = qpath(&["merge", &empty.display().to_string()]);
     assert_bad(&output, &["empty", "no shard manifest.json"]);
+}
+
+#[test]
+fn spec_dynamic_run_drives_every_method_among_the_movers() {
+    let dir = spec_dir();
+    let spec = write(dir.path(), "tiny.toml", &dynamic_spec());
+    let out = dir.path().join("out");
+    let run = qpath(&["run", &spec, "--out", &out.display().to_string()]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let drives = String::from_utf8(file_bytes(&out, "tables/tiny_drives.csv")).unwrap();
+    let mut lines = drives.lines();
+    assert_eq!(
+        lines.next(),
+        Some("method,trained,seed_index,success,reached,collisions,waits,steps,length")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // 3 learners and 3 planner baselines, 3 traffic seeds each.
+    assert_eq!(rows.len(), 6 * 3);
+    let methods: Vec<&str> = rows.iter().step_by(3).map(|r| r[0]).collect();
+    assert_eq!(
+        methods,
+        [
+            "online",
+            "q-learning",
+            "iql",
+            "dstar-lite",
+            "astar",
+            "astar-wait"
+        ]
+    );
+    let trained: Vec<&str> = rows.iter().step_by(3).map(|r| r[1]).collect();
+    assert_eq!(
+        trained,
+        [
+            "online", "static", "static", "planner", "planner", "planner"
+        ]
+    );
+    for row in &rows {
+        let steps: usize = row[7].parse().unwrap();
+        assert!(steps <= 40, "{row:?}");
+        if row[4] == "true" {
+            // The optimal length is 6: a drive that gets there is at least that long.
+            assert!(row[8].parse::<f64>().unwrap() >= 6.0, "{row:?}");
+        }
+    }
+    // The static A* path (6 moves) driven blind never waits; waiting adds exactly its waits.
+    for row in rows.iter().filter(|r| r[0].starts_with("astar")) {
+        assert_eq!((row[4], row[8]), ("true", "6.0"), "{row:?}");
+        let (steps, waits): (usize, usize) = (row[7].parse().unwrap(), row[6].parse().unwrap());
+        assert_eq!(steps, 6 + waits, "{row:?}");
+        if row[0] == "astar" {
+            assert_eq!(waits, 0, "{row:?}");
+        }
+    }
+    let summary = String::from_utf8(file_bytes(&out, "tables/tiny_drive_summary.csv")).unwrap();
+    assert!(summary.contains("dstar-lite,drive_success,3,"), "{summary}");
+    assert!(file_bytes(&out, "figures/tiny_dynamic.png").len() > 1000);
+    if let Ok(verify) = Command::new("rerun")
+        .args([
+            "rrd",
+            "verify",
+            &out.join("recordings/tiny.rrd").display().to_string(),
+        ])
+        .output()
+    {
+        assert!(
+            verify.status.success(),
+            "{}",
+            String::from_utf8_lossy(&verify.stderr)
+        );
+    }
+}
+
+#[test]
+fn bad_movers_name_the_spec_and_the_mover() {
+    let dir = spec_dir();
+    let d = dir.path();
+    let base = dynamic_spec();
+    let cases = [
+        (
+            base.replace("route = [[0, 2], [4, 2]]", "route = [[0, 1], [4, 1]]"),
+            "mover \"shuttle\": route leg (0,1) -> (4,1) passes cell (1,1) is an obstacle",
+        ),
+        (
+            base.replace("route = [[0, 2], [4, 2]]", "route = [[2, 2], [2, 1]]"),
+            "mover \"shuttle\": cell (2,1) is an obstacle",
+        ),
+        (
+            base.replace("random_walk = [4, 0]", "random_walk = [9, 0]"),
+            "mover \"walker\": cell (9,0) is outside the 5x3 map",
+        ),
+        (
+            base.replace("speed = 0.5", "speed = 0.0"),
+            "mover \"shuttle\": speed must be in (0, 1] cells per step, found 0",
+        ),
+        (
+            base.replace("speed = 1.0", "speed = -2.0"),
+            "mover \"walker\": speed must be in (0, 1] cells per step, found -2",
+        ),
+        (
+            base.replace(
+                "random_walk = [4, 0]",
+                "random_walk = [4, 0]\nroute = [[4, 0]]",
+            ),
+            "give exactly one of `route` and `random_walk`",
+        ),
+        (
+            base.replace(
+                "[dynamic]\nbudget = 40",
+                "[dynamic]\nbudget = 40\nplanners = [\"rrt\"]",
+            ),
+            "unknown planner \"rrt\"",
+        ),
+        (
+            base.replace("avoidance = \"next-best\"", "avoidance = \"dodge\""),
+            "dynamic.avoidance",
+        ),
+        (
+            SPEC.replace(
+                "params = { alpha = 0.5 }",
+                "params = { alpha = 0.5 }\nonline = true",
+            ),
+            "needs environment.movers",
+        ),
+    ];
+    for (i, (text, needle)) in cases.iter().enumerate() {
+        let name = format!("movers{i}.toml");
+        let spec = write(d, &name, text);
+        let out_dir = d.join(format!("out{i}"));
+        assert_bad(
+            &qpath(&["run", &spec, "--out", &out_dir.display().to_string()]),
+            &[&name, needle],
+        );
+        assert!(!out_dir.exists(), "nothing written for {name}");
+    }
+    // The field names which mover.
+    let spec = write(d, "which.toml", &cases[2].0);
+    assert_bad(&qpath(&["validate", &spec]), &["environment.movers[1]"]);
 }

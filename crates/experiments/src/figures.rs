@@ -4,6 +4,7 @@ use std::path::Path;
 use std::sync::Once;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use qpath_environments::{Cell, Grid};
 
@@ -268,6 +269,160 @@ impl Figure for PanelFigure {
     }
 }
 
+type MapChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart of the map, y down as in the map files, with the obstacles drawn.
+fn map_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    grid: &Grid,
+    caption: &str,
+    caption_size: u32,
+) -> Result<MapChart<'a, DB>, OutputError>
+where
+    DB::ErrorType: 'static,
+{
+    let (w, h) = (grid.width() as f64, grid.height() as f64);
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", caption_size))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(30)
+        .build_cartesian_2d(0.0..w, h..0.0)
+        .map_err(plot_error)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_label_formatter(&|v| tick(*v))
+        .y_label_formatter(&|v| tick(*v))
+        .label_style(("sans-serif", 12))
+        .draw()
+        .map_err(plot_error)?;
+    let blocked = (0..grid.n_cells())
+        .map(|i| grid.cell(i))
+        .filter(|c| !grid.is_free(*c));
+    chart
+        .draw_series(blocked.map(|c| {
+            let (x, y) = (c.x as f64, c.y as f64);
+            Rectangle::new([(x, y), (x + 1.0, y + 1.0)], RGBColor(70, 70, 70).filled())
+        }))
+        .map_err(plot_error)?;
+    Ok(chart)
+}
+
+fn centre(c: &Cell) -> (f64, f64) {
+    (c.x as f64 + 0.5, c.y as f64 + 0.5)
+}
+
+/// Start (green) and goal (red) dots, with legend entries.
+fn draw_endpoints<DB: DrawingBackend>(
+    chart: &mut MapChart<'_, DB>,
+    start: Cell,
+    goal: Cell,
+    radius: u32,
+) -> Result<(), OutputError>
+where
+    DB::ErrorType: 'static,
+{
+    for (cell, label, c) in [
+        (start, "start", RGBColor(0, 150, 0)),
+        (goal, "goal", RGBColor(200, 0, 0)),
+    ] {
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                centre(&cell),
+                radius,
+                c.filled(),
+            )))
+            .map_err(plot_error)?
+            .label(format!("{label} {cell}"))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
+    }
+    Ok(())
+}
+
+/// One method's drive among the movers.
+#[derive(Debug, Clone)]
+pub struct DrivePanel {
+    /// Panel title (method and outcome).
+    pub title: String,
+    /// The robot's cell at every step.
+    pub cells: Vec<Cell>,
+    /// Cells where it collided.
+    pub collisions: Vec<Cell>,
+}
+
+/// Fig. 3 among moving obstacles: small multiples of the map, each with the movers' tracks and
+/// one method's drive.
+#[derive(Debug, Clone)]
+pub struct DriveFigure {
+    /// Title.
+    pub title: String,
+    /// The map.
+    pub grid: Grid,
+    /// Start.
+    pub start: Cell,
+    /// Goal.
+    pub goal: Cell,
+    /// Each mover's cell at every step of the drive.
+    pub tracks: Vec<Vec<Cell>>,
+    /// One per method.
+    pub panels: Vec<DrivePanel>,
+}
+
+const DRIVE_COLUMNS: usize = 3;
+
+impl Figure for DriveFigure {
+    fn size(&self) -> (u32, u32) {
+        let rows = self.panels.len().div_ceil(DRIVE_COLUMNS).max(1) as u32;
+        (1500, 60 + 500 * rows)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let body = area
+            .titled(&self.title, ("sans-serif", 22))
+            .map_err(plot_error)?;
+        let rows = self.panels.len().div_ceil(DRIVE_COLUMNS).max(1);
+        for (i, (panel, cell_area)) in self
+            .panels
+            .iter()
+            .zip(body.split_evenly((rows, DRIVE_COLUMNS)))
+            .enumerate()
+        {
+            let mut chart = map_chart(&cell_area, &self.grid, &panel.title, 15)?;
+            // Cells rather than lines: a shuttle's track drawn as a line folds onto itself.
+            chart
+                .draw_series(self.tracks.iter().flatten().map(|c| {
+                    let (x, y) = (c.x as f64, c.y as f64);
+                    Rectangle::new(
+                        [(x + 0.1, y + 0.1), (x + 0.9, y + 0.9)],
+                        RGBColor(255, 190, 110).filled(),
+                    )
+                }))
+                .map_err(plot_error)?;
+            let c = color(i);
+            chart
+                .draw_series(LineSeries::new(
+                    panel.cells.iter().map(centre),
+                    c.stroke_width(3),
+                ))
+                .map_err(plot_error)?;
+            chart
+                .draw_series(
+                    panel
+                        .collisions
+                        .iter()
+                        .map(|cell| Cross::new(centre(cell), 7, RED.stroke_width(3))),
+                )
+                .map_err(plot_error)?;
+            draw_endpoints(&mut chart, self.start, self.goal, 6)?;
+        }
+        Ok(())
+    }
+}
+
 /// The map with paths drawn over it (Fig. 3).
 #[derive(Debug, Clone)]
 pub struct PathFigure {
@@ -292,32 +447,7 @@ impl Figure for PathFigure {
     where
         DB::ErrorType: 'static,
     {
-        let (w, h) = (self.grid.width() as f64, self.grid.height() as f64);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&self.title, ("sans-serif", 20))
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(30)
-            .build_cartesian_2d(0.0..w, h..0.0)
-            .map_err(plot_error)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(plot_error)?;
-        let blocked = (0..self.grid.n_cells())
-            .map(|i| self.grid.cell(i))
-            .filter(|c| !self.grid.is_free(*c));
-        chart
-            .draw_series(blocked.map(|c| {
-                let (x, y) = (c.x as f64, c.y as f64);
-                Rectangle::new([(x, y), (x + 1.0, y + 1.0)], RGBColor(70, 70, 70).filled())
-            }))
-            .map_err(plot_error)?;
-        let centre = |c: &Cell| (c.x as f64 + 0.5, c.y as f64 + 0.5);
+        let mut chart = map_chart(area, &self.grid, &self.title, 20)?;
         for (i, (label, cells)) in self.paths.iter().enumerate() {
             let c = color(i);
             // Offset each path a little so overlapping paths stay visible.
@@ -340,16 +470,7 @@ impl Figure for PathFigure {
                     PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
                 });
         }
-        for (cell, label, c) in [
-            (self.start, "start", RGBColor(0, 150, 0)),
-            (self.goal, "goal", RGBColor(200, 0, 0)),
-        ] {
-            chart
-                .draw_series(std::iter::once(Circle::new(centre(&cell), 9, c.filled())))
-                .map_err(plot_error)?
-                .label(format!("{label} {cell}"))
-                .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
-        }
+        draw_endpoints(&mut chart, self.start, self.goal, 9)?;
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)

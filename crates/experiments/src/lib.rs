@@ -23,7 +23,7 @@ pub use output::OutputError;
 pub use runner::{RunResult, Shard, run_seed, run_spec};
 pub use spec::{Spec, SpecError, load_spec};
 
-use figures::{BarFigure, Curve, Panel, PanelFigure, PathFigure, render};
+use figures::{BarFigure, Curve, DriveFigure, DrivePanel, Panel, PanelFigure, PathFigure, render};
 use stats::moving_average;
 use tables::MetricSummary;
 
@@ -38,6 +38,8 @@ pub struct SpecOutcome {
     pub files: Vec<String>,
     /// Mean env steps per second per core over the runs (throughput, not compared).
     pub steps_per_second: f64,
+    /// Per-method summaries of the drives among the movers (dynamic specs only).
+    pub drive_summaries: Vec<MetricSummary>,
 }
 
 /// Options for [`produce`].
@@ -95,6 +97,19 @@ pub fn produce(
         &mut tables::summary_frame(&summaries)?,
         &stage(staging, format!("tables/{name}_summary.csv"))?,
     )?;
+    let planner_drives = runner::run_planner_drives(spec);
+    let drives = tables::drive_rows(spec, runs, &planner_drives);
+    let drive_summaries = tables::summarize_drives(&drives);
+    if !drives.is_empty() {
+        tables::write_csv(
+            &mut tables::drives_frame(&drives)?,
+            &stage(staging, format!("tables/{name}_drives.csv"))?,
+        )?;
+        tables::write_csv(
+            &mut tables::summary_frame(&drive_summaries)?,
+            &stage(staging, format!("tables/{name}_drive_summary.csv"))?,
+        )?;
+    }
     for kind in &spec.file.outputs.figures {
         let base = stage(staging, format!("figures/{name}_{kind}.png"))?;
         stage(staging, format!("figures/{name}_{kind}.svg"))?;
@@ -102,15 +117,20 @@ pub fn produce(
             "steps" => render(&steps_figure(spec, &labels, runs), &base)?,
             "cost" => render(&cost_figure(spec, &labels, runs), &base)?,
             "path" => render(&path_figure(spec, runs), &base)?,
+            "dynamic" => render(&drive_figure(spec, &drives), &base)?,
             _ => render(&ablation_figure(spec, &summaries), &base)?,
         }
     }
     if spec.file.outputs.recording {
         let path = stage(staging, format!("recordings/{name}.rrd"))?;
-        recording::record(spec, runs, recording::Sink::File(&path))?;
+        recording::record(spec, runs, &drives, recording::Sink::File(&path))?;
         match options.live {
-            Some(LiveViewer::Connect) => recording::record(spec, runs, recording::Sink::Connect)?,
-            Some(LiveViewer::Spawn) => recording::record(spec, runs, recording::Sink::Spawn)?,
+            Some(LiveViewer::Connect) => {
+                recording::record(spec, runs, &drives, recording::Sink::Connect)?
+            }
+            Some(LiveViewer::Spawn) => {
+                recording::record(spec, runs, &drives, recording::Sink::Spawn)?
+            }
             None => {}
         }
     }
@@ -121,6 +141,7 @@ pub fn produce(
         summaries,
         files,
         steps_per_second: total_steps / total_seconds.max(1e-12),
+        drive_summaries,
     })
 }
 
@@ -288,6 +309,71 @@ fn path_figure(spec: &Spec, runs: &[RunResult]) -> PathFigure {
         start,
         goal,
         paths,
+    }
+}
+
+/// Fig. 3 among the movers: one panel per method, its seed-0 drive over the movers' tracks.
+fn drive_figure(spec: &Spec, drives: &[tables::DriveRow<'_>]) -> DriveFigure {
+    let grid = spec.mdp.grid();
+    let traffic = spec.traffic(0);
+    let budget = spec.dynamic.as_ref().map_or(0, |d| d.budget);
+    let tracks = traffic
+        .as_ref()
+        .map(|t| {
+            let mut cells: Vec<Vec<qpath_environments::Cell>> = (0..t.at(0).len())
+                .map(|m| (0..=budget).map(|step| t.at(step)[m]).collect())
+                .collect();
+            for track in &mut cells {
+                track.sort_by_key(|c| (c.y, c.x));
+                track.dedup();
+            }
+            cells
+        })
+        .unwrap_or_default();
+    let panels = drives
+        .iter()
+        .filter(|d| d.seed_index == 0)
+        .map(|d| {
+            let outcome = if d.drive.succeeded() {
+                format!("goal in {} steps", d.drive.steps())
+            } else if d.drive.reached {
+                format!(
+                    "goal in {} steps, {} collisions",
+                    d.drive.steps(),
+                    d.drive.collisions
+                )
+            } else {
+                format!("trapped ({} collisions)", d.drive.collisions)
+            };
+            DrivePanel {
+                title: format!("{}: {outcome}, {} waits", d.method, d.drive.waits),
+                cells: d.drive.cells.clone(),
+                collisions: d
+                    .drive
+                    .cells
+                    .windows(2)
+                    .enumerate()
+                    .filter(|(t, pair)| {
+                        traffic
+                            .as_ref()
+                            .is_some_and(|tr| tr.collides(pair[0], pair[1], *t))
+                    })
+                    .map(|(_, pair)| pair[1])
+                    .collect(),
+            }
+        })
+        .collect();
+    DriveFigure {
+        title: format!(
+            "{}: drives among {} movers (seed 0; orange = cells the movers crossed, x = collision)",
+            spec.file.title,
+            spec.dynamic.as_ref().map_or(0, |d| d.movers.len())
+        ),
+        grid: grid.clone(),
+        start: grid.cell(spec.mdp.start()),
+        goal: grid.cell(spec.mdp.goal()),
+        tracks,
+        panels,
     }
 }
 

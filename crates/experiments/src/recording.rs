@@ -4,12 +4,14 @@ use std::path::Path;
 
 use qpath_environments::Grid;
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial2DView, Tabs, TimePanel, TimeSeriesView, Vertical,
+    Blueprint, ContainerLike, Grid as ViewGrid, Horizontal, Spatial2DView, Tabs, TimePanel,
+    TimeSeriesView, Vertical,
 };
 
 use crate::OutputError;
 use crate::runner::RunResult;
 use crate::spec::Spec;
+use crate::tables::DriveRow;
 
 /// Where a recording goes.
 #[derive(Debug, Clone)]
@@ -31,34 +33,68 @@ pub fn recording_id(spec: &Spec) -> String {
     format!("qpath-{}", spec.file.name)
 }
 
-fn blueprint(spec: &Spec) -> Blueprint {
-    let tabs: Vec<ContainerLike> = spec
-        .algorithms
-        .iter()
-        .map(|(label, _)| {
-            let contents = |layer: &str| {
-                vec![
-                    "/world/map".to_string(),
-                    format!("/world/{label}/{layer}/**"),
-                    format!("/world/{label}/agent"),
-                    format!("/world/{label}/trajectory"),
-                    "/world/endpoints".to_string(),
-                ]
-            };
-            Horizontal::new([
-                Spatial2DView::new(format!("{label}: value max Q"))
-                    .with_origin("/world")
-                    .with_contents(contents("value"))
-                    .into(),
-                Spatial2DView::new(format!("{label}: visits"))
-                    .with_origin("/world")
-                    .with_contents(contents("visits"))
-                    .into(),
-            ])
-            .with_name(label.clone())
-            .into()
+/// The entity path of a drive method (labels may hold spaces and commas).
+fn drive_entity(method: &str) -> String {
+    let slug: String = method
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
         })
         .collect();
+    format!("drives/{slug}")
+}
+
+fn blueprint(spec: &Spec, drive_methods: &[&str]) -> Blueprint {
+    let drive_tab = (!drive_methods.is_empty()).then(|| {
+        let views: Vec<ContainerLike> = drive_methods
+            .iter()
+            .map(|method| {
+                Spatial2DView::new(*method)
+                    .with_origin("/")
+                    .with_contents([
+                        "/world/map".to_string(),
+                        "/world/endpoints".to_string(),
+                        "/drives/movers/**".to_string(),
+                        format!("/{}/**", drive_entity(method)),
+                    ])
+                    .into()
+            })
+            .collect();
+        ContainerLike::from(ViewGrid::new(views).with_name("among the movers (seed 0)"))
+    });
+    let learner_tabs = spec.algorithms.iter().map(|(label, _)| {
+        let contents = |layer: &str| {
+            vec![
+                "/world/map".to_string(),
+                format!("/world/{label}/{layer}/**"),
+                format!("/world/{label}/agent"),
+                format!("/world/{label}/trajectory"),
+                "/world/endpoints".to_string(),
+            ]
+        };
+        Horizontal::new([
+            Spatial2DView::new(format!("{label}: value max Q"))
+                .with_origin("/world")
+                .with_contents(contents("value"))
+                .into(),
+            Spatial2DView::new(format!("{label}: visits"))
+                .with_origin("/world")
+                .with_contents(contents("visits"))
+                .into(),
+        ])
+        .with_name(label.clone())
+        .into()
+    });
+    let tabs: Vec<ContainerLike> = drive_tab.into_iter().chain(learner_tabs).collect();
+    let timeline = if drive_methods.is_empty() {
+        "episode"
+    } else {
+        "step"
+    };
     Blueprint::new(
         Horizontal::new([
             Tabs::new(tabs).into(),
@@ -74,11 +110,19 @@ fn blueprint(spec: &Spec) -> Blueprint {
         ])
         .with_column_shares([2.0f32, 1.0]),
     )
-    .with_time_panel(TimePanel::new().with_timeline("episode"))
+    .with_time_panel(TimePanel::new().with_timeline(timeline))
 }
 
-/// Writes the recording of `spec`'s runs (seed 0 of each algorithm) to `sink`.
-pub fn record(spec: &Spec, runs: &[RunResult], sink: Sink<'_>) -> Result<(), OutputError> {
+/// Writes the recording of `spec`'s runs (seed 0 of each algorithm) and of the seed-0 drives
+/// among the movers to `sink`.
+pub fn record(
+    spec: &Spec,
+    runs: &[RunResult],
+    drives: &[DriveRow<'_>],
+    sink: Sink<'_>,
+) -> Result<(), OutputError> {
+    let drives: Vec<&DriveRow<'_>> = drives.iter().filter(|d| d.seed_index == 0).collect();
+    let methods: Vec<&str> = drives.iter().map(|d| d.method).collect();
     let builder = rerun::RecordingStreamBuilder::new("qpath")
         .recording_id(recording_id(spec))
         // A name for the viewer's list; the start time is pinned so nothing depends on the clock.
@@ -86,7 +130,7 @@ pub fn record(spec: &Spec, runs: &[RunResult], sink: Sink<'_>) -> Result<(), Out
         .recording_started(0i64)
         .send_properties(true)
         .enabled(true)
-        .with_blueprint(blueprint(spec));
+        .with_blueprint(blueprint(spec, &methods));
     let rec = match sink {
         Sink::File(path) => builder.save(path),
         Sink::Connect => builder.connect_grpc(),
@@ -96,6 +140,7 @@ pub fn record(spec: &Spec, runs: &[RunResult], sink: Sink<'_>) -> Result<(), Out
     // No wall-clock timeline: the recording's content depends on the spec only.
     rec.set_log_time_enabled(false);
     log_all(&rec, spec, runs).map_err(rerun_error)?;
+    log_drives(&rec, spec, &drives).map_err(rerun_error)?;
     rec.flush_blocking().map_err(rerun_error)?;
     drop(rec); // the last handle going writes the .rrd footer
     Ok(())
@@ -131,7 +176,9 @@ fn log_all(
         "notes",
         &rerun::TextDocument::from_markdown(format!(
             "# {}\n\n{}\n\nSeed 0 of each algorithm. Timelines: `episode` (training episode) and `step` \
-             (step within a recorded episode). Heatmaps every {} episodes.",
+             (step within a recorded episode, and the time step of the drives among the movers: \
+             orange boxes are movers, the blue dot is the robot, red when it collides). \
+             Heatmaps every {} episodes.",
             spec.file.name,
             spec.file.title,
             spec.record_every()
@@ -230,6 +277,63 @@ fn log_all(
                 )]),
         )?;
     }
+    Ok(())
+}
+
+/// The movers and every method's robot on the `step` timeline of drive 0.
+fn log_drives(
+    rec: &rerun::RecordingStream,
+    spec: &Spec,
+    drives: &[&DriveRow<'_>],
+) -> Result<(), Box<dyn std::error::Error>> {
+    let Some(traffic) = spec.traffic(0) else {
+        return Ok(());
+    };
+    let point = |c: qpath_environments::Cell| [c.x as f32 + 0.5, c.y as f32 + 0.5];
+    let last = drives.iter().map(|d| d.drive.steps()).max().unwrap_or(0);
+    rec.reset_time();
+    for step in 0..=last {
+        rec.set_time_sequence("step", step as i64);
+        rec.log(
+            "drives/movers",
+            &rerun::Boxes2D::from_centers_and_sizes(
+                traffic.at(step).iter().map(|&c| point(c)),
+                [[0.9f32, 0.9]],
+            )
+            .with_colors([rerun::Color::from_rgb(255, 170, 0)])
+            .with_draw_order(15.0),
+        )?;
+        for drive in drives {
+            let cells = &drive.drive.cells;
+            let at = cells[step.min(cells.len() - 1)];
+            let hit = step > 0
+                && step < cells.len()
+                && traffic.collides(cells[step - 1], cells[step], step - 1);
+            let color = if hit {
+                rerun::Color::from_rgb(255, 0, 0)
+            } else {
+                rerun::Color::from_rgb(0, 120, 255)
+            };
+            let entity = drive_entity(drive.method);
+            rec.log(
+                format!("{entity}/robot"),
+                &rerun::Points2D::new([point(at)])
+                    .with_radii([0.4f32])
+                    .with_colors([color])
+                    .with_draw_order(16.0),
+            )?;
+            rec.log(
+                format!("{entity}/path"),
+                &rerun::LineStrips2D::new([cells[..=step.min(cells.len() - 1)]
+                    .iter()
+                    .map(|&c| point(c))
+                    .collect::<Vec<_>>()])
+                .with_radii([0.1f32])
+                .with_colors([rerun::Color::from_rgb(0, 120, 255)]),
+            )?;
+        }
+    }
+    rec.reset_time();
     Ok(())
 }
 

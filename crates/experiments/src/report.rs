@@ -3,6 +3,7 @@
 use std::fmt::Write as _;
 
 use crate::SpecOutcome;
+use crate::spec::DrivePlanner;
 use crate::stats::Summary;
 use crate::tables::find;
 
@@ -48,6 +49,17 @@ fn mean_ci(s: Option<&Summary>, digits: usize) -> String {
     }
 }
 
+fn percent_ci(s: Option<&Summary>) -> String {
+    s.map_or("—".to_string(), |s| {
+        format!(
+            "{:.0}% [{:.0}, {:.0}]",
+            100.0 * s.mean,
+            100.0 * s.ci_low,
+            100.0 * s.ci_high
+        )
+    })
+}
+
 fn percent(s: Option<&Summary>) -> String {
     s.map_or("—".to_string(), |s| format!("{:.0}%", 100.0 * s.mean))
 }
@@ -91,6 +103,9 @@ pub fn render(outcomes: &[SpecOutcome], info: &RunInfo) -> String {
     claims(&mut md, outcomes);
     cost_claim(&mut md, outcomes);
     collision_choice(&mut md, outcomes);
+    for outcome in outcomes.iter().filter(|o| !o.drive_summaries.is_empty()) {
+        dynamic_claim(&mut md, outcome);
+    }
     let _ = writeln!(md, "## Reading the paper (DESIGN.md §4)\n");
     let _ = writeln!(md, "{}", READING_NOTES);
     ablation_findings(&mut md, outcomes);
@@ -350,6 +365,110 @@ exploratory wall bumps into their values, so states near walls look worse than o
 open areas without finding the goal (a separate Python SARSA loop at these settings reached the goal in 1 of its \
 first 1000 episodes, Q-learning in 62). Plain Q-learning and Dyna-Q, whose max operator ignores exploratory bumps, learn.
 ";
+
+/// Fig. 3's claim, the drives among the movers: does the learned policy reach the goal
+/// "without being trapped", and how does it compare with D* Lite?
+fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
+    let spec = &outcome.spec;
+    let Some(dynamic) = &spec.dynamic else {
+        return;
+    };
+    let rows = &outcome.drive_summaries;
+    let _ = writeln!(
+        md,
+        "## Among moving obstacles (`{}`, Fig. 3)\n\n\
+         Claim (Fig. 3): the trained robot *reaches the global goal without being trapped* among fixed and dynamic \
+         obstacles. {} movers ({}) share the workshop; every method drives from the start on the same {} traffic seeds \
+         (patrol phases and walkers differ per seed), at most {} steps. Learned policies act greedily on Q and, when \
+         the chosen cell will be taken or a mover would swap with the robot, take `{}` avoidance. D* Lite senses the \
+         movers within {} cells (and the cell each will enter next) and replans; `astar` drives the static optimal \
+         path blind, `astar-wait` waits when its next cell is taken. *Success* = goal reached with no collision; \
+         time and length over the drives that reached the goal.\n",
+        spec.file.name,
+        dynamic.movers.len(),
+        dynamic
+            .movers
+            .iter()
+            .map(|m| format!("`{}`", m.name()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        spec.file.seeds,
+        dynamic.budget,
+        dynamic.avoidance.name(),
+        dynamic.sense_radius,
+    );
+    let _ = writeln!(
+        md,
+        "| method | success | goal reached | collisions / drive | waits / drive | time to goal (steps) | path length |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    let mut methods: Vec<&str> = Vec::new();
+    for row in rows {
+        if !methods.contains(&row.label.as_str()) {
+            methods.push(&row.label);
+        }
+    }
+    for method in &methods {
+        let s = |m: &str| find(rows, method, m);
+        let _ = writeln!(
+            md,
+            "| {method} | {} | {} | {} | {} | {} | {} |",
+            percent_ci(s("drive_success")),
+            percent(s("drive_reached")),
+            mean_ci(s("drive_collisions"), 2),
+            mean_ci(s("drive_waits"), 1),
+            mean_ci(s("drive_steps"), 1),
+            mean_ci(s("drive_length"), 1),
+        );
+    }
+    let success = |method: &str| find(rows, method, "drive_success").map_or(0.0, |s| s.mean);
+    let steps = |method: &str| find(rows, method, "drive_steps").map(|s| s.mean);
+    let (dstar, astar) = (DrivePlanner::DStarLite.name(), DrivePlanner::AStar.name());
+    let _ = writeln!(md);
+    if let Some(paper) = label_of(outcome, "improved-ql") {
+        let _ = writeln!(
+            md,
+            "- The paper's method as read here (**{paper}**) reaches the goal without a collision in **{:.0}%** of \
+             drives (goal reached at all: {}).{}",
+            100.0 * success(paper),
+            percent(find(rows, paper, "drive_reached")),
+            if success(paper) < 0.5 {
+                " In the others it is trapped: its greedy policy stalls or loops before the goal, as it already does on the static map."
+            } else {
+                ""
+            }
+        );
+    }
+    let best = methods
+        .iter()
+        .filter(|m| spec.algorithms.iter().any(|(l, _)| l == *m))
+        .max_by(|a, b| {
+            success(a).total_cmp(&success(b)).then(
+                steps(b)
+                    .unwrap_or(f64::INFINITY)
+                    .total_cmp(&steps(a).unwrap_or(f64::INFINITY)),
+            )
+        });
+    if let (Some(best), true) = (best, methods.contains(&dstar)) {
+        let _ = writeln!(
+            md,
+            "- Best learned policy: **{best}**, {:.0}% success, {} steps to the goal; D* Lite: {:.0}% success, {} steps. \
+             Blind A* on the static path: {:.0}% success ({} collisions per drive).",
+            100.0 * success(best),
+            steps(best).map_or("—".to_string(), |s| format!("{s:.1}")),
+            100.0 * success(dstar),
+            steps(dstar).map_or("—".to_string(), |s| format!("{s:.1}")),
+            100.0 * success(astar),
+            mean_ci(find(rows, astar, "drive_collisions"), 2),
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nTables: `tables/{0}_drives.csv` (every drive), `tables/{0}_drive_summary.csv`. Figure `figures/{0}_dynamic.png` \
+         shows seed 0; the recording replays it on the `step` timeline.\n",
+        spec.file.name
+    );
+}
 
 fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     let spec = &outcome.spec;

@@ -4,8 +4,11 @@ use std::path::Path;
 
 use polars::prelude::*;
 
+use qpath_algorithms::Execution;
+
 use crate::OutputError;
-use crate::runner::RunResult;
+use crate::runner::{PlannerDrive, RunResult};
+use crate::spec::Spec;
 use crate::stats::{Summary, settled_index, smoothing_window, summarize, tail_mean};
 
 /// The per-algorithm summary over seeds of one metric.
@@ -93,6 +96,102 @@ pub fn summarize_runs(labels: &[String], runs: &[RunResult]) -> Vec<MetricSummar
         ));
     }
     rows
+}
+
+/// One drive among the movers, of a learner's greedy policy or of a planner baseline.
+#[derive(Debug, Clone, Copy)]
+pub struct DriveRow<'a> {
+    /// The learner's label, or the planner's name.
+    pub method: &'a str,
+    /// `static` (trained on the static map), `online` (trained among the movers) or `planner`.
+    pub trained: &'static str,
+    /// 0-based seed index (which traffic it met).
+    pub seed_index: usize,
+    /// What happened.
+    pub drive: &'a Execution,
+}
+
+/// Every drive of a dynamic spec, learners in spec order then planners; empty when static.
+pub fn drive_rows<'a>(
+    spec: &Spec,
+    runs: &'a [RunResult],
+    planners: &'a [PlannerDrive],
+) -> Vec<DriveRow<'a>> {
+    let learned = runs.iter().filter_map(|r| {
+        r.drive.as_ref().map(|drive| DriveRow {
+            method: &r.label,
+            trained: if spec.online(r.algorithm_index) {
+                "online"
+            } else {
+                "static"
+            },
+            seed_index: r.seed_index,
+            drive,
+        })
+    });
+    let planned = planners.iter().map(|p| DriveRow {
+        method: p.planner.name(),
+        trained: "planner",
+        seed_index: p.seed_index,
+        drive: &p.drive,
+    });
+    learned.chain(planned).collect()
+}
+
+/// The drive methods in table order.
+pub fn drive_methods(rows: &[DriveRow<'_>]) -> Vec<String> {
+    let mut methods: Vec<String> = Vec::new();
+    for row in rows {
+        if !methods.iter().any(|m| m == row.method) {
+            methods.push(row.method.to_string());
+        }
+    }
+    methods
+}
+
+/// Per-method summaries of the drives: success (goal reached with no collision), goal reached
+/// within the budget, collisions, waits, and time and distance to the goal (drives that got there).
+pub fn summarize_drives(rows: &[DriveRow<'_>]) -> Vec<MetricSummary> {
+    let mut summaries = Vec::new();
+    for method in drive_methods(rows) {
+        let mine: Vec<&Execution> = rows
+            .iter()
+            .filter(|r| r.method == method)
+            .map(|r| r.drive)
+            .collect();
+        let metric = |metric: &'static str, values: Vec<f64>| MetricSummary {
+            label: method.clone(),
+            metric,
+            summary: summarize(&values),
+        };
+        let flag =
+            |f: fn(&Execution) -> bool| mine.iter().map(|d| f64::from(u8::from(f(d)))).collect();
+        let count = |f: fn(&Execution) -> usize| mine.iter().map(|d| f(d) as f64).collect();
+        let reached =
+            |f: fn(&Execution) -> f64| mine.iter().filter(|d| d.reached).map(|d| f(d)).collect();
+        summaries.push(metric("drive_success", flag(Execution::succeeded)));
+        summaries.push(metric("drive_reached", flag(|d| d.reached)));
+        summaries.push(metric("drive_collisions", count(|d| d.collisions)));
+        summaries.push(metric("drive_waits", count(|d| d.waits)));
+        summaries.push(metric("drive_steps", reached(|d| d.steps() as f64)));
+        summaries.push(metric("drive_length", reached(|d| d.length)));
+    }
+    summaries
+}
+
+/// One row per drive.
+pub fn drives_frame(rows: &[DriveRow<'_>]) -> PolarsResult<DataFrame> {
+    df!(
+        "method" => rows.iter().map(|r| r.method.to_string()).collect::<Vec<_>>(),
+        "trained" => rows.iter().map(|r| r.trained.to_string()).collect::<Vec<_>>(),
+        "seed_index" => rows.iter().map(|r| r.seed_index as u32).collect::<Vec<_>>(),
+        "success" => rows.iter().map(|r| r.drive.succeeded()).collect::<Vec<_>>(),
+        "reached" => rows.iter().map(|r| r.drive.reached).collect::<Vec<_>>(),
+        "collisions" => rows.iter().map(|r| r.drive.collisions as u32).collect::<Vec<_>>(),
+        "waits" => rows.iter().map(|r| r.drive.waits as u32).collect::<Vec<_>>(),
+        "steps" => rows.iter().map(|r| r.drive.steps() as u32).collect::<Vec<_>>(),
+        "length" => rows.iter().map(|r| r.drive.length).collect::<Vec<_>>(),
+    )
 }
 
 /// The value of one metric's summary, for the report.
