@@ -273,7 +273,7 @@ fn plan_command(args: PlanArgs) -> Result<()> {
     let result = plan(&grid, start, goal, connectivity, planner);
     let path: Vec<[usize; 2]> = result
         .iter()
-        .flat_map(|p| p.cells.iter().map(|c| [c.x, c.y]))
+        .flat_map(|p| p.cells.iter().map(|&c| xy(c)))
         .collect();
     print(json!({
         "found": result.is_some(),
@@ -283,18 +283,39 @@ fn plan_command(args: PlanArgs) -> Result<()> {
     Ok(())
 }
 
+fn xy(cell: Cell) -> [usize; 2] {
+    [cell.x, cell.y]
+}
+
 fn validate_command(args: ValidateArgs) -> Result<()> {
     if let Some(path) = &args.spec {
-        let spec = qpath_experiments::load_spec(path, false)?;
+        let specs = qpath_experiments::load_specs(path, false)?;
+        let spec = &specs[0];
         let labels: Vec<&str> = spec.algorithms.iter().map(|(l, _)| l.as_str()).collect();
-        print(json!({
+        let mut report = json!({
             "spec": path.display().to_string(),
-            "name": spec.file.name,
+            "name": spec.set.as_ref().map_or(&spec.file.name, |s| &s.set),
             "algorithms": labels,
-            "jobs": spec.algorithms.len() * spec.file.seeds,
+            "jobs": specs.len() * spec.algorithms.len() * spec.file.seeds,
             "episodes": spec.file.episodes,
-            "optimal_length": spec.mdp.optimal_length(),
-        }));
+        });
+        if spec.set.is_some() {
+            report["maps"] = specs
+                .iter()
+                .map(|s| {
+                    json!({
+                        "map": s.set.as_ref().map(|m| &m.instance),
+                        "free_cells": s.mdp.grid().n_free(),
+                        "start": xy(s.mdp.grid().cell(s.mdp.start())),
+                        "goal": xy(s.mdp.grid().cell(s.mdp.goal())),
+                        "optimal_length": s.mdp.optimal_length(),
+                    })
+                })
+                .collect();
+        } else {
+            report["optimal_length"] = json!(spec.mdp.optimal_length());
+        }
+        print(report);
         return Ok(());
     }
     let map = args

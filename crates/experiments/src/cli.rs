@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use crate::output::{Staging, write_atomic};
 use crate::shards::{ShardError, read_manifests, read_results, spec_digest, write_shard};
 use crate::{
-    LiveViewer, OutputError, ProduceOptions, Shard, SpecError, SpecOutcome, load_spec, produce,
-    report, run_spec,
+    LiveViewer, OutputError, ProduceOptions, RunResult, SetOutcome, Shard, Spec, SpecError,
+    SpecOutcome, load_specs, produce, produce_set, report, run_spec,
 };
 
 /// Flags of `qpath run`.
@@ -93,21 +93,76 @@ fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, CliError> {
         .map_err(|e| CliError::Usage(format!("cannot start worker threads: {e}")))
 }
 
-/// Runs one spec into `args.out`.
+/// The name a spec file's outputs stage under: the spec's, or its map set's.
+fn file_name(specs: &[Spec]) -> &str {
+    specs[0]
+        .set
+        .as_ref()
+        .map_or(specs[0].file.name.as_str(), |s| s.set.as_str())
+}
+
+/// What one spec file produced.
+struct FileOutcome {
+    files: Vec<String>,
+    outcomes: Vec<SpecOutcome>,
+    set: Option<SetOutcome>,
+}
+
+/// Writes the outputs of a spec file's specs from their runs; a map set also gets its own.
+fn produce_file(
+    specs: &[Spec],
+    runs: impl Iterator<Item = Result<Vec<RunResult>, CliError>>,
+    staging: &mut Staging,
+    options: ProduceOptions,
+) -> Result<FileOutcome, CliError> {
+    let mut files = Vec::new();
+    let mut outcomes = Vec::new();
+    for (spec, runs) in specs.iter().zip(runs) {
+        let outcome = produce(spec, &runs?, staging, options)?;
+        files.extend(outcome.files.iter().cloned());
+        outcomes.push(outcome);
+    }
+    let set = match specs[0].set {
+        Some(_) => {
+            let set = produce_set(&outcomes, staging)?;
+            files.extend(set.files.iter().cloned());
+            Some(set)
+        }
+        None => None,
+    };
+    Ok(FileOutcome {
+        files,
+        outcomes,
+        set,
+    })
+}
+
+/// Runs one spec file (one spec, or every map of a map set) into `args.out`.
 pub fn run(args: &RunArgs) -> Result<(), CliError> {
-    let spec = load_spec(&args.spec, args.quick)?;
+    let specs = load_specs(&args.spec, args.quick)?;
     let live = match (args.connect, args.spawn) {
         (true, _) => Some(LiveViewer::Connect),
         (_, true) => Some(LiveViewer::Spawn),
         _ => None,
     };
     let pool = pool(args.threads)?;
-    let mut staging = Staging::new(&args.out, &spec.file.name)?;
-    let shard = args.shard.unwrap_or(Shard::ALL);
-    let runs = pool.install(|| run_spec(&spec, shard, spec.file.outputs.recording));
+    let mut staging = Staging::new(&args.out, file_name(&specs))?;
+    let run_one = |spec: &Spec| {
+        let shard = args.shard.unwrap_or(Shard::ALL);
+        pool.install(|| run_spec(spec, shard, spec.file.outputs.recording))
+    };
     let files = match args.shard {
-        Some(shard) => write_shard(&spec, args.quick, shard, &runs, &mut staging)?,
-        None => produce(&spec, &runs, &mut staging, ProduceOptions { live })?.files,
+        Some(shard) => {
+            let mut files = Vec::new();
+            for spec in &specs {
+                files.extend(write_shard(spec, args.quick, shard, &run_one(spec), &mut staging)?);
+            }
+            files
+        }
+        None => {
+            let runs = specs.iter().map(|spec| Ok(run_one(spec)));
+            produce_file(&specs, runs, &mut staging, ProduceOptions { live })?.files
+        }
     };
     staging.commit()?;
     report_written(&args.out, &files);
@@ -120,24 +175,53 @@ fn report_written(out: &Path, files: &[String]) {
     }
 }
 
-/// Combines a complete set of shards of one spec into the outputs `run` writes unsharded.
+/// Combines complete sets of shards of one spec file into the outputs `run` writes unsharded.
 pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
-    let (manifest, folders) = read_manifests(&args.shards)?;
-    let spec_path = args.spec.clone().unwrap_or(manifest.spec_path.clone());
-    let spec = load_spec(&spec_path, manifest.quick)?;
-    if spec_digest(&spec) != manifest.digest {
+    let groups = read_manifests(&args.shards)?;
+    let first = &groups[0].0;
+    let spec_path = args.spec.clone().unwrap_or(first.spec_path.clone());
+    let all = load_specs(&spec_path, first.quick)?;
+    // Every spec of the file needs its shards, and every shard its spec, unchanged.
+    let mut specs = Vec::new();
+    for spec in all {
+        let Some((manifest, _)) = groups.iter().find(|(m, _)| m.spec == spec.file.name) else {
+            return Err(CliError::Usage(format!(
+                "{}: no shards of {} among the folders given",
+                spec_path.display(),
+                spec.file.name
+            )));
+        };
+        if spec_digest(&spec) != manifest.digest {
+            return Err(CliError::Usage(format!(
+                "{}: the spec or its map changed since the shards were run (digest {} vs {})",
+                spec_path.display(),
+                &spec_digest(&spec)[..12],
+                &manifest.digest[..12.min(manifest.digest.len())]
+            )));
+        }
+        specs.push(spec);
+    }
+    if let Some((stray, _)) = groups
+        .iter()
+        .find(|(m, _)| !specs.iter().any(|s| s.file.name == m.spec))
+    {
         return Err(CliError::Usage(format!(
-            "{}: the spec or its map changed since the shards were run (digest {} vs {})",
+            "{}: has no spec {} (shards of another version of the file?)",
             spec_path.display(),
-            &spec_digest(&spec)[..12],
-            &manifest.digest[..12.min(manifest.digest.len())]
+            stray.spec
         )));
     }
-    let runs = read_results(&spec, &folders)?;
-    let mut staging = Staging::new(&args.out, &spec.file.name)?;
-    let outcome = produce(&spec, &runs, &mut staging, ProduceOptions::default())?;
+    let mut staging = Staging::new(&args.out, file_name(&specs))?;
+    let runs = specs.iter().map(|spec| {
+        let (_, folders) = groups
+            .iter()
+            .find(|(m, _)| m.spec == spec.file.name)
+            .expect("checked above");
+        Ok(read_results(spec, folders)?)
+    });
+    let files = produce_file(&specs, runs, &mut staging, ProduceOptions::default())?.files;
     staging.commit()?;
-    report_written(&args.out, &outcome.files);
+    report_written(&args.out, &files);
     Ok(())
 }
 
@@ -163,35 +247,43 @@ pub fn spec_files(folder: &Path) -> Result<Vec<PathBuf>, CliError> {
 /// before any runs, and all outputs are staged and moved into place only once every spec
 /// succeeded, so a failure leaves the previous reports untouched.
 pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
-    let specs = spec_files(&args.specs)?
+    let files = spec_files(&args.specs)?
         .iter()
-        .map(|path| load_spec(path, args.quick))
+        .map(|path| load_specs(path, args.quick))
         .collect::<Result<Vec<_>, _>>()?;
     let pool = pool(args.threads)?;
     let started = std::time::Instant::now();
-    let mut staged: Vec<(Staging, SpecOutcome)> = Vec::new();
-    for spec in &specs {
-        let mut staging = Staging::new(&args.out, &spec.file.name)?;
-        let runs = pool.install(|| run_spec(spec, Shard::ALL, spec.file.outputs.recording));
-        let outcome = produce(spec, &runs, &mut staging, ProduceOptions::default())?;
+    let mut staged: Vec<(Staging, FileOutcome)> = Vec::new();
+    for specs in &files {
+        let mut staging = Staging::new(&args.out, file_name(specs))?;
+        let runs = specs.iter().map(|spec| {
+            Ok(pool.install(|| run_spec(spec, Shard::ALL, spec.file.outputs.recording)))
+        });
+        let outcome = produce_file(specs, runs, &mut staging, ProduceOptions::default())?;
         staged.push((staging, outcome));
     }
     let elapsed_s = started.elapsed().as_secs_f64();
     let mut outcomes = Vec::new();
+    let mut sets = Vec::new();
     for (staging, outcome) in staged {
         staging.commit()?;
-        outcomes.push(outcome);
+        // A set's members are reported through the set, not one section per map.
+        match outcome.set {
+            Some(set) => sets.push((set, outcome.outcomes)),
+            None => outcomes.extend(outcome.outcomes),
+        }
     }
     let text = report::render(
         &outcomes,
+        &sets,
         &report::RunInfo::collect(args.quick, elapsed_s, pool.current_num_threads()),
     );
     let path = args.out.join("REPORT.md");
     write_atomic(&path, text.as_bytes())?;
     eprintln!(
-        "wrote {} ({} specs, {:.0} s)",
+        "wrote {} ({} spec files, {:.0} s)",
         path.display(),
-        outcomes.len(),
+        files.len(),
         elapsed_s
     );
     Ok(())

@@ -87,6 +87,8 @@ pub struct Panel {
     pub curves: Vec<Curve>,
     /// A horizontal reference line (e.g. the optimal length), with its legend label.
     pub reference: Option<(f64, String)>,
+    /// The x range; `None` for 0 to the largest x (episodes).
+    pub x_range: Option<(f64, f64)>,
 }
 
 fn color(index: usize) -> RGBColor {
@@ -125,7 +127,9 @@ where
 {
     let finite = |v: &&f64| v.is_finite();
     let all_x = panel.curves.iter().flat_map(|c| c.xs.iter()).filter(finite);
-    let x_max = all_x.fold(1.0_f64, |m, &v| m.max(v));
+    let (x_min, x_max) = panel
+        .x_range
+        .unwrap_or_else(|| (0.0, all_x.fold(1.0_f64, |m, &v| m.max(v))));
     let ys = panel
         .curves
         .iter()
@@ -148,7 +152,7 @@ where
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(0.0..x_max, (y_min - pad)..(y_max + pad))
+        .build_cartesian_2d(x_min..x_max, (y_min - pad)..(y_max + pad))
         .map_err(plot_error)?;
     chart
         .configure_mesh()
@@ -183,7 +187,7 @@ where
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
     }
     if let Some((reference, label)) = &panel.reference {
-        let line = vec![(0.0, *reference), (x_max, *reference)];
+        let line = vec![(x_min, *reference), (x_max, *reference)];
         chart
             .draw_series(LineSeries::new(line, BLACK.stroke_width(1)))
             .map_err(plot_error)?

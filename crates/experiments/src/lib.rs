@@ -12,6 +12,7 @@ pub mod output;
 pub mod recording;
 pub mod report;
 pub mod runner;
+pub mod scaling;
 pub mod shards;
 pub mod spec;
 pub mod stats;
@@ -21,7 +22,7 @@ use qpath_algorithms::{Planner, plan};
 
 pub use output::OutputError;
 pub use runner::{RunResult, Shard, run_seed, run_spec};
-pub use spec::{Spec, SpecError, load_spec};
+pub use spec::{Spec, SpecError, load_specs};
 
 use figures::{BarFigure, Curve, DriveFigure, DrivePanel, Panel, PanelFigure, PathFigure, render};
 use stats::moving_average;
@@ -40,6 +41,77 @@ pub struct SpecOutcome {
     pub steps_per_second: f64,
     /// Per-method summaries of the drives among the movers (dynamic specs only).
     pub drive_summaries: Vec<MetricSummary>,
+    /// Mean wall time of a run, per algorithm in spec order (not deterministic).
+    pub wall_seconds: Vec<f64>,
+}
+
+/// What a map set left for the report, besides its members' outcomes.
+#[derive(Debug, Clone)]
+pub struct SetOutcome {
+    /// The set spec's name.
+    pub name: String,
+    /// Its title.
+    pub title: String,
+    /// One row per (map, learner).
+    pub rows: Vec<scaling::ScalingRow>,
+    /// The fitted growth exponents.
+    pub exponents: Vec<scaling::Exponent>,
+    /// Output files written, relative to the output folder.
+    pub files: Vec<String>,
+    /// Env steps per second per core over every run of the set.
+    pub steps_per_second: f64,
+}
+
+/// Writes a map set's own outputs from its members' outcomes: the scaling table, the growth
+/// exponents, their timing, and the `scaling` figure when asked for.
+pub fn produce_set(
+    members: &[SpecOutcome],
+    staging: &mut output::Staging,
+) -> Result<SetOutcome, OutputError> {
+    let first = &members[0].spec;
+    let name = first
+        .set
+        .as_ref()
+        .map_or(first.file.name.clone(), |s| s.set.clone());
+    let rows = scaling::scaling_rows(members);
+    let exponents = scaling::growth_exponents(&rows);
+    let mut files = Vec::new();
+    let mut stage = |relative: String| -> Result<std::path::PathBuf, OutputError> {
+        let path = staging.file(&relative)?;
+        files.push(relative);
+        Ok(path)
+    };
+    tables::write_csv(
+        &mut scaling::scaling_frame(&rows)?,
+        &stage(format!("tables/{name}_scaling.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut scaling::exponents_frame(&exponents)?,
+        &stage(format!("tables/{name}_exponents.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut scaling::scaling_timing_frame(&rows, members)?,
+        &stage(format!("tables/{name}_scaling_timing.csv"))?,
+    )?;
+    if first.file.outputs.figures.iter().any(|f| f == "scaling") {
+        let base = stage(format!("figures/{name}_scaling.png"))?;
+        stage(format!("figures/{name}_scaling.svg"))?;
+        render(&scaling::scaling_figure(&first.file.title, &rows), &base)?;
+    }
+    let weights: f64 = members.iter().map(|m| m.wall_seconds.iter().sum::<f64>()).sum();
+    let steps_per_second = members
+        .iter()
+        .map(|m| m.steps_per_second * m.wall_seconds.iter().sum::<f64>())
+        .sum::<f64>()
+        / weights.max(1e-12);
+    Ok(SetOutcome {
+        name,
+        title: first.file.title.clone(),
+        rows,
+        exponents,
+        files,
+        steps_per_second,
+    })
 }
 
 /// Options for [`produce`].
@@ -110,7 +182,14 @@ pub fn produce(
             &stage(staging, format!("tables/{name}_drive_summary.csv"))?,
         )?;
     }
-    for kind in &spec.file.outputs.figures {
+    // A map set's own figures are drawn once for the whole set, by `produce_set`.
+    let own = spec
+        .file
+        .outputs
+        .figures
+        .iter()
+        .filter(|k| !SET_FIGURES.contains(&k.as_str()));
+    for kind in own {
         let base = stage(staging, format!("figures/{name}_{kind}.png"))?;
         stage(staging, format!("figures/{name}_{kind}.svg"))?;
         match kind.as_str() {
@@ -118,6 +197,7 @@ pub fn produce(
             "cost" => render(&cost_figure(spec, &labels, runs), &base)?,
             "path" => render(&path_figure(spec, runs), &base)?,
             "dynamic" => render(&drive_figure(spec, &drives), &base)?,
+
             _ => render(&ablation_figure(spec, &summaries), &base)?,
         }
     }
@@ -142,8 +222,21 @@ pub fn produce(
         files,
         steps_per_second: total_steps / total_seconds.max(1e-12),
         drive_summaries,
+        wall_seconds: (0..spec.algorithms.len())
+            .map(|a| {
+                let times: Vec<f64> = runs
+                    .iter()
+                    .filter(|r| r.algorithm_index == a)
+                    .map(|r| r.wall_s)
+                    .collect();
+                times.iter().sum::<f64>() / times.len().max(1) as f64
+            })
+            .collect(),
     })
 }
+
+/// Figures drawn for a whole map set rather than per map.
+const SET_FIGURES: [&str; 1] = ["scaling"];
 
 fn runs_of<'a>(runs: &'a [RunResult], label: &'a str) -> impl Iterator<Item = &'a RunResult> + 'a {
     runs.iter().filter(move |r| r.label == label)
@@ -212,6 +305,7 @@ fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigu
                 y_label: "steps".into(),
                 curves: steps,
                 reference: None,
+                x_range: None,
             },
             Panel {
                 title: format!(
@@ -222,6 +316,7 @@ fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigu
                 y_label: "path length".into(),
                 curves: lengths,
                 reference: Some((spec.mdp.optimal_length(), "optimal (oracle)".into())),
+                x_range: None,
             },
             Panel {
                 title: "greedy policy reaches the goal".into(),
@@ -229,6 +324,7 @@ fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigu
                 y_label: "% of seeds".into(),
                 curves: success,
                 reference: None,
+                x_range: None,
             },
         ],
         columns: 1,
@@ -260,6 +356,7 @@ fn cost_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigur
                 y_label: format!("cost Σγ^t r ({window}-ep. avg)"),
                 curves: vec![Curve::from_samples(label, xs.clone(), &samples)],
                 reference: None,
+                x_range: None,
             }
         })
         .collect::<Vec<_>>();

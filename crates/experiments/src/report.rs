@@ -1,8 +1,9 @@
 //! `REPORT.md`: the paper's claims beside what was measured, every spec's table and figures.
 
 use std::fmt::Write as _;
+use std::path::Path;
 
-use crate::SpecOutcome;
+use crate::{SetOutcome, SpecOutcome};
 use crate::spec::DrivePlanner;
 use crate::stats::Summary;
 use crate::tables::find;
@@ -74,7 +75,11 @@ fn label_of<'a>(outcome: &'a SpecOutcome, algorithm: &str) -> Option<&'a str> {
 }
 
 /// Renders the whole report.
-pub fn render(outcomes: &[SpecOutcome], info: &RunInfo) -> String {
+pub fn render(
+    outcomes: &[SpecOutcome],
+    sets: &[(SetOutcome, Vec<SpecOutcome>)],
+    info: &RunInfo,
+) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "# qpath reproduction report\n");
     let _ = writeln!(
@@ -109,10 +114,86 @@ pub fn render(outcomes: &[SpecOutcome], info: &RunInfo) -> String {
     let _ = writeln!(md, "## Reading the paper (DESIGN.md §4)\n");
     let _ = writeln!(md, "{}", READING_NOTES);
     ablation_findings(&mut md, outcomes);
+    for (set, members) in sets {
+        set_section(&mut md, set, members);
+    }
     for outcome in outcomes {
         spec_section(&mut md, outcome);
     }
     md
+}
+
+/// A map set: how learning cost grows with the map, and the fitted exponents.
+fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let _ = writeln!(md, "## `{}` — {}\n", set.name, set.title);
+    let Some(first) = members.first() else {
+        return;
+    };
+    let file = &first.spec.file;
+    let _ = writeln!(
+        md,
+        "Spec `{}`: {} maps, {} learners, {} seeds per map, at most {} episodes of at most {} steps; a run counts as \
+         converged when its greedy path is optimal (within {}) at an evaluation (every {} episodes) and stays so. \
+         Throughput over the whole set: {:.1} M env steps/s per core.\n",
+        first.spec.path.display(),
+        members.len(),
+        first.spec.algorithms.len(),
+        file.seeds,
+        file.episodes,
+        file.environment.step_cap,
+        file.convergence_tolerance,
+        file.eval_every,
+        set.steps_per_second / 1e6,
+    );
+    let _ = writeln!(
+        md,
+        "Growth exponent k in *env steps to convergence ∝ (free cells)^k*, least squares on log-log over the maps where \
+         at least half the seeds converged (95% CI from Student's t):\n"
+    );
+    let _ = writeln!(md, "| learner | exponent k | 95% CI | R² | maps in fit |");
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for (label, _) in &first.spec.algorithms {
+        match set.exponents.iter().find(|e| &e.label == label) {
+            Some(e) => {
+                let _ = writeln!(
+                    md,
+                    "| {label} | {:.2} | [{:.2}, {:.2}] | {:.3} | {} |",
+                    e.slope, e.ci.0, e.ci.1, e.r2, e.points
+                );
+            }
+            None => {
+                let _ = writeln!(md, "| {label} | — (fewer than 2 maps converged) | | | |");
+            }
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\n| map | free cells | optimal | learner | converged | episodes to convergence | env steps to convergence | Q table |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    for row in &set.rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.0} | {} | {:.0}% | {} | {} | {:.0} KiB |",
+            row.instance,
+            row.free_cells,
+            row.optimal_length,
+            row.label,
+            100.0 * row.converged,
+            mean_ci(row.episodes.as_ref(), 0),
+            mean_ci(row.env_steps.as_ref(), 0),
+            row.q_table_bytes as f64 / 1024.0,
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nTables: `tables/{0}_scaling.csv`, `tables/{0}_exponents.csv`, `tables/{0}_scaling_timing.csv` (wall time per run \
+         and of one A* plan on the same map, the planner reference), and per map `tables/{0}-MAP_*`.\n",
+        set.name
+    );
+    for figure in set.files.iter().filter(|f| f.ends_with(".png")) {
+        let _ = writeln!(md, "![{figure}]({figure})\n");
+    }
 }
 
 const READING_NOTES: &str = "\
@@ -477,14 +558,12 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     let _ = writeln!(md, "## `{}` — {}\n", file.name, file.title);
     let _ = writeln!(
         md,
-        "Spec `{}`: map `{}`, start ({},{}), goal ({},{}), {}-connected, collision `{}`, step cap {}, {} episodes, {} seeds, \
+        "Spec `{}`: map `{}`, start {}, goal {}, {}-connected, collision `{}`, step cap {}, {} episodes, {} seeds, \
          greedy evaluation every {} episodes; optimal length {:.2}. Throughput: {:.1} M env steps/s per core.\n",
         spec.path.display(),
-        env.map.display(),
-        env.start[0],
-        env.start[1],
-        env.goal[0],
-        env.goal[1],
+        env.map.as_deref().unwrap_or(Path::new("?")).display(),
+        spec.mdp.grid().cell(spec.mdp.start()),
+        spec.mdp.grid().cell(spec.mdp.goal()),
         env.connectivity,
         env.collision,
         env.step_cap,

@@ -266,13 +266,48 @@ fn read_manifest(folder: &Path) -> Result<ShardManifest, ShardError> {
     serde_json::from_str(&text).map_err(|e| corrupt(&path, e))
 }
 
-/// Reads the manifests under `roots` and checks that they are one complete slicing of one
-/// spec. Returns the common manifest (of shard 0) and the shard folders in shard order.
-pub fn read_manifests(roots: &[PathBuf]) -> Result<(ShardManifest, Vec<PathBuf>), ShardError> {
-    let mut shards: Vec<LoadedShard> = discover(roots)?
+/// Reads the manifests under `roots` and checks that they are complete slicings of the specs
+/// of one spec file (one spec, or every map of a map set). Returns, per spec in name order, the
+/// common manifest (of shard 0) and the shard folders in shard order.
+pub fn read_manifests(
+    roots: &[PathBuf],
+) -> Result<Vec<(ShardManifest, Vec<PathBuf>)>, ShardError> {
+    let shards: Vec<LoadedShard> = discover(roots)?
         .into_iter()
-        .map(|folder| read_manifest(&folder).map(|manifest| LoadedShard { folder, manifest }))
+        .map(|folder| {
+            read_manifest(&folder).map(|manifest| LoadedShard { folder, manifest })
+        })
         .collect::<Result<_, _>>()?;
+    let mut groups: BTreeMap<String, Vec<LoadedShard>> = BTreeMap::new();
+    for shard in shards {
+        groups
+            .entry(shard.manifest.spec.clone())
+            .or_default()
+            .push(shard);
+    }
+    let mut complete = Vec::new();
+    for (_, group) in groups {
+        complete.push(check_group(group)?);
+    }
+    let first = &complete[0].0;
+    if let Some((other, folders)) = complete
+        .iter()
+        .find(|(m, _)| m.spec_path != first.spec_path)
+    {
+        return Err(ShardError::Mismatch {
+            path: folders[0].clone(),
+            message: format!(
+                "shard of spec file {} given with shards of {}",
+                other.spec_path.display(),
+                first.spec_path.display()
+            ),
+        });
+    }
+    Ok(complete)
+}
+
+/// Checks that the shards of one spec are one complete slicing of it.
+fn check_group(mut shards: Vec<LoadedShard>) -> Result<(ShardManifest, Vec<PathBuf>), ShardError> {
     shards.sort_by_key(|s| s.manifest.index);
     let first = shards[0].manifest.clone();
     let mut seen = vec![false; first.count];
@@ -282,22 +317,16 @@ pub fn read_manifests(roots: &[PathBuf]) -> Result<(ShardManifest, Vec<PathBuf>)
             path: shard.folder.clone(),
             message,
         };
-        if (&m.spec, &m.digest, m.quick, &m.qpath_version)
-            != (
-                &first.spec,
-                &first.digest,
-                first.quick,
-                &first.qpath_version,
-            )
+        if (&m.digest, m.quick, &m.qpath_version)
+            != (&first.digest, first.quick, &first.qpath_version)
         {
             return Err(mismatch(format!(
-                "shard of spec {} (digest {}, quick {}, qpath {}) does not match spec {} \
+                "shard of spec {} (digest {}, quick {}, qpath {}) does not match the others \
                  (digest {}, quick {}, qpath {})",
                 m.spec,
                 &m.digest[..12.min(m.digest.len())],
                 m.quick,
                 m.qpath_version,
-                first.spec,
                 &first.digest[..12.min(first.digest.len())],
                 first.quick,
                 first.qpath_version
@@ -332,7 +361,7 @@ fn read_table(path: &Path) -> Result<DataFrame, ShardError> {
         .map_err(|e| corrupt(path, e))
 }
 
-/// The results of every shard folder (as validated by [`read_manifests`]) for `spec`, in job
+/// The results of every shard folder of `spec` (as validated by [`read_manifests`]), in job
 /// order: the same vector [`crate::run_spec`] returns for the whole spec.
 pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, ShardError> {
     let mut runs = Vec::new();

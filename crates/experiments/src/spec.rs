@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use qpath_algorithms::{Algorithm, Avoidance};
 use qpath_environments::{
-    Cell, CollisionMode, Connectivity, Mdp, MdpConfig, Motion, Mover, Traffic, load_map,
+    Cell, CollisionMode, Connectivity, Family, Grid, Mdp, MdpConfig, Motion, Mover, Traffic,
+    far_endpoints, generate, load_map, load_scenarios,
 };
 use serde::Deserialize;
 
@@ -73,18 +74,44 @@ pub struct SpecFile {
     pub quick: QuickSpec,
     /// How methods are driven among the movers (only with `environment.movers`).
     pub dynamic: Option<DynamicSpec>,
+    /// A map set: the spec runs once per map, instead of on `environment.map`.
+    #[serde(default)]
+    pub maps: Vec<MapSetSpec>,
+}
+
+/// One entry of a spec's `[[maps]]`: generated maps of a family at several sizes, or a
+/// MovingAI map with start/goal pairs from its `.scen` buckets.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MapSetSpec {
+    /// `random`, `maze`, `rooms` or `warehouse` (generated maps).
+    pub family: Option<String>,
+    /// Obstacle density of the `random` family, in [0, 1).
+    pub density: Option<f64>,
+    /// `[[width, height], ...]` of the generated maps.
+    pub sizes: Option<Vec<[usize; 2]>>,
+    /// Generator seeds; one map per size and seed (default `[0]`).
+    pub map_seeds: Option<Vec<u64>>,
+    /// A MovingAI `.map` file, relative to the spec's folder.
+    pub file: Option<PathBuf>,
+    /// Its `.scen` file.
+    pub scen: Option<PathBuf>,
+    /// Scenario buckets to take start/goal pairs from.
+    pub buckets: Option<Vec<u32>>,
+    /// Scenarios per bucket (the first ones of the bucket; default 1).
+    pub per_bucket: Option<usize>,
 }
 
 /// The environment part of a spec.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvironmentSpec {
-    /// Map file, relative to the spec's folder.
-    pub map: PathBuf,
-    /// `[x, y]`.
-    pub start: [usize; 2],
-    /// `[x, y]`.
-    pub goal: [usize; 2],
+    /// Map file, relative to the spec's folder (not with `[[maps]]`).
+    pub map: Option<PathBuf>,
+    /// `[x, y]` (not with `[[maps]]`).
+    pub start: Option<[usize; 2]>,
+    /// `[x, y]` (not with `[[maps]]`).
+    pub goal: Option<[usize; 2]>,
     /// 4 or 8.
     #[serde(default = "default_connectivity")]
     pub connectivity: u8,
@@ -210,7 +237,7 @@ pub struct AlgorithmSpec {
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
     /// Figures: `steps` (Fig. 1), `cost` (Fig. 2), `path` (greedy paths), `ablation`,
-    /// `dynamic` (Fig. 3: drives among the movers).
+    /// `dynamic` (Fig. 3: drives among the movers), `scaling` (a map set's log-log figure).
     #[serde(default)]
     pub figures: Vec<String>,
     /// Whether to write a Rerun recording.
@@ -233,7 +260,9 @@ pub struct QuickSpec {
 }
 
 /// The figures a spec may ask for.
-pub const FIGURE_KINDS: [&str; 5] = ["steps", "cost", "path", "ablation", "dynamic"];
+pub const FIGURE_KINDS: [&str; 6] = [
+    "steps", "cost", "path", "ablation", "dynamic", "scaling",
+];
 
 /// A validated spec: the MDP built, the learners configured.
 #[derive(Debug, Clone)]
@@ -248,6 +277,19 @@ pub struct Spec {
     pub algorithms: Vec<(String, Algorithm)>,
     /// The movers and how methods are driven among them; `None` for a static spec.
     pub dynamic: Option<DynamicConfig>,
+    /// Which map of a map set this is; `None` for a one-map spec.
+    pub set: Option<SetMember>,
+}
+
+/// One map of a map-set spec. Each map runs as its own spec, named `SET-INSTANCE`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SetMember {
+    /// The set spec's name.
+    pub set: String,
+    /// This map's label, e.g. `warehouse-64x64-s0` or `arena-b12-0`.
+    pub instance: String,
+    /// The family (`random-0.2`, `maze`, ...) or `movingai`.
+    pub family: String,
 }
 
 impl Spec {
@@ -274,8 +316,9 @@ impl Spec {
     }
 }
 
-/// Reads and validates a spec; `quick` applies its `[quick]` overrides.
-pub fn load_spec(path: &Path, quick: bool) -> Result<Spec, SpecError> {
+/// Reads and validates a spec; `quick` applies its `[quick]` overrides. A one-map spec gives
+/// one [`Spec`]; a map set gives one per map, in set order.
+pub fn load_specs(path: &Path, quick: bool) -> Result<Vec<Spec>, SpecError> {
     let text = std::fs::read_to_string(path).map_err(|source| SpecError::Io {
         path: path.to_path_buf(),
         source,
@@ -289,10 +332,141 @@ pub fn load_spec(path: &Path, quick: bool) -> Result<Spec, SpecError> {
         file.seeds = file.quick.seeds.unwrap_or(file.seeds);
         file.eval_every = file.quick.eval_every.unwrap_or(file.eval_every);
     }
-    validate(path, file)
+    let field = |field: &str, message: String| SpecError::Field {
+        path: path.to_path_buf(),
+        field: field.to_string(),
+        message,
+    };
+    let env = &file.environment;
+    if file.maps.is_empty() {
+        let (Some(map), Some(start), Some(goal)) = (&env.map, env.start, env.goal) else {
+            return Err(field(
+                "environment",
+                "needs `map`, `start` and `goal` (or a [[maps]] set)".to_string(),
+            ));
+        };
+        let map_path = path.parent().unwrap_or(Path::new(".")).join(map);
+        let grid = load_map(&map_path).map_err(|e| field("environment.map", e.to_string()))?;
+        let endpoints = (Cell::new(start[0], start[1]), Cell::new(goal[0], goal[1]));
+        return Ok(vec![validate(path, file, grid, endpoints, None)?]);
+    }
+    if env.map.is_some() || env.start.is_some() || env.goal.is_some() {
+        return Err(field(
+            "environment",
+            "`map`, `start` and `goal` come from [[maps]] in a map set; remove them".to_string(),
+        ));
+    }
+    let mut specs = Vec::new();
+    for (index, entry) in file.maps.iter().enumerate() {
+        for (instance, family, grid, endpoints) in
+            expand_maps(path, entry, &|message| field(&format!("maps[{index}]"), message))?
+        {
+            let mut member = file.clone();
+            member.name = format!("{}-{instance}", file.name);
+            member.maps.clear();
+            let set = SetMember {
+                set: file.name.clone(),
+                instance,
+                family,
+            };
+            specs.push(validate(path, member, grid, endpoints, Some(set))?);
+        }
+    }
+    Ok(specs)
 }
 
-fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
+/// One map of a set: its label, its family, the map and its (start, goal).
+type Instance = (String, String, Grid, (Cell, Cell));
+
+fn expand_maps(
+    path: &Path,
+    entry: &MapSetSpec,
+    fail: &dyn Fn(String) -> SpecError,
+) -> Result<Vec<Instance>, SpecError> {
+    let folder = path.parent().unwrap_or(Path::new("."));
+    let mut instances = Vec::new();
+    match (&entry.family, &entry.file) {
+        (Some(name), None) => {
+            let family = Family::from_name(name, entry.density).map_err(|e| fail(e.to_string()))?;
+            let label = match family {
+                Family::Random { density } => format!("random-{density}"),
+                other => other.name().to_string(),
+            };
+            let sizes = entry
+                .sizes
+                .as_ref()
+                .filter(|s| !s.is_empty())
+                .ok_or_else(|| fail("a generated family needs `sizes = [[w, h], ...]`".into()))?;
+            for &[width, height] in sizes {
+                for &seed in entry.map_seeds.as_deref().unwrap_or(&[0]) {
+                    let grid =
+                        generate(family, width, height, seed).map_err(|e| fail(e.to_string()))?;
+                    let endpoints = far_endpoints(&grid).ok_or_else(|| {
+                        fail(format!("the {width}x{height} map of seed {seed} has no two free cells"))
+                    })?;
+                    let instance = format!("{label}-{width}x{height}-s{seed}");
+                    instances.push((instance, label.clone(), grid, endpoints));
+                }
+            }
+        }
+        (None, Some(file)) => {
+            let map_path = folder.join(file);
+            let grid = load_map(&map_path).map_err(|e| fail(e.to_string()))?;
+            let scen = entry
+                .scen
+                .as_ref()
+                .ok_or_else(|| fail("a MovingAI map needs its `scen` file".into()))?;
+            let scenarios = load_scenarios(&folder.join(scen)).map_err(|e| fail(e.to_string()))?;
+            let stem = file
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default();
+            let map_name = file
+                .file_name()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default();
+            if let Some(other) = scenarios.iter().find(|s| {
+                Path::new(&s.map).file_name().map(|n| n.to_string_lossy().to_string())
+                    != Some(map_name.clone())
+            }) {
+                return Err(fail(format!(
+                    "{}: scenario refers to map {:?}, not {map_name:?}",
+                    scen.display(),
+                    other.map
+                )));
+            }
+            let buckets = entry
+                .buckets
+                .as_ref()
+                .filter(|b| !b.is_empty())
+                .ok_or_else(|| fail("a MovingAI map needs `buckets = [...]`".into()))?;
+            for &bucket in buckets {
+                let chosen: Vec<_> = scenarios
+                    .iter()
+                    .filter(|s| s.bucket == bucket)
+                    .take(entry.per_bucket.unwrap_or(1))
+                    .collect();
+                if chosen.is_empty() {
+                    return Err(fail(format!("{}: no scenario in bucket {bucket}", scen.display())));
+                }
+                for (i, s) in chosen.into_iter().enumerate() {
+                    let instance = format!("{stem}-b{bucket}-{i}");
+                    instances.push((instance, "movingai".to_string(), grid.clone(), (s.start, s.goal)));
+                }
+            }
+        }
+        _ => return Err(fail("give exactly one of `family` and `file`".into())),
+    }
+    Ok(instances)
+}
+
+fn validate(
+    path: &Path,
+    file: SpecFile,
+    grid: Grid,
+    (start, goal): (Cell, Cell),
+    set: Option<SetMember>,
+) -> Result<Spec, SpecError> {
     let field = |field: &str, message: String| SpecError::Field {
         path: path.to_path_buf(),
         field: field.to_string(),
@@ -348,6 +522,12 @@ fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
         ));
     }
     for figure in &file.outputs.figures {
+        if figure == "scaling" && set.is_none() {
+            return Err(field(
+                "outputs.figures",
+                "the `scaling` figure needs a [[maps]] set".to_string(),
+            ));
+        }
         if !FIGURE_KINDS.contains(&figure.as_str()) {
             return Err(field(
                 "outputs.figures",
@@ -379,15 +559,11 @@ fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
             ));
         }
     };
-    let map_path = path.parent().unwrap_or(Path::new(".")).join(&env.map);
-    let grid = load_map(&map_path).map_err(|e| field("environment.map", e.to_string()))?;
     let config = MdpConfig {
         connectivity,
         collision,
         step_cap: env.step_cap,
     };
-    let start = Cell::new(env.start[0], env.start[1]);
-    let goal = Cell::new(env.goal[0], env.goal[1]);
     let mdp =
         Mdp::new(grid, start, goal, config).map_err(|e| field("environment", e.to_string()))?;
     if file.algorithms.is_empty() {
@@ -440,6 +616,7 @@ fn validate(path: &Path, file: SpecFile) -> Result<Spec, SpecError> {
         mdp,
         algorithms,
         dynamic,
+        set,
     })
 }
 

@@ -49,6 +49,19 @@ pub fn summarize_runs(labels: &[String], runs: &[RunResult]) -> Vec<MetricSummar
                 .collect(),
         ));
         rows.push(metric(
+            "env_steps_to_convergence",
+            mine.iter()
+                .filter_map(|r| {
+                    r.converged_episode.map(|e| {
+                        r.episodes[..e.min(r.episodes.len())]
+                            .iter()
+                            .map(|s| s.steps as f64)
+                            .sum()
+                    })
+                })
+                .collect(),
+        ));
+        rows.push(metric(
             "converged",
             mine.iter()
                 .map(|r| f64::from(u8::from(r.converged_episode.is_some())))

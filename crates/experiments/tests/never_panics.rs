@@ -2,7 +2,7 @@
 //! `SpecError` naming the file, never a panic.
 
 use proptest::prelude::*;
-use qpath_experiments::load_spec;
+use qpath_experiments::load_specs;
 
 fn spec_like() -> impl Strategy<Value = String> {
     let value = || {
@@ -67,7 +67,7 @@ proptest! {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("fuzz.toml");
         std::fs::write(&path, &text).unwrap();
-        if let Err(err) = load_spec(&path, false) {
+        if let Err(err) = load_specs(&path, false) {
             prop_assert!(err.to_string().contains("fuzz.toml"), "{}", err);
         }
     }
