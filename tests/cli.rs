@@ -688,7 +688,10 @@ fn assert_shards_merge_to_the_full_run(dir: &Path, spec: &str) -> usize {
         );
         compared += 1;
     }
-    assert!(merged.join("recordings/tiny.rrd").is_file());
+    assert_eq!(
+        full.join("recordings/tiny.rrd").is_file(),
+        merged.join("recordings/tiny.rrd").is_file()
+    );
     compared
 }
 
@@ -923,4 +926,240 @@ fn bad_movers_name_the_spec_and_the_mover() {
     // The field names which mover.
     let spec = write(d, "which.toml", &cases[2].0);
     assert_bad(&qpath(&["validate", &spec]), &["environment.movers[1]"]);
+}
+
+/// A map set: two generated warehouses, two learners.
+const SET: &str = r#"
+name = "tiny"
+title = "tiny map set"
+seed = 3
+seeds = 2
+episodes = 150
+eval_every = 10
+
+[environment]
+step_cap = 2000
+
+[[maps]]
+family = "warehouse"
+sizes = [[10, 10], [12, 12]]
+
+[[maps]]
+family = "random"
+density = 0.2
+sizes = [[8, 8]]
+map_seeds = [1, 2]
+
+[[algorithms]]
+name = "q-learning"
+params = { alpha = 0.5 }
+
+[[algorithms]]
+name = "haql"
+params = { alpha = 0.5 }
+
+[outputs]
+figures = ["scaling"]
+"#;
+
+#[test]
+fn spec_map_set_runs_every_map_and_fits_exponents() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = write(dir.path(), "tiny.toml", SET);
+    let validate = json(&qpath(&["validate", &spec]));
+    let maps: Vec<&str> = validate["maps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["map"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        maps,
+        [
+            "warehouse-10x10-s0",
+            "warehouse-12x12-s0",
+            "random20-8x8-s1",
+            "random20-8x8-s2"
+        ]
+    );
+    assert_eq!(validate["jobs"], 4 * 2 * 2);
+    let out = dir.path().join("out");
+    let run = qpath(&["run", &spec, "--out", &out.display().to_string()]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let table = String::from_utf8(file_bytes(&out, "tables/tiny_scaling.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = table
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 4 * 2, "{table}");
+    assert_eq!(
+        &rows[0][..4],
+        ["warehouse-10x10-s0", "warehouse", "10", "10"]
+    );
+    // The 10×10 warehouse has 78 free cells and its far corners are 18 moves apart.
+    assert_eq!((rows[0][4], rows[0][5]), ("78", "18.0"));
+    // Q table: 100 states × 4 actions × 8 bytes.
+    assert_eq!(rows[0].last(), Some(&"3200"));
+    let exponents = String::from_utf8(file_bytes(&out, "tables/tiny_exponents.csv")).unwrap();
+    assert!(
+        exponents.starts_with("algorithm,maps_in_fit,exponent,ci95_low,ci95_high,r2\n"),
+        "{exponents}"
+    );
+    for file in [
+        "tables/tiny-warehouse-10x10-s0_runs.csv",
+        "tables/tiny-random20-8x8-s2_summary.csv",
+        "tables/tiny_scaling_timing.csv",
+        "figures/tiny_scaling.png",
+        "figures/tiny_scaling.svg",
+    ] {
+        assert!(!file_bytes(&out, file).is_empty(), "{file}");
+    }
+    // Sharded, every map's jobs are sliced; the merge rebuilds the set's outputs too.
+    let set_dir = tempfile::tempdir().unwrap();
+    let spec = write(set_dir.path(), "tiny.toml", SET);
+    let compared = assert_shards_merge_to_the_full_run(set_dir.path(), &spec);
+    assert_eq!(
+        compared,
+        4 * 4 + 2 + 2,
+        "4 tables per map, 2 set tables, the figure (timing aside)"
+    );
+}
+
+#[test]
+fn bad_map_sets_name_the_spec_and_the_entry() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write(d, "a.map", "....\n....\n");
+    write(
+        d,
+        "b.scen",
+        "version 1\n0\tother.map\t4\t2\t0\t0\t3\t1\t4.41421356\n",
+    );
+    write(
+        d,
+        "a.scen",
+        "version 1\n0\ta.map\t4\t2\t0\t0\t3\t1\t4.41421356\n",
+    );
+    let movingai = |entry: &str| {
+        SET.replace(
+            "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [12, 12]]",
+            entry,
+        )
+    };
+    let cases = [
+        (
+            SET.replace("density = 0.2", "density = 1.0"),
+            "maps[1]",
+            "density must be in [0, 1), found 1",
+        ),
+        (
+            SET.replace("density = 0.2", "density = -0.1"),
+            "maps[1]",
+            "density must be in [0, 1)",
+        ),
+        (
+            SET.replace("family = \"warehouse\"", "family = \"caves\""),
+            "maps[0]",
+            "unknown map family \"caves\"",
+        ),
+        (
+            movingai("[[maps]]\nfile = \"nowhere.map\"\nscen = \"a.scen\"\nbuckets = [0]"),
+            "maps[0]",
+            "nowhere.map",
+        ),
+        (
+            movingai("[[maps]]\nfile = \"a.map\"\nscen = \"missing.scen\"\nbuckets = [0]"),
+            "maps[0]",
+            "missing.scen",
+        ),
+        (
+            movingai("[[maps]]\nfile = \"a.map\"\nscen = \"b.scen\"\nbuckets = [0]"),
+            "maps[0]",
+            "scenario refers to map \"other.map\", not \"a.map\"",
+        ),
+        (
+            movingai("[[maps]]\nfile = \"a.map\"\nscen = \"a.scen\"\nbuckets = [7]"),
+            "maps[0]",
+            "no scenario in bucket 7",
+        ),
+        (
+            movingai("[[maps]]\nfile = \"a.map\"\nfamily = \"maze\"\nsizes = [[5, 5]]"),
+            "maps[0]",
+            "exactly one of `family` and `file`",
+        ),
+        (
+            SPEC.replace("figures = [\"steps\"", "figures = [\"scaling\", \"steps\""),
+            "outputs.figures",
+            "needs a [[maps]] set",
+        ),
+    ];
+    write(d, "room.map", ".....\n.###.\n.....\n");
+    for (i, (text, field, needle)) in cases.iter().enumerate() {
+        let name = format!("set{i}.toml");
+        let spec = write(d, &name, text);
+        let out_dir = d.join(format!("out{i}"));
+        assert_bad(
+            &qpath(&["run", &spec, "--out", &out_dir.display().to_string()]),
+            &[&name, field, needle],
+        );
+        assert!(!out_dir.exists(), "nothing written for {name}");
+    }
+    // A missing optional map is skipped, not an error; a set of only those has nothing to run.
+    let optional = write(
+        d,
+        "optional.toml",
+        &movingai(
+            "[[maps]]\nfile = \"nowhere.map\"\nscen = \"a.scen\"\nbuckets = [0]\noptional = true",
+        )
+        .replace(
+            "[[maps]]\nfamily = \"random\"\ndensity = 0.2\nsizes = [[8, 8]]\nmap_seeds = [1, 2]\n",
+            "",
+        ),
+    );
+    assert_bad(
+        &qpath(&["run", &optional]),
+        &["optional.toml", "none of the optional maps"],
+    );
+}
+
+#[test]
+fn spec_movingai_set_takes_scenarios_from_buckets() {
+    let shared = root().join("../shared/benchmarks/movingai");
+    if !shared.join("random-32-32-20.map").exists() {
+        eprintln!("skipping: {} is absent", shared.display());
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let entry = format!(
+        "[[maps]]\nfile = \"{0}/random-32-32-20.map\"\nscen = \"{0}/random-32-32-20-random-1.scen\"\nbuckets = [2, 7]\nper_bucket = 2",
+        shared.display()
+    );
+    let text = SET
+        .replace("[environment]\n", "[environment]\nconnectivity = 8\n")
+        .replace(
+            "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [12, 12]]",
+            &entry,
+        )
+        .replace(
+            "[[maps]]\nfamily = \"random\"\ndensity = 0.2\nsizes = [[8, 8]]\nmap_seeds = [1, 2]\n",
+            "",
+        );
+    let spec = write(dir.path(), "bench.toml", &text);
+    let validate = json(&qpath(&["validate", &spec]));
+    let maps = validate["maps"].as_array().unwrap();
+    assert_eq!(maps.len(), 4);
+    // The first scenario of bucket 7: (5,16) -> (31,24), optimal 31.3137085 in the .scen.
+    let b7 = &maps[2];
+    assert_eq!(b7["map"], "random-32-32-20-b7-0");
+    assert_eq!(
+        (b7["start"].clone(), b7["goal"].clone()),
+        (serde_json::json!([5, 16]), serde_json::json!([31, 24]))
+    );
+    assert!((b7["optimal_length"].as_f64().unwrap() - 31.3137085).abs() < 1e-6);
+    assert_eq!(b7["free_cells"], 819);
 }

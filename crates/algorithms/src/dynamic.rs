@@ -65,7 +65,7 @@ impl Execution {
 
 /// Drives from `start` until `goal` or `budget` steps, starting at step 0 of `traffic`. At each
 /// step `wants(cell, t)` lists the cells the controller would move to, best first (each one
-/// legal move away); an empty list means wait. A collision does not stop the robot: it is
+/// legal move away, or the robot's own cell for staying put); an empty list means wait. A collision does not stop the robot: it is
 /// counted and the drive goes on, so blind methods are scored by how often they crash.
 pub fn execute(
     traffic: &Traffic,
@@ -108,8 +108,10 @@ pub fn execute(
     run
 }
 
-/// A learned policy as a controller: its legal, allowed moves by preference, best first (the
-/// lowest action index first among equals, as in [`crate::greedy_path`]).
+/// A learned policy as a controller: its allowed actions by preference, best first (the lowest
+/// action index first among equals, as in [`crate::greedy_path`]). An action into a wall or the
+/// border means staying put, as in the MDP: a policy that bumps is stuck, here as in its
+/// static greedy rollout, and only a mover in the way makes it consider its other actions.
 pub fn policy_moves<'a>(
     mdp: &'a Mdp,
     policy: &'a dyn Policy,
@@ -117,15 +119,15 @@ pub fn policy_moves<'a>(
     move |cell, _| {
         let grid = mdp.grid();
         let state = grid.index(cell);
-        let mut moves: Vec<(usize, f64)> = (0..mdp.n_actions())
-            .filter(|&a| policy.allowed(state, a) && mdp.target(state, a).is_some())
+        let mut actions: Vec<(usize, f64)> = (0..mdp.n_actions())
+            .filter(|&a| policy.allowed(state, a))
             .map(|a| (a, policy.preference(state, a)))
             .collect();
         // Stable: ties keep action order.
-        moves.sort_by(|x, y| y.1.total_cmp(&x.1));
-        moves
+        actions.sort_by(|x, y| y.1.total_cmp(&x.1));
+        actions
             .into_iter()
-            .filter_map(|(a, _)| mdp.target(state, a).map(|s| grid.cell(s)))
+            .map(|(a, _)| mdp.target(state, a).map_or(cell, |s| grid.cell(s)))
             .collect()
     }
 }

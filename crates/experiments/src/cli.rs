@@ -140,6 +140,12 @@ fn produce_file(
 /// Runs one spec file (one spec, or every map of a map set) into `args.out`.
 pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let specs = load_specs(&args.spec, args.quick)?;
+    if specs.is_empty() {
+        return Err(CliError::Usage(format!(
+            "{}: none of the optional maps of this set exists",
+            args.spec.display()
+        )));
+    }
     let live = match (args.connect, args.spawn) {
         (true, _) => Some(LiveViewer::Connect),
         (_, true) => Some(LiveViewer::Spawn),
@@ -155,7 +161,13 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         Some(shard) => {
             let mut files = Vec::new();
             for spec in &specs {
-                files.extend(write_shard(spec, args.quick, shard, &run_one(spec), &mut staging)?);
+                files.extend(write_shard(
+                    spec,
+                    args.quick,
+                    shard,
+                    &run_one(spec),
+                    &mut staging,
+                )?);
             }
             files
         }
@@ -247,10 +259,18 @@ pub fn spec_files(folder: &Path) -> Result<Vec<PathBuf>, CliError> {
 /// before any runs, and all outputs are staged and moved into place only once every spec
 /// succeeded, so a failure leaves the previous reports untouched.
 pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
-    let files = spec_files(&args.specs)?
-        .iter()
-        .map(|path| load_specs(path, args.quick))
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut files = Vec::new();
+    for path in spec_files(&args.specs)? {
+        let specs = load_specs(&path, args.quick)?;
+        if specs.is_empty() {
+            eprintln!(
+                "skipping {}: none of its optional maps exists (benchmark maps not checked out)",
+                path.display()
+            );
+        } else {
+            files.push(specs);
+        }
+    }
     let pool = pool(args.threads)?;
     let started = std::time::Instant::now();
     let mut staged: Vec<(Staging, FileOutcome)> = Vec::new();

@@ -98,7 +98,10 @@ pub fn produce_set(
         stage(format!("figures/{name}_scaling.svg"))?;
         render(&scaling::scaling_figure(&first.file.title, &rows), &base)?;
     }
-    let weights: f64 = members.iter().map(|m| m.wall_seconds.iter().sum::<f64>()).sum();
+    let weights: f64 = members
+        .iter()
+        .map(|m| m.wall_seconds.iter().sum::<f64>())
+        .sum();
     let steps_per_second = members
         .iter()
         .map(|m| m.steps_per_second * m.wall_seconds.iter().sum::<f64>())

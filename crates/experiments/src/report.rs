@@ -3,10 +3,10 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::{SetOutcome, SpecOutcome};
 use crate::spec::DrivePlanner;
 use crate::stats::Summary;
 use crate::tables::find;
+use crate::{SetOutcome, SpecOutcome};
 
 /// Where and how the report was made.
 #[derive(Debug, Clone)]
@@ -145,6 +145,17 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         file.eval_every,
         set.steps_per_second / 1e6,
     );
+    let generated = members
+        .iter()
+        .all(|m| m.spec.set.as_ref().is_some_and(|s| s.family != "movingai"));
+    if generated {
+        exponent_table(md, set, members);
+    }
+    scaling_table(md, set);
+}
+
+fn exponent_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let first = &members[0];
     let _ = writeln!(
         md,
         "Growth exponent k in *env steps to convergence ∝ (free cells)^k*, least squares on log-log over the maps where \
@@ -166,6 +177,9 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
             }
         }
     }
+}
+
+fn scaling_table(md: &mut String, set: &SetOutcome) {
     let _ = writeln!(
         md,
         "\n| map | free cells | optimal | learner | converged | episodes to convergence | env steps to convergence | Q table |"

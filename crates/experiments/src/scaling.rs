@@ -198,7 +198,10 @@ pub fn scaling_timing_frame(
                 spec.mdp.config().connectivity,
                 Planner::AStar,
             )?;
-            Some((spec.set.as_ref()?.instance.clone(), started.elapsed().as_secs_f64()))
+            Some((
+                spec.set.as_ref()?.instance.clone(),
+                started.elapsed().as_secs_f64(),
+            ))
         })
         .collect();
     df!(

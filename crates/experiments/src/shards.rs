@@ -269,14 +269,10 @@ fn read_manifest(folder: &Path) -> Result<ShardManifest, ShardError> {
 /// Reads the manifests under `roots` and checks that they are complete slicings of the specs
 /// of one spec file (one spec, or every map of a map set). Returns, per spec in name order, the
 /// common manifest (of shard 0) and the shard folders in shard order.
-pub fn read_manifests(
-    roots: &[PathBuf],
-) -> Result<Vec<(ShardManifest, Vec<PathBuf>)>, ShardError> {
+pub fn read_manifests(roots: &[PathBuf]) -> Result<Vec<(ShardManifest, Vec<PathBuf>)>, ShardError> {
     let shards: Vec<LoadedShard> = discover(roots)?
         .into_iter()
-        .map(|folder| {
-            read_manifest(&folder).map(|manifest| LoadedShard { folder, manifest })
-        })
+        .map(|folder| read_manifest(&folder).map(|manifest| LoadedShard { folder, manifest }))
         .collect::<Result<_, _>>()?;
     let mut groups: BTreeMap<String, Vec<LoadedShard>> = BTreeMap::new();
     for shard in shards {

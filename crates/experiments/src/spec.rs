@@ -100,6 +100,10 @@ pub struct MapSetSpec {
     pub buckets: Option<Vec<u32>>,
     /// Scenarios per bucket (the first ones of the bucket; default 1).
     pub per_bucket: Option<usize>,
+    /// Skip this entry when its map file does not exist (benchmark maps kept outside the
+    /// repository); otherwise a missing file is an error.
+    #[serde(default)]
+    pub optional: bool,
 }
 
 /// The environment part of a spec.
@@ -260,9 +264,7 @@ pub struct QuickSpec {
 }
 
 /// The figures a spec may ask for.
-pub const FIGURE_KINDS: [&str; 6] = [
-    "steps", "cost", "path", "ablation", "dynamic", "scaling",
-];
+pub const FIGURE_KINDS: [&str; 6] = ["steps", "cost", "path", "ablation", "dynamic", "scaling"];
 
 /// A validated spec: the MDP built, the learners configured.
 #[derive(Debug, Clone)]
@@ -317,7 +319,8 @@ impl Spec {
 }
 
 /// Reads and validates a spec; `quick` applies its `[quick]` overrides. A one-map spec gives
-/// one [`Spec`]; a map set gives one per map, in set order.
+/// one [`Spec`]; a map set gives one per map, in set order (none when every entry is
+/// `optional` and absent).
 pub fn load_specs(path: &Path, quick: bool) -> Result<Vec<Spec>, SpecError> {
     let text = std::fs::read_to_string(path).map_err(|source| SpecError::Io {
         path: path.to_path_buf(),
@@ -358,9 +361,9 @@ pub fn load_specs(path: &Path, quick: bool) -> Result<Vec<Spec>, SpecError> {
     }
     let mut specs = Vec::new();
     for (index, entry) in file.maps.iter().enumerate() {
-        for (instance, family, grid, endpoints) in
-            expand_maps(path, entry, &|message| field(&format!("maps[{index}]"), message))?
-        {
+        for (instance, family, grid, endpoints) in expand_maps(path, entry, &|message| {
+            field(&format!("maps[{index}]"), message)
+        })? {
             let mut member = file.clone();
             member.name = format!("{}-{instance}", file.name);
             member.maps.clear();
@@ -369,6 +372,12 @@ pub fn load_specs(path: &Path, quick: bool) -> Result<Vec<Spec>, SpecError> {
                 instance,
                 family,
             };
+            if specs.iter().any(|s: &Spec| s.file.name == member.name) {
+                return Err(field(
+                    &format!("maps[{index}]"),
+                    format!("map {} appears twice in the set", member.name),
+                ));
+            }
             specs.push(validate(path, member, grid, endpoints, Some(set))?);
         }
     }
@@ -388,9 +397,13 @@ fn expand_maps(
     match (&entry.family, &entry.file) {
         (Some(name), None) => {
             let family = Family::from_name(name, entry.density).map_err(|e| fail(e.to_string()))?;
-            let label = match family {
-                Family::Random { density } => format!("random-{density}"),
-                other => other.name().to_string(),
+            // The label names output files, so it keeps to letters, digits and '-'.
+            let (label, slug) = match family {
+                Family::Random { density } => (
+                    format!("random-{density}"),
+                    format!("random{}", (density * 100.0).round()),
+                ),
+                other => (other.name().to_string(), other.name().to_string()),
             };
             let sizes = entry
                 .sizes
@@ -402,15 +415,20 @@ fn expand_maps(
                     let grid =
                         generate(family, width, height, seed).map_err(|e| fail(e.to_string()))?;
                     let endpoints = far_endpoints(&grid).ok_or_else(|| {
-                        fail(format!("the {width}x{height} map of seed {seed} has no two free cells"))
+                        fail(format!(
+                            "the {width}x{height} map of seed {seed} has no two free cells"
+                        ))
                     })?;
-                    let instance = format!("{label}-{width}x{height}-s{seed}");
+                    let instance = format!("{slug}-{width}x{height}-s{seed}");
                     instances.push((instance, label.clone(), grid, endpoints));
                 }
             }
         }
         (None, Some(file)) => {
             let map_path = folder.join(file);
+            if entry.optional && !map_path.exists() {
+                return Ok(instances);
+            }
             let grid = load_map(&map_path).map_err(|e| fail(e.to_string()))?;
             let scen = entry
                 .scen
@@ -426,7 +444,9 @@ fn expand_maps(
                 .map(|s| s.to_string_lossy().to_string())
                 .unwrap_or_default();
             if let Some(other) = scenarios.iter().find(|s| {
-                Path::new(&s.map).file_name().map(|n| n.to_string_lossy().to_string())
+                Path::new(&s.map)
+                    .file_name()
+                    .map(|n| n.to_string_lossy().to_string())
                     != Some(map_name.clone())
             }) {
                 return Err(fail(format!(
@@ -447,11 +467,19 @@ fn expand_maps(
                     .take(entry.per_bucket.unwrap_or(1))
                     .collect();
                 if chosen.is_empty() {
-                    return Err(fail(format!("{}: no scenario in bucket {bucket}", scen.display())));
+                    return Err(fail(format!(
+                        "{}: no scenario in bucket {bucket}",
+                        scen.display()
+                    )));
                 }
                 for (i, s) in chosen.into_iter().enumerate() {
                     let instance = format!("{stem}-b{bucket}-{i}");
-                    instances.push((instance, "movingai".to_string(), grid.clone(), (s.start, s.goal)));
+                    instances.push((
+                        instance,
+                        "movingai".to_string(),
+                        grid.clone(),
+                        (s.start, s.goal),
+                    ));
                 }
             }
         }
