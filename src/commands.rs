@@ -290,7 +290,12 @@ fn xy(cell: Cell) -> [usize; 2] {
 fn validate_command(args: ValidateArgs) -> Result<()> {
     if let Some(path) = &args.spec {
         let specs = qpath_experiments::load_specs(path, false)?;
-        let spec = &specs[0];
+        let Some(spec) = specs.first() else {
+            bail!(
+                "{}: none of the optional maps of this set exists",
+                path.display()
+            );
+        };
         let labels: Vec<&str> = spec.algorithms.iter().map(|(l, _)| l.as_str()).collect();
         let mut report = json!({
             "spec": path.display().to_string(),

@@ -978,8 +978,8 @@ fn spec_map_set_runs_every_map_and_fits_exponents() {
         [
             "warehouse-10x10-s0",
             "warehouse-12x12-s0",
-            "random20-8x8-s1",
-            "random20-8x8-s2"
+            "random0p2-8x8-s1",
+            "random0p2-8x8-s2"
         ]
     );
     assert_eq!(validate["jobs"], 4 * 2 * 2);
@@ -1006,13 +1006,19 @@ fn spec_map_set_runs_every_map_and_fits_exponents() {
     // Q table: 100 states × 4 actions × 8 bytes.
     assert_eq!(rows[0].last(), Some(&"3200"));
     let exponents = String::from_utf8(file_bytes(&out, "tables/tiny_exponents.csv")).unwrap();
+    let lines: Vec<&str> = exponents.lines().collect();
+    assert_eq!(
+        lines[0],
+        "family,algorithm,maps_in_fit,exponent,ci95_low,ci95_high,r2"
+    );
+    // Two warehouse sizes: a slope through two points, no interval.
     assert!(
-        exponents.starts_with("algorithm,maps_in_fit,exponent,ci95_low,ci95_high,r2\n"),
+        lines[1].starts_with("warehouse,q-learning,2,") && lines[1].ends_with(",NaN,NaN,1.0"),
         "{exponents}"
     );
     for file in [
         "tables/tiny-warehouse-10x10-s0_runs.csv",
-        "tables/tiny-random20-8x8-s2_summary.csv",
+        "tables/tiny-random0p2-8x8-s2_summary.csv",
         "tables/tiny_scaling_timing.csv",
         "figures/tiny_scaling.png",
         "figures/tiny_scaling.svg",

@@ -229,8 +229,8 @@ fn random_step(grid: &Grid, cell: Cell, bits: u64) -> Cell {
             count += 1;
         }
     }
-    // The top bits of a SplitMix64 output are uniform; the modulo bias over 5 is below 2^-60.
-    options[((bits >> 32) % count as u64) as usize]
+    // Multiply-shift maps the 64 uniform bits onto 0..count without a modulo bias.
+    options[((u128::from(bits) * count as u128) >> 64) as usize]
 }
 
 /// A counter-based hash of (seed, mover, step): random walkers need no sequential RNG state, so

@@ -152,7 +152,12 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         _ => None,
     };
     let pool = pool(args.threads)?;
-    let mut staging = Staging::new(&args.out, file_name(&specs))?;
+    // Shards of one sweep may run at once into the same folder: each stages on its own.
+    let stage_name = match args.shard {
+        Some(shard) => format!("{}-{}-of-{}", file_name(&specs), shard.index, shard.count),
+        None => file_name(&specs).to_string(),
+    };
+    let mut staging = Staging::new(&args.out, &stage_name)?;
     let run_one = |spec: &Spec| {
         let shard = args.shard.unwrap_or(Shard::ALL);
         pool.install(|| run_spec(spec, shard, spec.file.outputs.recording))
@@ -173,7 +178,8 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         }
         None => {
             let runs = specs.iter().map(|spec| Ok(run_one(spec)));
-            produce_file(&specs, runs, &mut staging, ProduceOptions { live })?.files
+            pool.install(|| produce_file(&specs, runs, &mut staging, ProduceOptions { live }))?
+                .files
         }
     };
     staging.commit()?;
@@ -231,7 +237,10 @@ pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
             .expect("checked above");
         Ok(read_results(spec, folders)?)
     });
-    let files = produce_file(&specs, runs, &mut staging, ProduceOptions::default())?.files;
+    let pool = pool(None)?;
+    let files = pool
+        .install(|| produce_file(&specs, runs, &mut staging, ProduceOptions::default()))?
+        .files;
     staging.commit()?;
     report_written(&args.out, &files);
     Ok(())
@@ -279,7 +288,8 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
         let runs = specs.iter().map(|spec| {
             Ok(pool.install(|| run_spec(spec, Shard::ALL, spec.file.outputs.recording)))
         });
-        let outcome = produce_file(specs, runs, &mut staging, ProduceOptions::default())?;
+        let outcome =
+            pool.install(|| produce_file(specs, runs, &mut staging, ProduceOptions::default()))?;
         staged.push((staging, outcome));
     }
     let elapsed_s = started.elapsed().as_secs_f64();

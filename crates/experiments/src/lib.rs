@@ -43,6 +43,9 @@ pub struct SpecOutcome {
     pub drive_summaries: Vec<MetricSummary>,
     /// Mean wall time of a run, per algorithm in spec order (not deterministic).
     pub wall_seconds: Vec<f64>,
+    /// Env steps to convergence of every seed, per algorithm in spec order; `None` for a seed
+    /// that did not converge (the scaling fit needs the censored ones too).
+    pub convergence_steps: Vec<Vec<Option<f64>>>,
 }
 
 /// What a map set left for the report, besides its members' outcomes.
@@ -225,13 +228,16 @@ pub fn produce(
         files,
         steps_per_second: total_steps / total_seconds.max(1e-12),
         drive_summaries,
+        convergence_steps: (0..spec.algorithms.len())
+            .map(|a| {
+                runs_of_index(runs, a)
+                    .map(RunResult::env_steps_to_convergence)
+                    .collect()
+            })
+            .collect(),
         wall_seconds: (0..spec.algorithms.len())
             .map(|a| {
-                let times: Vec<f64> = runs
-                    .iter()
-                    .filter(|r| r.algorithm_index == a)
-                    .map(|r| r.wall_s)
-                    .collect();
+                let times: Vec<f64> = runs_of_index(runs, a).map(|r| r.wall_s).collect();
                 times.iter().sum::<f64>() / times.len().max(1) as f64
             })
             .collect(),
@@ -240,6 +246,10 @@ pub fn produce(
 
 /// Figures drawn for a whole map set rather than per map.
 const SET_FIGURES: [&str; 1] = ["scaling"];
+
+fn runs_of_index(runs: &[RunResult], algorithm: usize) -> impl Iterator<Item = &RunResult> {
+    runs.iter().filter(move |r| r.algorithm_index == algorithm)
+}
 
 fn runs_of<'a>(runs: &'a [RunResult], label: &'a str) -> impl Iterator<Item = &'a RunResult> + 'a {
     runs.iter().filter(move |r| r.label == label)

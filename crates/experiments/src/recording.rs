@@ -33,8 +33,9 @@ pub fn recording_id(spec: &Spec) -> String {
     format!("qpath-{}", spec.file.name)
 }
 
-/// The entity path of a drive method (labels may hold spaces and commas).
-fn drive_entity(method: &str) -> String {
+/// The entity path of the `index`-th drive method: numbered, since two labels may slug alike
+/// (labels may hold spaces and commas, entity paths may not).
+fn drive_entity(index: usize, method: &str) -> String {
     let slug: String = method
         .chars()
         .map(|c| {
@@ -45,21 +46,22 @@ fn drive_entity(method: &str) -> String {
             }
         })
         .collect();
-    format!("drives/{slug}")
+    format!("drives/{index:02}-{slug}")
 }
 
 fn blueprint(spec: &Spec, drive_methods: &[&str]) -> Blueprint {
     let drive_tab = (!drive_methods.is_empty()).then(|| {
         let views: Vec<ContainerLike> = drive_methods
             .iter()
-            .map(|method| {
+            .enumerate()
+            .map(|(index, method)| {
                 Spatial2DView::new(*method)
                     .with_origin("/")
                     .with_contents([
                         "/world/map".to_string(),
                         "/world/endpoints".to_string(),
                         "/drives/movers/**".to_string(),
-                        format!("/{}/**", drive_entity(method)),
+                        format!("/{}/**", drive_entity(index, method)),
                     ])
                     .into()
             })
@@ -303,7 +305,7 @@ fn log_drives(
             .with_colors([rerun::Color::from_rgb(255, 170, 0)])
             .with_draw_order(15.0),
         )?;
-        for drive in drives {
+        for (index, drive) in drives.iter().enumerate() {
             let cells = &drive.drive.cells;
             let at = cells[step.min(cells.len() - 1)];
             let hit = step > 0
@@ -314,7 +316,7 @@ fn log_drives(
             } else {
                 rerun::Color::from_rgb(0, 120, 255)
             };
-            let entity = drive_entity(drive.method);
+            let entity = drive_entity(index, drive.method);
             rec.log(
                 format!("{entity}/robot"),
                 &rerun::Points2D::new([point(at)])
@@ -322,16 +324,23 @@ fn log_drives(
                     .with_colors([color])
                     .with_draw_order(16.0),
             )?;
-            rec.log(
-                format!("{entity}/path"),
-                &rerun::LineStrips2D::new([cells[..=step.min(cells.len() - 1)]
-                    .iter()
-                    .map(|&c| point(c))
-                    .collect::<Vec<_>>()])
-                .with_radii([0.1f32])
-                .with_colors([rerun::Color::from_rgb(0, 120, 255)]),
-            )?;
         }
+    }
+    // The whole path once per method (a growing strip per step would be quadratic in the
+    // drive's length); the robot's dot moves along it on the `step` timeline.
+    rec.reset_time();
+    for (index, drive) in drives.iter().enumerate() {
+        rec.log_static(
+            format!("{}/path", drive_entity(index, drive.method)),
+            &rerun::LineStrips2D::new([drive
+                .drive
+                .cells
+                .iter()
+                .map(|&c| point(c))
+                .collect::<Vec<_>>()])
+            .with_radii([0.1f32])
+            .with_colors([rerun::Color::from_rgb(0, 120, 255)]),
+        )?;
     }
     rec.reset_time();
     Ok(())

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use crate::spec::DrivePlanner;
 use crate::stats::Summary;
-use crate::tables::find;
+use crate::tables::{find, first_seen};
 use crate::{SetOutcome, SpecOutcome};
 
 /// Where and how the report was made.
@@ -46,6 +46,14 @@ fn mean_ci(s: Option<&Summary>, digits: usize) -> String {
             "{:.*} [{:.*}, {:.*}]",
             digits, s.mean, digits, s.ci_low, digits, s.ci_high
         ),
+        None => "—".to_string(),
+    }
+}
+
+/// `mean [low, high] (n = N)`: for metrics over a subset of the runs (those that got there).
+fn with_n(s: Option<&Summary>, digits: usize) -> String {
+    match s {
+        Some(summary) => format!("{} (n = {})", mean_ci(s, digits), summary.n),
         None => "—".to_string(),
     }
 }
@@ -105,6 +113,19 @@ pub fn render(
         info.threads,
         info.elapsed_s
     );
+    let busy_s: f64 = outcomes
+        .iter()
+        .chain(sets.iter().flat_map(|(_, members)| members))
+        .map(|o| o.wall_seconds.iter().sum::<f64>() * o.spec.file.seeds as f64)
+        .sum();
+    let _ = writeln!(
+        md,
+        "Throughput: the runs kept the {} worker threads {:.0}% busy (summed run time over wall time × threads; the \
+         rest is tables, figures, recordings and the tail of the last spec's jobs). Env steps per second per core are \
+         given per spec below.\n",
+        info.threads,
+        100.0 * busy_s / (info.elapsed_s * info.threads as f64).max(1e-9)
+    );
     claims(&mut md, outcomes);
     cost_claim(&mut md, outcomes);
     collision_choice(&mut md, outcomes);
@@ -155,28 +176,42 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
 }
 
 fn exponent_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
-    let first = &members[0];
     let _ = writeln!(
         md,
-        "Growth exponent k in *env steps to convergence ∝ (free cells)^k*, least squares on log-log over the maps where \
-         at least half the seeds converged (95% CI from Student's t):\n"
+        "Growth exponent k in *median env steps to convergence ∝ (free cells)^k* (the median over all seeds, a seed \
+         that did not converge counting as infinite), least squares on log-log over the maps where at least half the \
+         seeds converged, per map family (95% CI from Student's t):\n"
     );
-    let _ = writeln!(md, "| learner | exponent k | 95% CI | R² | maps in fit |");
-    let _ = writeln!(md, "|---|---|---|---|---|");
-    for (label, _) in &first.spec.algorithms {
-        match set.exponents.iter().find(|e| &e.label == label) {
-            Some(e) => {
-                let _ = writeln!(
-                    md,
-                    "| {label} | {:.2} | [{:.2}, {:.2}] | {:.3} | {} |",
-                    e.slope, e.ci.0, e.ci.1, e.r2, e.points
-                );
-            }
-            None => {
-                let _ = writeln!(md, "| {label} | — (fewer than 2 maps converged) | | | |");
+    let _ = writeln!(
+        md,
+        "| family | learner | exponent k | 95% CI | R² | maps in fit |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    let families = first_seen(set.rows.iter().map(|r| r.family.as_str()));
+    for family in families {
+        for (label, _) in &members[0].spec.algorithms {
+            match set
+                .exponents
+                .iter()
+                .find(|e| e.family == family && &e.label == label)
+            {
+                Some(e) => {
+                    let _ = writeln!(
+                        md,
+                        "| {family} | {label} | {:.2} | [{:.2}, {:.2}] | {:.3} | {} |",
+                        e.slope, e.ci.0, e.ci.1, e.r2, e.points
+                    );
+                }
+                None => {
+                    let _ = writeln!(
+                        md,
+                        "| {family} | {label} | — (converged on fewer than 2 map sizes) | | | |"
+                    );
+                }
             }
         }
     }
+    let _ = writeln!(md);
 }
 
 fn scaling_table(md: &mut String, set: &SetOutcome) {
@@ -477,8 +512,11 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
          (patrol phases and walkers differ per seed), at most {} steps. Learned policies act greedily on Q and, when \
          the chosen cell will be taken or a mover would swap with the robot, take `{}` avoidance. D* Lite senses the \
          movers within {} cells (and the cell each will enter next) and replans; `astar` drives the static optimal \
-         path blind, `astar-wait` waits when its next cell is taken. *Success* = goal reached with no collision; \
-         time and length over the drives that reached the goal.\n",
+         path blind, `astar-wait` waits when its next cell is taken. *Success* = goal reached with no collision. \
+         A collision is counted and the drive goes on (a blind robot drives through; in online training a mover \
+         collision instead keeps the robot in place with reward −1, like a wall). *Waits* are steps standing still, \
+         whatever the reason: yielding to a mover, a greedy action into a wall, or D* Lite seeing no free path. Time \
+         and length are over the drives that reached the goal (n of them).\n",
         spec.file.name,
         dynamic.movers.len(),
         dynamic
@@ -497,12 +535,7 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
         "| method | success | goal reached | collisions / drive | waits / drive | time to goal (steps) | path length |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
-    let mut methods: Vec<&str> = Vec::new();
-    for row in rows {
-        if !methods.contains(&row.label.as_str()) {
-            methods.push(&row.label);
-        }
-    }
+    let methods = first_seen(rows.iter().map(|r| r.label.as_str()));
     for method in &methods {
         let s = |m: &str| find(rows, method, m);
         let _ = writeln!(
@@ -512,8 +545,8 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
             percent(s("drive_reached")),
             mean_ci(s("drive_collisions"), 2),
             mean_ci(s("drive_waits"), 1),
-            mean_ci(s("drive_steps"), 1),
-            mean_ci(s("drive_length"), 1),
+            with_n(s("drive_steps"), 1),
+            with_n(s("drive_length"), 1),
         );
     }
     let success = |method: &str| find(rows, method, "drive_success").map_or(0.0, |s| s.mean);
@@ -521,17 +554,32 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
     let (dstar, astar) = (DrivePlanner::DStarLite.name(), DrivePlanner::AStar.name());
     let _ = writeln!(md);
     if let Some(paper) = label_of(outcome, "improved-ql") {
+        let reached = find(rows, paper, "drive_reached").map_or(0.0, |s| s.mean);
+        let static_success =
+            find(&outcome.summaries, paper, "final_success").map_or(0.0, |s| s.mean);
+        let why = if reached >= 0.999 {
+            String::new()
+        } else if static_success < 0.5 {
+            format!(
+                " In the other {:.0}% it is trapped before the goal; its greedy policy already fails on the static map \
+                 in {:.0}% of seeds (stalls against a wall, loops, or has every move pruned).",
+                100.0 * (1.0 - reached),
+                100.0 * (1.0 - static_success)
+            )
+        } else {
+            format!(
+                " In the other {:.0}% it is trapped although its greedy policy reaches the goal on the static map in \
+                 {:.0}% of seeds: the movers push it off that path.",
+                100.0 * (1.0 - reached),
+                100.0 * static_success
+            )
+        };
         let _ = writeln!(
             md,
             "- The paper's method as read here (**{paper}**) reaches the goal without a collision in **{:.0}%** of \
-             drives (goal reached at all: {}).{}",
+             drives (goal reached at all: {:.0}%).{why}",
             100.0 * success(paper),
-            percent(find(rows, paper, "drive_reached")),
-            if success(paper) < 0.5 {
-                " In the others it is trapped: its greedy policy stalls or loops before the goal, as it already does on the static map."
-            } else {
-                ""
-            }
+            100.0 * reached,
         );
     }
     let best = methods

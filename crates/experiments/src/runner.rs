@@ -69,6 +69,18 @@ pub struct RunResult {
     pub drive: Option<Execution>,
 }
 
+impl RunResult {
+    /// Env steps over the episodes before the run converged; `None` if it did not.
+    pub fn env_steps_to_convergence(&self) -> Option<f64> {
+        self.converged_episode.map(|e| {
+            self.episodes[..e.min(self.episodes.len())]
+                .iter()
+                .map(|s| s.steps as f64)
+                .sum()
+        })
+    }
+}
+
 /// A planner baseline's drive among the movers.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlannerDrive {

@@ -9,7 +9,7 @@ use qpath_algorithms::{Planner, plan};
 use crate::SpecOutcome;
 use crate::figures::{Curve, Panel, PanelFigure};
 use crate::stats::Summary;
-use crate::tables::find;
+use crate::tables::{find, first_seen};
 
 /// One learner on one map of a set.
 #[derive(Debug, Clone)]
@@ -32,8 +32,12 @@ pub struct ScalingRow {
     pub episodes: Option<Summary>,
     /// Environment steps to convergence over the converged seeds.
     pub env_steps: Option<Summary>,
-    /// Bytes of the learner's Q table (states × actions × 8); the dominant memory of every
-    /// learner here, computed rather than measured because runs share one process.
+    /// The median over all seeds of env steps to convergence, a seed that did not converge
+    /// counting as infinitely many (the ⌈n/2⌉-th smallest): finite when at least half converged,
+    /// and not biased toward the lucky seeds the way the mean over converged seeds is.
+    pub env_steps_median: Option<f64>,
+    /// Bytes of one Q table (states × actions × 8), computed rather than measured because the
+    /// runs share one process. Double-Q keeps two such tables and Dyna-Q a model beside it.
     pub q_table_bytes: usize,
     /// Mean wall time of a run, seconds (not deterministic).
     pub wall_s: f64,
@@ -57,6 +61,7 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
                 converged: find(&outcome.summaries, label, "converged").map_or(0.0, |s| s.mean),
                 episodes: find(&outcome.summaries, label, "converged_episode").copied(),
                 env_steps: find(&outcome.summaries, label, "env_steps_to_convergence").copied(),
+                env_steps_median: censored_median(&outcome.convergence_steps[index]),
                 q_table_bytes: spec.mdp.n_states() * spec.mdp.n_actions() * 8,
                 wall_s: outcome.wall_seconds[index],
             });
@@ -65,9 +70,19 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
     rows
 }
 
+/// The ⌈n/2⌉-th smallest value, `None` counting as +∞; `None` if that one is.
+fn censored_median(values: &[Option<f64>]) -> Option<f64> {
+    let mut sorted: Vec<f64> = values.iter().map(|v| v.unwrap_or(f64::INFINITY)).collect();
+    sorted.sort_by(f64::total_cmp);
+    let median = *sorted.get(sorted.len().div_ceil(2).checked_sub(1)?)?;
+    median.is_finite().then_some(median)
+}
+
 /// A power law `metric ≈ c · free_cells^slope`, fitted by least squares on logarithms.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Exponent {
+    /// Map family.
+    pub family: String,
     /// Learner label.
     pub label: String,
     /// Maps in the fit.
@@ -80,36 +95,34 @@ pub struct Exponent {
     pub r2: f64,
 }
 
-/// Growth exponents of env steps to convergence against free cells, one per learner. A map
-/// enters a learner's fit only if at least half its seeds converged: where most seeds do not,
-/// the converged ones are the lucky tail and their mean would bend the fit down.
+/// Growth exponents of the median env steps to convergence against free cells, one per
+/// (family, learner). A map enters a fit when at least half its seeds converged (the median is
+/// then finite); maps of one family with the same number of free cells add no slope.
 pub fn growth_exponents(rows: &[ScalingRow]) -> Vec<Exponent> {
-    let mut labels: Vec<&str> = Vec::new();
-    for row in rows {
-        if !labels.contains(&row.label.as_str()) {
-            labels.push(&row.label);
-        }
-    }
-    labels
-        .into_iter()
-        .filter_map(|label| {
+    let mut exponents = Vec::new();
+    for family in first_seen(rows.iter().map(|r| r.family.as_str())) {
+        for label in first_seen(rows.iter().map(|r| r.label.as_str())) {
             let points: Vec<(f64, f64)> = rows
                 .iter()
-                .filter(|r| r.label == label && r.converged >= 0.5)
+                .filter(|r| r.family == family && r.label == label)
                 .filter_map(|r| {
-                    let steps = r.env_steps?.mean;
+                    let steps = r.env_steps_median?;
                     (steps > 0.0).then(|| ((r.free_cells as f64).ln(), steps.ln()))
                 })
                 .collect();
-            fit(&points).map(|(slope, ci, r2)| Exponent {
-                label: label.to_string(),
-                points: points.len(),
-                slope,
-                ci,
-                r2,
-            })
-        })
-        .collect()
+            if let Some((slope, ci, r2)) = fit(&points) {
+                exponents.push(Exponent {
+                    family: family.to_string(),
+                    label: label.to_string(),
+                    points: points.len(),
+                    slope,
+                    ci,
+                    r2,
+                });
+            }
+        }
+    }
+    exponents
 }
 
 /// Least-squares slope of `y` on `x`, its 95% CI and R²; `None` below two distinct x.
@@ -145,16 +158,22 @@ fn fit(points: &[(f64, f64)]) -> Option<(f64, (f64, f64), f64)> {
     Some((slope, ci, r2))
 }
 
-/// The 97.5% quantile of Student's t with `dof` degrees of freedom (two-sided 95%).
+/// The 97.5% quantile of Student's t with `dof` degrees of freedom (two-sided 95%): the
+/// standard table to 30, then the Cornish–Fisher expansion, within 1e-3 of the exact value.
 fn student_t_975(dof: usize) -> f64 {
-    const TABLE: [f64; 10] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+    const TABLE: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
     ];
     match dof {
-        1..=10 => TABLE[dof - 1],
-        11..=20 => 2.2,
-        21..=40 => 2.05,
-        _ => 1.96,
+        0 => f64::NAN,
+        1..=30 => TABLE[dof - 1],
+        _ => {
+            let (z, v) = (1.959_964_f64, dof as f64);
+            z + (z.powi(3) + z) / (4.0 * v)
+                + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * v * v)
+        }
     }
 }
 
@@ -176,6 +195,7 @@ pub fn scaling_frame(rows: &[ScalingRow]) -> PolarsResult<DataFrame> {
         "env_steps_mean" => get(|r| r.env_steps.map(|s| s.mean)),
         "env_steps_ci95_low" => get(|r| r.env_steps.map(|s| s.ci_low)),
         "env_steps_ci95_high" => get(|r| r.env_steps.map(|s| s.ci_high)),
+        "env_steps_median_all_seeds" => get(|r| r.env_steps_median),
         "q_table_bytes" => rows.iter().map(|r| r.q_table_bytes as u64).collect::<Vec<_>>(),
     )
 }
@@ -215,54 +235,56 @@ pub fn scaling_timing_frame(
     )
 }
 
-/// The exponents as a table.
+/// The exponents as a table. Rounded to 9 digits: they go through `ln`, which the platform's
+/// math library need not round the same way everywhere, and the last bits are noise anyway.
 pub fn exponents_frame(exponents: &[Exponent]) -> PolarsResult<DataFrame> {
+    let round = |v: f64| (v * 1e9).round() / 1e9;
     df!(
+        "family" => exponents.iter().map(|e| e.family.clone()).collect::<Vec<_>>(),
         "algorithm" => exponents.iter().map(|e| e.label.clone()).collect::<Vec<_>>(),
         "maps_in_fit" => exponents.iter().map(|e| e.points as u32).collect::<Vec<_>>(),
-        "exponent" => exponents.iter().map(|e| e.slope).collect::<Vec<_>>(),
-        "ci95_low" => exponents.iter().map(|e| e.ci.0).collect::<Vec<_>>(),
-        "ci95_high" => exponents.iter().map(|e| e.ci.1).collect::<Vec<_>>(),
-        "r2" => exponents.iter().map(|e| e.r2).collect::<Vec<_>>(),
+        "exponent" => exponents.iter().map(|e| round(e.slope)).collect::<Vec<_>>(),
+        "ci95_low" => exponents.iter().map(|e| round(e.ci.0)).collect::<Vec<_>>(),
+        "ci95_high" => exponents.iter().map(|e| round(e.ci.1)).collect::<Vec<_>>(),
+        "r2" => exponents.iter().map(|e| round(e.r2)).collect::<Vec<_>>(),
     )
 }
 
-/// Log-log panels of episodes and env steps to convergence against free cells, one curve per
-/// learner (maps where at least half the seeds converged), with the mean's bootstrap CI.
+/// Log-log panels against free cells, one curve per learner over the maps where at least half
+/// the seeds converged: the median env steps to convergence (the fitted quantity), and the
+/// episodes to convergence of the converged seeds with their bootstrap CI.
 pub fn scaling_figure(title: &str, rows: &[ScalingRow]) -> PanelFigure {
-    let mut labels: Vec<&str> = Vec::new();
-    for row in rows {
-        if !labels.contains(&row.label.as_str()) {
-            labels.push(&row.label);
-        }
-    }
-    let xs_all: Vec<f64> = rows.iter().map(|r| (r.free_cells as f64).log10()).collect();
-    let x_range = xs_all
+    let labels = first_seen(rows.iter().map(|r| r.label.as_str()));
+    let x_range = rows
         .iter()
-        .fold(None, |range: Option<(f64, f64)>, &x| {
+        .map(|r| (r.free_cells as f64).log10())
+        .fold(None, |range: Option<(f64, f64)>, x| {
             Some(range.map_or((x, x), |(lo, hi)| (lo.min(x), hi.max(x))))
         })
         .map(|(lo, hi)| (lo - 0.1, hi + 0.1));
-    let panel = |metric: fn(&ScalingRow) -> Option<Summary>, name: &str| Panel {
-        title: format!("{name} to convergence (log-log)"),
+    // (centre, low, high) of a row, on a log10 scale.
+    type Band = fn(&ScalingRow) -> Option<(f64, f64, f64)>;
+    fn log(v: f64) -> f64 {
+        v.max(1.0).log10()
+    }
+    let panel = |band: Band, title: &str, y_label: &str| Panel {
+        title: title.into(),
         x_label: "log10 free cells".into(),
-        y_label: format!("log10 {name}"),
+        y_label: y_label.into(),
         curves: labels
             .iter()
             .map(|label| {
-                let mine: Vec<(f64, Summary)> = rows
+                let points: Vec<(f64, (f64, f64, f64))> = rows
                     .iter()
                     .filter(|r| r.label == *label && r.converged >= 0.5)
-                    .filter_map(|r| metric(r).map(|s| ((r.free_cells as f64).log10(), s)))
-                    .filter(|(_, s)| s.mean > 0.0)
+                    .filter_map(|r| band(r).map(|b| ((r.free_cells as f64).log10(), b)))
                     .collect();
-                let log = |v: f64| v.max(1.0).log10();
                 Curve {
                     label: label.to_string(),
-                    xs: mine.iter().map(|p| p.0).collect(),
-                    mean: mine.iter().map(|p| log(p.1.mean)).collect(),
-                    low: mine.iter().map(|p| log(p.1.ci_low)).collect(),
-                    high: mine.iter().map(|p| log(p.1.ci_high)).collect(),
+                    xs: points.iter().map(|p| p.0).collect(),
+                    mean: points.iter().map(|p| p.1.0).collect(),
+                    low: points.iter().map(|p| p.1.1).collect(),
+                    high: points.iter().map(|p| p.1.2).collect(),
                 }
             })
             .collect(),
@@ -270,10 +292,21 @@ pub fn scaling_figure(title: &str, rows: &[ScalingRow]) -> PanelFigure {
         x_range,
     };
     PanelFigure {
-        title: format!("{title} (mean over converged seeds, 95% bootstrap CI)"),
+        title: format!("{title} (maps where at least half the seeds converged)"),
         panels: vec![
-            panel(|r| r.env_steps, "env steps"),
-            panel(|r| r.episodes, "episodes"),
+            panel(
+                |r| r.env_steps_median.map(|m| (log(m), log(m), log(m))),
+                "median env steps to convergence, all seeds (the fitted quantity)",
+                "log10 env steps",
+            ),
+            panel(
+                |r| {
+                    r.episodes
+                        .map(|s| (log(s.mean), log(s.ci_low), log(s.ci_high)))
+                },
+                "episodes to convergence, converged seeds (mean, 95% CI)",
+                "log10 episodes",
+            ),
         ],
         columns: 2,
         color_per_panel: false,
@@ -283,6 +316,19 @@ pub fn scaling_figure(title: &str, rows: &[ScalingRow]) -> PanelFigure {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_censored_median_needs_half_the_seeds() {
+        assert_eq!(
+            censored_median(&[Some(3.0), None, Some(1.0), None]),
+            Some(3.0)
+        );
+        assert_eq!(censored_median(&[Some(3.0), None, None]), None);
+        assert_eq!(censored_median(&[Some(2.0)]), Some(2.0));
+        assert_eq!(censored_median(&[]), None);
+        assert!((student_t_975(31) - 2.040).abs() < 1e-3);
+        assert!((student_t_975(120) - 1.980).abs() < 1e-3);
+    }
 
     #[test]
     fn fit_recovers_a_power_law() {

@@ -89,11 +89,22 @@ pub struct ShardManifest {
     pub count: usize,
 }
 
-/// The digest a spec's shards must share: the validated spec (after `--quick`) and its map.
+/// The digest a spec's shards must share: the validated spec (after `--quick`), its map, its
+/// endpoints (a map set's come from generators and scenario files, not the spec text), the MDP
+/// settings and the movers. `Debug` text is enough: shards are only merged by the same qpath
+/// version, which the manifest also checks.
 pub fn spec_digest(spec: &Spec) -> String {
     let mut hasher = blake3::Hasher::new();
     hasher.update(format!("{:?}", spec.file).as_bytes());
     hasher.update(qpath_environments::to_movingai(spec.mdp.grid()).as_bytes());
+    let world = (
+        spec.mdp.start(),
+        spec.mdp.goal(),
+        spec.mdp.config(),
+        &spec.set,
+        spec.dynamic.as_ref().map(|d| &d.movers),
+    );
+    hasher.update(format!("{world:?}").as_bytes());
     hasher.finalize().to_hex().to_string()
 }
 
@@ -306,7 +317,6 @@ pub fn read_manifests(roots: &[PathBuf]) -> Result<Vec<(ShardManifest, Vec<PathB
 fn check_group(mut shards: Vec<LoadedShard>) -> Result<(ShardManifest, Vec<PathBuf>), ShardError> {
     shards.sort_by_key(|s| s.manifest.index);
     let first = shards[0].manifest.clone();
-    let mut seen = vec![false; first.count];
     for shard in &shards {
         let m = &shard.manifest;
         let mismatch = |message: String| ShardError::Mismatch {
@@ -334,11 +344,25 @@ fn check_group(mut shards: Vec<LoadedShard>) -> Result<(ShardManifest, Vec<PathB
                 m.index, m.count, first.count
             )));
         }
-        if std::mem::replace(&mut seen[m.index], true) {
-            return Err(mismatch(format!("shard {} given twice", m.index)));
+    }
+    // The count comes from a file: it sizes nothing until the folders can fill it.
+    let mut seen = vec![false; first.count.min(shards.len())];
+    for shard in &shards {
+        let index = shard.manifest.index;
+        if seen.get(index).copied().unwrap_or(false) {
+            return Err(ShardError::Mismatch {
+                path: shard.folder.clone(),
+                message: format!("shard {index} given twice"),
+            });
+        }
+        if let Some(slot) = seen.get_mut(index) {
+            *slot = true;
         }
     }
-    let missing: Vec<usize> = (0..first.count).filter(|&i| !seen[i]).collect();
+    let missing: Vec<usize> = (0..first.count)
+        .filter(|&i| !seen.get(i).copied().unwrap_or(false))
+        .take(10)
+        .collect();
     if !missing.is_empty() {
         return Err(ShardError::Incomplete {
             spec: first.spec,
@@ -365,13 +389,20 @@ pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, 
         runs.extend(read_shard(spec, folder)?);
     }
     runs.sort_by_key(|r| (r.algorithm_index, r.seed_index));
-    let expected = spec.algorithms.len() * spec.file.seeds;
-    if runs.len() != expected {
+    // Exactly the spec's jobs, each once, in job order.
+    let jobs = (0..spec.algorithms.len()).flat_map(|a| (0..spec.file.seeds).map(move |s| (a, s)));
+    let matches = runs.len() == spec.algorithms.len() * spec.file.seeds
+        && runs
+            .iter()
+            .zip(jobs)
+            .all(|(r, job)| (r.algorithm_index, r.seed_index) == job);
+    if !matches {
         return Err(corrupt(
             folders.first().map_or(Path::new("."), |f| f.as_path()),
             format!(
-                "the shards hold {} runs, the spec has {expected}",
-                runs.len()
+                "the shards hold {} runs that are not the spec's {} (learner, seed) jobs, each once",
+                runs.len(),
+                spec.algorithms.len() * spec.file.seeds
             ),
         ));
     }
@@ -412,9 +443,9 @@ fn read_shard(spec: &Spec, folder: &Path) -> Result<Vec<RunResult>, ShardError> 
         let drive = match drive_reached.get(row) {
             None => None,
             Some(reached) => Some(Execution {
-                cells: u32s(drive_cells.get_as_series(row), &path)?
+                cells: states(drive_cells.get_as_series(row), &path, grid.n_cells())?
                     .into_iter()
-                    .map(|i| grid.cell(i as usize))
+                    .map(|i| grid.cell(i))
                     .collect(),
                 reached,
                 collisions: drive_collisions.get(row).unwrap_or_default() as usize,
@@ -430,10 +461,7 @@ fn read_shard(spec: &Spec, folder: &Path) -> Result<Vec<RunResult>, ShardError> 
             seed: seed.get(row).unwrap_or_default(),
             episodes: Vec::new(),
             evaluations: Vec::new(),
-            final_path: u32s(final_path.get_as_series(row), &path)?
-                .into_iter()
-                .map(|s| s as usize)
-                .collect(),
+            final_path: states(final_path.get_as_series(row), &path, grid.n_cells())?,
             final_length: final_length.get(row),
             converged_episode: converged.get(row).map(|e| e as usize),
             env_steps: env_steps.get(row).unwrap_or_default(),
@@ -444,7 +472,7 @@ fn read_shard(spec: &Spec, folder: &Path) -> Result<Vec<RunResult>, ShardError> 
     }
     read_episodes(&folder.join(TABLES[1]), &index, &mut runs)?;
     read_evaluations(&folder.join(TABLES[2]), &index, &mut runs)?;
-    read_snapshots(&folder.join(TABLES[3]), &index, &mut runs)?;
+    read_snapshots(&folder.join(TABLES[3]), &index, &mut runs, grid.n_cells())?;
     Ok(runs)
 }
 
@@ -455,6 +483,18 @@ fn u32s(series: Option<Series>, path: &Path) -> Result<Vec<u32>, ShardError> {
         .map_err(|e| corrupt(path, e))?
         .into_no_null_iter()
         .collect())
+}
+
+/// A list of cell indices, each checked to be on the map.
+fn states(series: Option<Series>, path: &Path, n_cells: usize) -> Result<Vec<usize>, ShardError> {
+    let indices = u32s(series, path)?;
+    match indices.iter().find(|&&i| i as usize >= n_cells) {
+        Some(i) => Err(corrupt(
+            path,
+            format!("cell index {i} is off the {n_cells}-cell map"),
+        )),
+        None => Ok(indices.into_iter().map(|i| i as usize).collect()),
+    }
 }
 
 /// The run a row belongs to.
@@ -530,6 +570,7 @@ fn read_snapshots(
     path: &Path,
     index: &BTreeMap<Key, usize>,
     runs: &mut [RunResult],
+    n_cells: usize,
 ) -> Result<(), ShardError> {
     let table = read_table(path)?;
     let bad = |e: PolarsError| corrupt(path, e);
@@ -546,14 +587,18 @@ fn read_snapshots(
             .get_as_series(row)
             .ok_or_else(|| corrupt(path, "a list cell is null"))?;
         let values: Vec<f32> = values.f32().map_err(bad)?.into_no_null_iter().collect();
+        let visits = u32s(visits.get_as_series(row), path)?;
+        if values.len() != n_cells || visits.len() != n_cells {
+            return Err(corrupt(
+                path,
+                format!("a snapshot does not cover the {n_cells} cells"),
+            ));
+        }
         runs[run].snapshots.push(Snapshot {
             episode: episode.get(row).unwrap_or_default() as usize,
             values,
-            visits: u32s(visits.get_as_series(row), path)?,
-            trajectory: u32s(trajectory.get_as_series(row), path)?
-                .into_iter()
-                .map(|s| s as usize)
-                .collect(),
+            visits,
+            trajectory: states(trajectory.get_as_series(row), path, n_cells)?,
         });
     }
     Ok(())

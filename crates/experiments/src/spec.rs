@@ -401,7 +401,7 @@ fn expand_maps(
             let (label, slug) = match family {
                 Family::Random { density } => (
                     format!("random-{density}"),
-                    format!("random{}", (density * 100.0).round()),
+                    format!("random{density}").replace('.', "p"),
                 ),
                 other => (other.name().to_string(), other.name().to_string()),
             };
@@ -410,8 +410,12 @@ fn expand_maps(
                 .as_ref()
                 .filter(|s| !s.is_empty())
                 .ok_or_else(|| fail("a generated family needs `sizes = [[w, h], ...]`".into()))?;
+            let seeds = entry.map_seeds.as_deref().unwrap_or(&[0]);
+            if seeds.is_empty() {
+                return Err(fail("`map_seeds` is empty: give at least one".into()));
+            }
             for &[width, height] in sizes {
-                for &seed in entry.map_seeds.as_deref().unwrap_or(&[0]) {
+                for &seed in seeds {
                     let grid =
                         generate(family, width, height, seed).map_err(|e| fail(e.to_string()))?;
                     let endpoints = far_endpoints(&grid).ok_or_else(|| {
@@ -460,11 +464,15 @@ fn expand_maps(
                 .as_ref()
                 .filter(|b| !b.is_empty())
                 .ok_or_else(|| fail("a MovingAI map needs `buckets = [...]`".into()))?;
+            let per_bucket = entry.per_bucket.unwrap_or(1);
+            if per_bucket == 0 {
+                return Err(fail("`per_bucket` must be positive".into()));
+            }
             for &bucket in buckets {
                 let chosen: Vec<_> = scenarios
                     .iter()
                     .filter(|s| s.bucket == bucket)
-                    .take(entry.per_bucket.unwrap_or(1))
+                    .take(per_bucket)
                     .collect();
                 if chosen.is_empty() {
                     return Err(fail(format!(
@@ -529,6 +537,12 @@ fn validate(
     )?;
     positive("eval_every", file.eval_every)?;
     positive("environment.step_cap", file.environment.step_cap)?;
+    at_most(
+        "environment.step_cap",
+        file.environment.step_cap,
+        10_000_000,
+    )?;
+    at_most("environment.movers", file.environment.movers.len(), 1_000)?;
     if let Some(every) = file.outputs.record_every {
         positive("outputs.record_every", every)?;
     }
@@ -630,6 +644,23 @@ fn validate(
         algorithms.push((label, algorithm));
     }
     let dynamic = validate_dynamic(&file, &mdp, &field)?;
+    if dynamic.is_none() && file.outputs.figures.iter().any(|f| f == "dynamic") {
+        return Err(field(
+            "outputs.figures",
+            "the `dynamic` figure needs [[environment.movers]] and [dynamic]".to_string(),
+        ));
+    }
+    if let Some(d) = &dynamic {
+        // Drives are grouped by method name: a learner may not take a planner's.
+        for (label, _) in &algorithms {
+            if d.planners.iter().any(|p| p.name() == label) {
+                return Err(field(
+                    "algorithms",
+                    format!("label {label:?} is the name of a planner baseline; pick another"),
+                ));
+            }
+        }
+    }
     for (index, spec) in file.algorithms.iter().enumerate() {
         if spec.online && dynamic.is_none() {
             return Err(field(
@@ -711,6 +742,17 @@ fn validate_dynamic(
         return Err(field(
             "dynamic.budget",
             format!("must be in 1..=1000000, found {}", dynamic.budget),
+        ));
+    }
+    // Traffic holds every mover's cell at every step of a drive (and of an online episode).
+    let horizon = dynamic.budget.max(file.environment.step_cap);
+    if horizon.saturating_mul(movers.len()) > 50_000_000 {
+        return Err(field(
+            "environment.movers",
+            format!(
+                "{} movers over {horizon} steps is more traffic than supported (50 million mover-steps)",
+                movers.len()
+            ),
         ));
     }
     let planners = match &dynamic.planners {

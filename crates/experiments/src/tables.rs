@@ -51,14 +51,7 @@ pub fn summarize_runs(labels: &[String], runs: &[RunResult]) -> Vec<MetricSummar
         rows.push(metric(
             "env_steps_to_convergence",
             mine.iter()
-                .filter_map(|r| {
-                    r.converged_episode.map(|e| {
-                        r.episodes[..e.min(r.episodes.len())]
-                            .iter()
-                            .map(|s| s.steps as f64)
-                            .sum()
-                    })
-                })
+                .filter_map(|r| r.env_steps_to_convergence())
                 .collect(),
         ));
         rows.push(metric(
@@ -151,29 +144,29 @@ pub fn drive_rows<'a>(
     learned.chain(planned).collect()
 }
 
-/// The drive methods in table order.
-pub fn drive_methods(rows: &[DriveRow<'_>]) -> Vec<String> {
-    let mut methods: Vec<String> = Vec::new();
-    for row in rows {
-        if !methods.iter().any(|m| m == row.method) {
-            methods.push(row.method.to_string());
+/// The distinct names of `names`, in the order they first appear.
+pub fn first_seen<'a>(names: impl IntoIterator<Item = &'a str>) -> Vec<&'a str> {
+    let mut seen: Vec<&str> = Vec::new();
+    for name in names {
+        if !seen.contains(&name) {
+            seen.push(name);
         }
     }
-    methods
+    seen
 }
 
 /// Per-method summaries of the drives: success (goal reached with no collision), goal reached
 /// within the budget, collisions, waits, and time and distance to the goal (drives that got there).
 pub fn summarize_drives(rows: &[DriveRow<'_>]) -> Vec<MetricSummary> {
     let mut summaries = Vec::new();
-    for method in drive_methods(rows) {
+    for method in first_seen(rows.iter().map(|r| r.method)) {
         let mine: Vec<&Execution> = rows
             .iter()
             .filter(|r| r.method == method)
             .map(|r| r.drive)
             .collect();
         let metric = |metric: &'static str, values: Vec<f64>| MetricSummary {
-            label: method.clone(),
+            label: method.to_string(),
             metric,
             summary: summarize(&values),
         };

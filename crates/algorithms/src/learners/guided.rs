@@ -14,9 +14,36 @@ fn landing(mdp: &Mdp, state: usize, action: usize) -> usize {
     mdp.target(state, action).unwrap_or(state)
 }
 
-/// The heuristic term of every (state, action), for each [`HeuristicUse`]: the literal Eq. 11
-/// target, the reward addend of `bonus`, `penalty` and `potential`, or the action bias.
-/// Precomputed because the MDP is deterministic: (s, a) fixes s′.
+/// The heuristic term of one transition, for each [`HeuristicUse`]: the literal Eq. 11 target,
+/// the reward addend of `bonus`, `penalty` and `potential`, or the action bias. `here` and
+/// `there` are the distances to the goal before and after; `terminal` whether it ended the
+/// episode.
+fn heuristic_term(
+    heuristic_use: HeuristicUse,
+    weight: f64,
+    gamma: f64,
+    (here, there): (f64, f64),
+    terminal: bool,
+) -> f64 {
+    let progress = (here - there).max(0.0);
+    match heuristic_use {
+        HeuristicUse::Literal => -weight * here.min(there),
+        HeuristicUse::Bonus => weight * progress,
+        HeuristicUse::Penalty => -weight * (there - here).max(0.0),
+        HeuristicUse::Potential => {
+            // Φ = −w·D, and Φ = 0 at every terminal state (the goal, or a crash in `terminate`
+            // mode), so every episode's shaped return differs from the true one by the same
+            // −Φ(start): the optimal policy is unchanged (Ng et al.).
+            let next_potential = if terminal { 0.0 } else { -weight * there };
+            gamma * next_potential + weight * here
+        }
+        HeuristicUse::ActionBias => weight * progress,
+    }
+}
+
+/// [`heuristic_term`] of every (state, action) of the static MDP. Precomputed because the MDP
+/// is deterministic: (s, a) fixes s′. Among movers a move can collide where the map has no
+/// wall; [`Improved::learn`] then computes the term of what really happened.
 pub(crate) fn heuristic_terms(
     mdp: &Mdp,
     distances: &[f64],
@@ -29,23 +56,15 @@ pub(crate) fn heuristic_terms(
     for state in 0..mdp.n_states() {
         for action in 0..mdp.n_actions() {
             let next = landing(mdp, state, action);
-            let (here, there) = (distances[state], distances[next]);
-            let progress = (here - there).max(0.0);
-            terms.push(match heuristic_use {
-                HeuristicUse::Literal => -weight * here.min(there),
-                HeuristicUse::Bonus => weight * progress,
-                HeuristicUse::Penalty => -weight * (there - here).max(0.0),
-                HeuristicUse::Potential => {
-                    // Φ = −w·D, and Φ = 0 at every terminal state (the goal, or a crash in
-                    // `terminate` mode), so every episode's shaped return differs from the true
-                    // one by the same −Φ(start): the optimal policy is unchanged (Ng et al.).
-                    let terminal = next == mdp.goal()
-                        || (terminate_on_collision && mdp.target(state, action).is_none());
-                    let next_potential = if terminal { 0.0 } else { -weight * there };
-                    gamma * next_potential + weight * here
-                }
-                HeuristicUse::ActionBias => weight * progress,
-            });
+            let terminal = next == mdp.goal()
+                || (terminate_on_collision && mdp.target(state, action).is_none());
+            terms.push(heuristic_term(
+                heuristic_use,
+                weight,
+                gamma,
+                (distances[state], distances[next]),
+                terminal,
+            ));
         }
     }
     terms
@@ -130,6 +149,8 @@ pub(crate) struct Improved {
     config: ImprovedConfig,
     /// [`heuristic_terms`] for this configuration.
     terms: Vec<f64>,
+    /// The heuristic distance to the goal of every state.
+    distances: Vec<f64>,
     /// Per (state, action): whether the reduction still lets the learner take it.
     allowed: Vec<bool>,
     /// Per (state, action): whether the move leads farther from the goal (paper reduction).
@@ -165,6 +186,7 @@ impl Improved {
             q_learning: QLearning::new(mdp, common),
             config,
             terms,
+            distances,
             allowed,
             farther,
             newly_visited: Vec::with_capacity(mdp.n_states()),
@@ -267,7 +289,22 @@ impl Agent for Improved {
         )
     }
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
-        let term = self.terms[state * self.q_learning.table.n_actions() + action];
+        let term = if outcome.collided {
+            // The robot stayed: on the static map this is the precomputed wall bump, among
+            // movers it may be a move that the table thinks succeeded.
+            let here = self.distances[state];
+            let config = &self.config;
+            let gamma = self.q_learning.common.gamma;
+            heuristic_term(
+                config.heuristic_use,
+                config.weight,
+                gamma,
+                (here, here),
+                outcome.terminal,
+            )
+        } else {
+            self.terms[state * self.q_learning.table.n_actions() + action]
+        };
         match self.config.heuristic_use {
             HeuristicUse::Literal => {
                 let alpha = self.q_learning.common.alpha;

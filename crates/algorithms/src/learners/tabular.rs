@@ -204,7 +204,9 @@ impl Agent for DoubleQ {
 }
 
 /// Dyna-Q (Sutton 1990): Q-learning plus `planning_steps` updates per real step, replayed from
-/// a model of the transitions seen so far. The MDP is deterministic, so the model is exact.
+/// a model of the transitions seen so far. The static MDP is deterministic, so the model is
+/// exact there; among movers it replays the last outcome of each (state, action), a mover
+/// collision included, until that pair is tried again.
 pub(crate) struct DynaQ {
     q_learning: QLearning,
     planning_steps: usize,
