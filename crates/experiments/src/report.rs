@@ -166,13 +166,56 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         file.eval_every,
         set.steps_per_second / 1e6,
     );
-    let generated = members
-        .iter()
-        .all(|m| m.spec.set.as_ref().is_some_and(|s| s.family != "movingai"));
-    if generated {
+    if !set.exponents.is_empty() {
         exponent_table(md, set, members);
     }
+    family_table(md, set, members);
     scaling_table(md, set);
+}
+
+/// Per family and learner: the share of converged seeds over the family's maps, and the median
+/// over those maps of the median env steps to convergence.
+fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let labels: Vec<&str> = members[0]
+        .spec
+        .algorithms
+        .iter()
+        .map(|(l, _)| l.as_str())
+        .collect();
+    let _ = writeln!(
+        md,
+        "Converged seeds per family (all its maps pooled), and in parentheses the median over its maps of the median \
+         env steps to convergence (— where fewer than half the seeds converged):\n"
+    );
+    let _ = writeln!(md, "| family | maps | {} |", labels.join(" | "));
+    let _ = writeln!(md, "|---|---|{}", "---|".repeat(labels.len()));
+    for family in first_seen(set.rows.iter().map(|r| r.family.as_str())) {
+        let maps = first_seen(
+            set.rows
+                .iter()
+                .filter(|r| r.family == family)
+                .map(|r| r.instance.as_str()),
+        )
+        .len();
+        let cells: Vec<String> = labels
+            .iter()
+            .map(|label| {
+                let mine: Vec<&crate::scaling::ScalingRow> = set
+                    .rows
+                    .iter()
+                    .filter(|r| r.family == family && r.label == *label)
+                    .collect();
+                let converged =
+                    mine.iter().map(|r| r.converged).sum::<f64>() / mine.len().max(1) as f64;
+                let medians: Vec<Option<f64>> = mine.iter().map(|r| r.env_steps_median).collect();
+                let steps = crate::scaling::censored_median(&medians)
+                    .map_or("—".to_string(), |m| format!("{m:.0}"));
+                format!("{:.0}% ({steps})", 100.0 * converged)
+            })
+            .collect();
+        let _ = writeln!(md, "| {family} | {maps} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(md);
 }
 
 fn exponent_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
@@ -217,7 +260,8 @@ fn exponent_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
 fn scaling_table(md: &mut String, set: &SetOutcome) {
     let _ = writeln!(
         md,
-        "\n| map | free cells | optimal | learner | converged | episodes to convergence | env steps to convergence | Q table |"
+        "<details><summary>Every map and learner</summary>\n\n\
+         | map | free cells | optimal | learner | converged | episodes to convergence | env steps to convergence | Q table |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     for row in &set.rows {
@@ -234,6 +278,7 @@ fn scaling_table(md: &mut String, set: &SetOutcome) {
             row.q_table_bytes as f64 / 1024.0,
         );
     }
+    let _ = writeln!(md, "\n</details>");
     let _ = writeln!(
         md,
         "\nTables: `tables/{0}_scaling.csv`, `tables/{0}_exponents.csv`, `tables/{0}_scaling_timing.csv` (wall time per run \

@@ -71,7 +71,7 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
 }
 
 /// The ⌈n/2⌉-th smallest value, `None` counting as +∞; `None` if that one is.
-fn censored_median(values: &[Option<f64>]) -> Option<f64> {
+pub fn censored_median(values: &[Option<f64>]) -> Option<f64> {
     let mut sorted: Vec<f64> = values.iter().map(|v| v.unwrap_or(f64::INFINITY)).collect();
     sorted.sort_by(f64::total_cmp);
     let median = *sorted.get(sorted.len().div_ceil(2).checked_sub(1)?)?;
@@ -97,7 +97,8 @@ pub struct Exponent {
 
 /// Growth exponents of the median env steps to convergence against free cells, one per
 /// (family, learner). A map enters a fit when at least half its seeds converged (the median is
-/// then finite); maps of one family with the same number of free cells add no slope.
+/// then finite); a family is fitted only when its maps span at least a factor 2 in free cells,
+/// since maps of about one size (a family sampled at one size) have no slope to measure.
 pub fn growth_exponents(rows: &[ScalingRow]) -> Vec<Exponent> {
     let mut exponents = Vec::new();
     for family in first_seen(rows.iter().map(|r| r.family.as_str())) {
@@ -110,6 +111,14 @@ pub fn growth_exponents(rows: &[ScalingRow]) -> Vec<Exponent> {
                     (steps > 0.0).then(|| ((r.free_cells as f64).ln(), steps.ln()))
                 })
                 .collect();
+            let (low, high) = points
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                    (l.min(p.0), h.max(p.0))
+                });
+            if high - low < std::f64::consts::LN_2 {
+                continue;
+            }
             if let Some((slope, ci, r2)) = fit(&points) {
                 exponents.push(Exponent {
                     family: family.to_string(),
