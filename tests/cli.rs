@@ -660,8 +660,20 @@ fn assert_shards_merge_to_the_full_run(dir: &Path, spec: &str) -> usize {
             .status
             .success()
     );
-    for slice in ["1/2", "0/2"] {
-        let run = qpath(&["run", spec, "--shard", slice, "--out", &out("parts")]);
+    // Both slices at once into one folder, as `parallel` or a job array would run them.
+    let parts = out("parts");
+    let children: Vec<_> = ["1/2", "0/2"]
+        .iter()
+        .map(|slice| {
+            Command::new(env!("CARGO_BIN_EXE_qpath"))
+                .args(["run", spec, "--shard", slice, "--out", &parts])
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for child in children {
+        let run = child.wait_with_output().unwrap();
         assert!(
             run.status.success(),
             "{}",
@@ -942,7 +954,7 @@ step_cap = 2000
 
 [[maps]]
 family = "warehouse"
-sizes = [[10, 10], [12, 12]]
+sizes = [[10, 10], [16, 16]]
 
 [[maps]]
 family = "random"
@@ -977,7 +989,7 @@ fn spec_map_set_runs_every_map_and_fits_exponents() {
         maps,
         [
             "warehouse-10x10-s0",
-            "warehouse-12x12-s0",
+            "warehouse-16x16-s0",
             "random0p2-8x8-s1",
             "random0p2-8x8-s2"
         ]
@@ -1011,11 +1023,15 @@ fn spec_map_set_runs_every_map_and_fits_exponents() {
         lines[0],
         "family,algorithm,maps_in_fit,exponent,ci95_low,ci95_high,r2"
     );
-    // Two warehouse sizes: a slope through two points, no interval.
+    // Two warehouse sizes (78 and 192 free cells): HAQL converges on both, a slope through two
+    // points has no interval. The random maps are all 8×8: no slope to fit.
     assert!(
-        lines[1].starts_with("warehouse,q-learning,2,") && lines[1].ends_with(",NaN,NaN,1.0"),
+        lines
+            .iter()
+            .any(|l| l.starts_with("warehouse,haql,2,") && l.ends_with(",NaN,NaN,1.0")),
         "{exponents}"
     );
+    assert!(!exponents.contains("random"), "{exponents}");
     for file in [
         "tables/tiny-warehouse-10x10-s0_runs.csv",
         "tables/tiny-random0p2-8x8-s2_summary.csv",
@@ -1053,7 +1069,7 @@ fn bad_map_sets_name_the_spec_and_the_entry() {
     );
     let movingai = |entry: &str| {
         SET.replace(
-            "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [12, 12]]",
+            "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [16, 16]]",
             entry,
         )
     };
@@ -1148,7 +1164,7 @@ fn spec_movingai_set_takes_scenarios_from_buckets() {
     let text = SET
         .replace("[environment]\n", "[environment]\nconnectivity = 8\n")
         .replace(
-            "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [12, 12]]",
+            "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [16, 16]]",
             &entry,
         )
         .replace(

@@ -110,7 +110,15 @@ fn blueprint(spec: &Spec, drive_methods: &[&str]) -> Blueprint {
             ])
             .into(),
         ])
-        .with_column_shares([2.0f32, 1.0]),
+        // The drives' small multiples need the room more than the learning curves.
+        .with_column_shares([
+            if drive_methods.is_empty() {
+                2.0f32
+            } else {
+                4.0
+            },
+            1.0,
+        ]),
     )
     .with_time_panel(TimePanel::new().with_timeline(timeline))
 }

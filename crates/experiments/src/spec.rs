@@ -290,7 +290,7 @@ pub struct SetMember {
     pub set: String,
     /// This map's label, e.g. `warehouse-64x64-s0` or `arena-b12-0`.
     pub instance: String,
-    /// The family (`random-0.2`, `maze`, ...) or `movingai`.
+    /// The family (`random-0.2`, `maze`, ...) or, for a MovingAI map, the map's name.
     pub family: String,
 }
 
@@ -482,12 +482,8 @@ fn expand_maps(
                 }
                 for (i, s) in chosen.into_iter().enumerate() {
                     let instance = format!("{stem}-b{bucket}-{i}");
-                    instances.push((
-                        instance,
-                        "movingai".to_string(),
-                        grid.clone(),
-                        (s.start, s.goal),
-                    ));
+                    // Buckets of one map share its size: the map, not "MovingAI", is the family.
+                    instances.push((instance, stem.clone(), grid.clone(), (s.start, s.goal)));
                 }
             }
         }
