@@ -281,6 +281,7 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
         }
     }
     let pool = pool(args.threads)?;
+    let commit = report::describe_commit();
     let started = std::time::Instant::now();
     let mut staged: Vec<(Staging, FileOutcome)> = Vec::new();
     for specs in &files {
@@ -306,7 +307,12 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
     let text = report::render(
         &outcomes,
         &sets,
-        &report::RunInfo::collect(args.quick, elapsed_s, pool.current_num_threads()),
+        &report::RunInfo {
+            commit,
+            quick: args.quick,
+            elapsed_s,
+            threads: pool.current_num_threads(),
+        },
     );
     let path = args.out.join("REPORT.md");
     write_atomic(&path, text.as_bytes())?;

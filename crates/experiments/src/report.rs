@@ -21,23 +21,16 @@ pub struct RunInfo {
     pub threads: usize,
 }
 
-impl RunInfo {
-    /// Reads the commit from git (if available).
-    pub fn collect(quick: bool, elapsed_s: f64, threads: usize) -> Self {
-        let commit = std::process::Command::new("git")
-            .args(["describe", "--always", "--dirty", "--abbrev=12"])
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-            .unwrap_or_else(|| "unknown".to_string());
-        Self {
-            commit,
-            quick,
-            elapsed_s,
-            threads,
-        }
-    }
+/// `git describe` of the working tree, or "unknown". Read before a run writes its outputs, which
+/// would otherwise make every regenerated report say "dirty".
+pub fn describe_commit() -> String {
+    std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty", "--abbrev=12"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".to_string())
 }
 
 fn mean_ci(s: Option<&Summary>, digits: usize) -> String {
