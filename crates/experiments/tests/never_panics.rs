@@ -104,10 +104,9 @@ fn dynamic_and_set_like() -> impl Strategy<Value = String> {
     )
         .prop_map(
             |(route, walk, speed, budget, radius, set, family, sizes, density, buckets)| {
-                let mut text = format!(
-                    "name = \"f\"\ntitle = \"t\"\nseeds = 1\nepisodes = 2\neval_every = 1\n\
+                let mut text = "name = \"f\"\ntitle = \"t\"\nseeds = 1\nepisodes = 2\neval_every = 1\n\
                      [environment]\nstep_cap = 10\n"
-                );
+                    .to_string();
                 if set {
                     text.push_str(&format!(
                         "[[maps]]\nfamily = \"{family}\"\nsizes = [{}]\ndensity = {density}\n\
