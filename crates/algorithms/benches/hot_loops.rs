@@ -1,10 +1,13 @@
 //! Criterion benches of every learner's training loop on the workshop, a bare hand-written
-//! Q-learning loop as the yardstick, and the planners. Each bench also checks its answer.
+//! Q-learning loop as the yardstick, the planners, and D* Lite replanning against fresh A*.
+//! Each bench also checks its answer.
 
 // criterion's macros expand to undocumented functions.
 #![allow(missing_docs)]
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use qpath_algorithms::{ALGORITHM_NAMES, Algorithm, NoObserver, Planner, plan, train_steps};
+use qpath_algorithms::{
+    ALGORITHM_NAMES, Algorithm, DStarLite, NoObserver, Planner, plan, train_steps,
+};
 use qpath_environments::{Cell, CollisionMode, Connectivity, Mdp, MdpConfig, load_map};
 use rand::{Rng, SeedableRng};
 
@@ -113,11 +116,44 @@ fn planners(c: &mut Criterion) {
     group.finish();
 }
 
+/// Replanning after a cell of the path is blocked and freed again: D* Lite's incremental
+/// repairs against two fresh A* searches on the changed maps.
+fn replanning(c: &mut Criterion) {
+    let mdp = workshop();
+    let (start, goal) = (Cell::new(23, 22), Cell::new(9, 3));
+    let path = plan(mdp.grid(), start, goal, Connectivity::Four, Planner::AStar)
+        .expect("reachable")
+        .cells;
+    let on_path = path[path.len() / 2];
+    let mut group = c.benchmark_group("replan_workshop");
+    let mut dstar = DStarLite::new(mdp.grid().clone(), start, goal, Connectivity::Four);
+    group.bench_function("dstar-lite block+unblock", |b| {
+        b.iter(|| {
+            dstar.set_blocked(&[(on_path, true)]);
+            let detour = dstar.cost();
+            dstar.set_blocked(&[(on_path, false)]);
+            assert_eq!(dstar.cost(), Some(43.0));
+            detour
+        })
+    });
+    let mut blocked = mdp.grid().clone();
+    blocked.set_blocked(on_path, true);
+    group.bench_function("astar fresh x2", |b| {
+        b.iter(|| {
+            let detour = plan(&blocked, start, goal, Connectivity::Four, Planner::AStar);
+            let back = plan(mdp.grid(), start, goal, Connectivity::Four, Planner::AStar);
+            assert_eq!(back.map(|p| p.length), Some(43.0));
+            detour.map(|p| p.length)
+        })
+    });
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     // plotters is built without system fonts (ab_glyph), so criterion's own plots are off.
     config = Criterion::default().without_plots();
-    targets = learners, planners
+    targets = learners, planners, replanning
 }
 criterion_main!(benches);
 
