@@ -320,6 +320,14 @@ fn validate_command(args: ValidateArgs) -> Result<()> {
         } else {
             report["optimal_length"] = json!(spec.mdp.optimal_length());
         }
+        if let Some(dynamic) = &spec.dynamic {
+            report["movers"] = dynamic
+                .movers
+                .iter()
+                .map(|m| m.name())
+                .collect::<Vec<_>>()
+                .into();
+        }
         print(report);
         return Ok(());
     }

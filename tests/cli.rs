@@ -802,6 +802,8 @@ fn bad_shard_arguments() {
 fn spec_dynamic_run_drives_every_method_among_the_movers() {
     let dir = spec_dir();
     let spec = write(dir.path(), "tiny.toml", &dynamic_spec());
+    let validate = json(&qpath(&["validate", &spec]));
+    assert_eq!(validate["movers"], serde_json::json!(["shuttle", "walker"]));
     let out = dir.path().join("out");
     let run = qpath(&["run", &spec, "--out", &out.display().to_string()]);
     assert!(

@@ -208,7 +208,9 @@ impl Traffic {
 
     /// Whether the robot collides moving from `from` to `to` between steps `t` and `t + 1`:
     /// `to` is occupied at `t + 1`, or a mover goes from `to` to `from` (a swap). Waiting
-    /// (`from == to`) collides when a mover drives into the robot.
+    /// (`from == to`) collides when a mover drives into the robot. Paths that cross between
+    /// cells without sharing one (a diagonal robot move across a mover's orthogonal one) do not
+    /// count: the rule works on cells, as the grid does.
     pub fn collides(&self, from: Cell, to: Cell, t: usize) -> bool {
         let (now, next) = (self.at(t), self.at(t + 1));
         next.contains(&to)
