@@ -9,7 +9,8 @@ use qpath_algorithms::{
     Algorithm, NoObserver, Planner, converged_episode, greedy_path, plan, train, train_steps,
 };
 use qpath_environments::{
-    Cell, CollisionMode, Connectivity, Grid, Mdp, MdpConfig, load_map, load_scenarios,
+    Cell, CollisionMode, Connectivity, Family, Grid, Mdp, MdpConfig, far_endpoints, generate,
+    load_map, load_scenarios, to_movingai,
 };
 use serde_json::json;
 
@@ -37,6 +38,8 @@ enum Command {
     Reproduce(qpath_experiments::cli::ReproduceArgs),
     /// Combine the shards of a `run --shard I/N` sweep into the outputs of an unsharded run.
     Merge(qpath_experiments::cli::MergeArgs),
+    /// Print a generated map (the families of `[[maps]]` sets) as a MovingAI .map file.
+    Generate(GenerateArgs),
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -119,6 +122,31 @@ struct ValidateArgs {
     /// Moves: 4 or 8.
     #[arg(long, default_value = "4")]
     connectivity: ConnectivityArg,
+}
+
+#[derive(Debug, clap::Args)]
+struct GenerateArgs {
+    /// random, maze, rooms or warehouse.
+    #[arg(long)]
+    family: String,
+    /// Obstacle density of the random family, in [0, 1).
+    #[arg(long)]
+    density: Option<f64>,
+    /// Size as WxH.
+    #[arg(long, value_parser = parse_size)]
+    size: (usize, usize),
+    /// Generator seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+fn parse_size(text: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("expected WxH with positive integers, e.g. 64x64, found {text:?}");
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+    Ok((
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 #[derive(Debug, clap::Args)]
@@ -209,7 +237,21 @@ pub(crate) fn execute(cli: Cli) -> Result<()> {
         Command::Run(args) => Ok(qpath_experiments::cli::run(&args)?),
         Command::Reproduce(args) => Ok(qpath_experiments::cli::reproduce(&args)?),
         Command::Merge(args) => Ok(qpath_experiments::cli::merge(&args)?),
+        Command::Generate(args) => generate_command(args),
     }
+}
+
+fn generate_command(args: GenerateArgs) -> Result<()> {
+    let family = Family::from_name(&args.family, args.density)?;
+    let grid = generate(family, args.size.0, args.size.1, args.seed)?;
+    let (start, goal) = far_endpoints(&grid).context("the map has fewer than two free cells")?;
+    // The map on stdout, ready for --map; where a [[maps]] set would start and goal on stderr.
+    print!("{}", to_movingai(&grid));
+    eprintln!(
+        "far endpoints: --start {},{} --goal {},{}",
+        start.x, start.y, goal.x, goal.y
+    );
+    Ok(())
 }
 
 fn load(path: &Path) -> Result<Grid> {

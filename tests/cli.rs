@@ -1187,3 +1187,56 @@ fn spec_movingai_set_takes_scenarios_from_buckets() {
     assert!((b7["optimal_length"].as_f64().unwrap() - 31.3137085).abs() < 1e-6);
     assert_eq!(b7["free_cells"], 819);
 }
+
+#[test]
+fn generate_prints_a_map_that_validates() {
+    let output = qpath(&[
+        "generate",
+        "--family",
+        "warehouse",
+        "--size",
+        "16x16",
+        "--seed",
+        "0",
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&output.stderr).trim(),
+        "far endpoints: --start 0,0 --goal 15,15"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let map = write(
+        dir.path(),
+        "wh.map",
+        &String::from_utf8(output.stdout).unwrap(),
+    );
+    let report = json(&qpath(&[
+        "validate", "--map", &map, "--start", "0,0", "--goal", "15,15",
+    ]));
+    // The same map as the set member `warehouse-16x16-s0`: 192 free cells, 30 moves corner to corner.
+    assert_eq!(
+        (report["width"].clone(), report["free_cells"].clone()),
+        (16.into(), 192.into())
+    );
+    assert_eq!(report["optimal_length"], 30.0);
+    assert_bad(
+        &qpath(&[
+            "generate",
+            "--family",
+            "random",
+            "--density",
+            "1.5",
+            "--size",
+            "8x8",
+        ]),
+        &["density must be in [0, 1), found 1.5"],
+    );
+    assert_bad(
+        &qpath(&["generate", "--family", "maze", "--size", "2x2"]),
+        &["maze", "3x3"],
+    );
+}
