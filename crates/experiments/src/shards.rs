@@ -514,6 +514,30 @@ fn owner(
         .ok_or_else(|| corrupt(path, format!("row of unknown run {key:?}")))
 }
 
+/// Calls `each(row, run)` for every row of a shard table, `run` being the index in `runs` of
+/// the run the row belongs to (by its algorithm and seed index columns).
+fn per_row(
+    table: &DataFrame,
+    path: &Path,
+    index: &BTreeMap<Key, usize>,
+    mut each: impl FnMut(usize, usize) -> Result<(), ShardError>,
+) -> Result<(), ShardError> {
+    let bad = |e: PolarsError| corrupt(path, e);
+    let algorithm = table.column("algorithm").map_err(bad)?.str().map_err(bad)?;
+    let seed_index = table
+        .column("seed_index")
+        .map_err(bad)?
+        .u32()
+        .map_err(bad)?;
+    for row in 0..table.height() {
+        each(
+            row,
+            owner(index, path, algorithm.get(row), seed_index.get(row))?,
+        )?;
+    }
+    Ok(())
+}
+
 fn read_episodes(
     path: &Path,
     index: &BTreeMap<Key, usize>,
@@ -522,16 +546,13 @@ fn read_episodes(
     let table = read_table(path)?;
     let bad = |e: PolarsError| corrupt(path, e);
     let column = |name: &str| table.column(name).map_err(bad);
-    let algorithm = column("algorithm")?.str().map_err(bad)?;
-    let seed_index = column("seed_index")?.u32().map_err(bad)?;
     let steps = column("steps")?.u32().map_err(bad)?;
     let total_reward = column("total_reward")?.f64().map_err(bad)?;
     let discounted = column("discounted_return")?.f64().map_err(bad)?;
     let reached = column("reached_goal")?.bool().map_err(bad)?;
     let collisions = column("collisions")?.u32().map_err(bad)?;
     let truncated = column("truncated")?.bool().map_err(bad)?;
-    for row in 0..table.height() {
-        let run = owner(index, path, algorithm.get(row), seed_index.get(row))?;
+    per_row(&table, path, index, |row, run| {
         runs[run].episodes.push(EpisodeStats {
             steps: steps.get(row).unwrap_or_default() as usize,
             total_reward: total_reward.get(row).unwrap_or_default(),
@@ -540,8 +561,8 @@ fn read_episodes(
             collisions: collisions.get(row).unwrap_or_default() as usize,
             truncated: truncated.get(row).unwrap_or_default(),
         });
-    }
-    Ok(())
+        Ok(())
+    })
 }
 
 fn read_evaluations(
@@ -552,18 +573,15 @@ fn read_evaluations(
     let table = read_table(path)?;
     let bad = |e: PolarsError| corrupt(path, e);
     let column = |name: &str| table.column(name).map_err(bad);
-    let algorithm = column("algorithm")?.str().map_err(bad)?;
-    let seed_index = column("seed_index")?.u32().map_err(bad)?;
     let episode = column("episode")?.u32().map_err(bad)?;
     let length = column("greedy_length")?.f64().map_err(bad)?;
-    for row in 0..table.height() {
-        let run = owner(index, path, algorithm.get(row), seed_index.get(row))?;
+    per_row(&table, path, index, |row, run| {
         runs[run].evaluations.push((
             episode.get(row).unwrap_or_default() as usize,
             length.get(row),
         ));
-    }
-    Ok(())
+        Ok(())
+    })
 }
 
 fn read_snapshots(
@@ -575,14 +593,11 @@ fn read_snapshots(
     let table = read_table(path)?;
     let bad = |e: PolarsError| corrupt(path, e);
     let column = |name: &str| table.column(name).map_err(bad);
-    let algorithm = column("algorithm")?.str().map_err(bad)?;
-    let seed_index = column("seed_index")?.u32().map_err(bad)?;
     let episode = column("episode")?.u64().map_err(bad)?;
     let values = column("values")?.list().map_err(bad)?;
     let visits = column("visits")?.list().map_err(bad)?;
     let trajectory = column("trajectory")?.list().map_err(bad)?;
-    for row in 0..table.height() {
-        let run = owner(index, path, algorithm.get(row), seed_index.get(row))?;
+    per_row(&table, path, index, |row, run| {
         let values = values
             .get_as_series(row)
             .ok_or_else(|| corrupt(path, "a list cell is null"))?;
@@ -600,6 +615,6 @@ fn read_snapshots(
             visits,
             trajectory: states(trajectory.get_as_series(row), path, n_cells)?,
         });
-    }
-    Ok(())
+        Ok(())
+    })
 }
