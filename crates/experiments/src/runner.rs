@@ -222,18 +222,21 @@ fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bo
         _ => train_in(&mut &spec.mdp, algorithm, episodes, seed, &mut collector),
     };
     let wall_s = started.elapsed().as_secs_f64();
-    let drive = spec.traffic(seed_index).map(|traffic| {
-        let dynamic = spec.dynamic.as_ref().expect("traffic comes from [dynamic]");
-        let grid = spec.mdp.grid();
-        execute(
-            &traffic,
-            grid.cell(spec.mdp.start()),
-            grid.cell(spec.mdp.goal()),
-            dynamic.budget,
-            dynamic.avoidance,
-            policy_moves(&spec.mdp, trained.policy.as_ref()),
-        )
-    });
+    let drive = spec
+        .dynamic
+        .as_ref()
+        .zip(spec.traffic(seed_index))
+        .map(|(dynamic, traffic)| {
+            let grid = spec.mdp.grid();
+            execute(
+                &traffic,
+                grid.cell(spec.mdp.start()),
+                grid.cell(spec.mdp.goal()),
+                dynamic.budget,
+                dynamic.avoidance,
+                policy_moves(&spec.mdp, trained.policy.as_ref()),
+            )
+        });
     let greedy = greedy_path(&spec.mdp, trained.policy.as_ref());
     let converged = converged_episode(
         &collector.evaluations,

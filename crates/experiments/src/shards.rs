@@ -149,8 +149,10 @@ pub fn write_shard(
     std::fs::write(stage("manifest.json")?, text)?;
     write_parquet(&mut runs_frame(spec, runs)?, &stage(TABLES[0])?)?;
     write_parquet(&mut episodes_frame(runs)?, &stage(TABLES[1])?)?;
-    // The optimality gap column is derived; 0 keeps the lossless greedy length next to it.
-    write_parquet(&mut evaluations_frame(runs, 0.0)?, &stage(TABLES[2])?)?;
+    write_parquet(
+        &mut evaluations_frame(runs, spec.mdp.optimal_length())?,
+        &stage(TABLES[2])?,
+    )?;
     write_parquet(&mut snapshots_frame(runs)?, &stage(TABLES[3])?)?;
     Ok(files)
 }
