@@ -1,8 +1,10 @@
 //! Greedy rollouts of a learned policy, and when a run converged.
 
+use std::num::NonZeroUsize;
+
 use qpath_environments::Mdp;
 
-use crate::Policy;
+use crate::{EpisodeStats, Observer, Policy};
 
 /// The path the greedy policy takes from the start.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,6 +80,52 @@ pub fn converged_episode(
     match first_bad_from_end {
         None => evaluations.first().map(|(e, _)| *e),
         Some(i) => evaluations.get(i + 1).map(|(e, _)| *e),
+    }
+}
+
+/// An [`Observer`] that rolls out the greedy path every `every` episodes, for
+/// [`converged_episode`]: what `qpath train` and `qpath.train` (Python) report.
+#[derive(Debug, Clone)]
+pub struct GreedyEvaluations<'a> {
+    mdp: &'a Mdp,
+    every: NonZeroUsize,
+    points: Vec<(usize, Option<f64>)>,
+}
+
+impl<'a> GreedyEvaluations<'a> {
+    /// Evaluates on `mdp` after every `every`-th episode.
+    pub fn new(mdp: &'a Mdp, every: NonZeroUsize) -> Self {
+        Self {
+            mdp,
+            every,
+            points: Vec::new(),
+        }
+    }
+
+    /// `(episodes done, greedy length)` at every evaluation so far.
+    pub fn points(&self) -> &[(usize, Option<f64>)] {
+        &self.points
+    }
+
+    /// The first evaluation from which the greedy path stayed optimal (see [`converged_episode`]).
+    pub fn converged_episode(&self) -> Option<usize> {
+        converged_episode(&self.points, self.mdp.optimal_length(), 0.0)
+    }
+}
+
+impl Observer for GreedyEvaluations<'_> {
+    fn on_episode(
+        &mut self,
+        episode: usize,
+        _: &EpisodeStats,
+        _: &[usize],
+        _: &[u32],
+        policy: &dyn Policy,
+    ) {
+        if (episode + 1).is_multiple_of(self.every.get()) {
+            self.points
+                .push((episode + 1, greedy_path(self.mdp, policy).length));
+        }
     }
 }
 

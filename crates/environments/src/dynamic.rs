@@ -76,21 +76,33 @@ impl Environment for DynamicMdp<'_> {
     }
 
     fn step(&mut self, state: usize, action: usize) -> Outcome {
-        let outcome = self.mdp.step(state, action);
-        let grid = self.mdp.grid();
-        let hit = self
-            .traffic
-            .collides(grid.cell(state), grid.cell(outcome.next), self.time);
+        let outcome = step_among(self.mdp, &self.traffic, self.time, state, action);
         self.time += 1;
-        if hit {
-            Outcome {
-                next: state,
-                reward: -1.0,
-                terminal: self.mdp.config().collision == CollisionMode::Terminate,
-                collided: true,
-            }
-        } else {
-            outcome
+        outcome
+    }
+}
+
+/// One step of `mdp` between time steps `time` and `time + 1` of `traffic`: a move that
+/// collides with a mover ([`Traffic::collides`]) is a collision like a wall (−1; the robot
+/// stays, or the episode ends in `terminate` mode). The one dynamic step rule, shared by
+/// [`DynamicMdp`] and front ends that keep their own clock (the Python environments).
+pub fn step_among(
+    mdp: &Mdp,
+    traffic: &Traffic,
+    time: usize,
+    state: usize,
+    action: usize,
+) -> Outcome {
+    let outcome = mdp.step(state, action);
+    let grid = mdp.grid();
+    if traffic.collides(grid.cell(state), grid.cell(outcome.next), time) {
+        Outcome {
+            next: state,
+            reward: -1.0,
+            terminal: mdp.config().collision == CollisionMode::Terminate,
+            collided: true,
         }
+    } else {
+        outcome
     }
 }

@@ -31,7 +31,7 @@ mod movers;
 mod oracle;
 mod parse;
 
-pub use dynamic::{DynamicMdp, Environment, episode_seed};
+pub use dynamic::{DynamicMdp, Environment, episode_seed, step_among};
 pub use error::{EndpointError, MapError};
 pub use generate::{Family, GenerateError, far_endpoints, generate};
 pub use grid::{Cell, Connectivity, Grid};

@@ -351,8 +351,16 @@ pub struct DrivePanel {
     pub title: String,
     /// The robot's cell at every step.
     pub cells: Vec<Cell>,
-    /// Cells where it collided.
-    pub collisions: Vec<Cell>,
+    /// Steps `t` on which it collided (it ended step `t` on `cells[t + 1]`).
+    pub collision_steps: Vec<usize>,
+}
+
+impl DrivePanel {
+    fn collision_cells(&self) -> impl Iterator<Item = &Cell> {
+        self.collision_steps
+            .iter()
+            .filter_map(|&t| self.cells.get(t + 1))
+    }
 }
 
 /// Fig. 3 among moving obstacles: small multiples of the map, each with the movers' tracks and
@@ -367,8 +375,10 @@ pub struct DriveFigure {
     pub start: Cell,
     /// Goal.
     pub goal: Cell,
-    /// Each mover's cell at every step of the drive.
+    /// The cells each mover crosses during the drive budget, one list per mover.
     pub tracks: Vec<Vec<Cell>>,
+    /// Every mover's cell at every step `0..=budget`: `movers_at[t][m]`.
+    pub movers_at: Vec<Vec<Cell>>,
     /// One per method.
     pub panels: Vec<DrivePanel>,
 }
@@ -416,14 +426,99 @@ impl Figure for DriveFigure {
             chart
                 .draw_series(
                     panel
-                        .collisions
-                        .iter()
+                        .collision_cells()
                         .map(|cell| Cross::new(centre(cell), 7, RED.stroke_width(3))),
                 )
                 .map_err(plot_error)?;
             draw_endpoints(&mut chart, self.start, self.goal, 6)?;
         }
         Ok(())
+    }
+}
+
+const ANIMATION_COLUMNS: usize = 4;
+const ANIMATION_PANEL: u32 = 250;
+/// Frames shown after the last drive that reaches the goal has arrived.
+const ANIMATION_HOLD: usize = 8;
+
+/// Writes the drives of `figure` as an animated GIF, one frame per time step: every method's
+/// robot (red on a step it collided) with its trail, and the movers where they are at that step.
+/// It runs until the slowest drive that reaches the goal has arrived (trapped drives are shown
+/// for that long), so the file stays small enough to share.
+pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputError> {
+    register_font();
+    let arrival = figure
+        .panels
+        .iter()
+        .filter(|p| p.cells.last() == Some(&figure.goal))
+        .map(|p| p.cells.len() - 1)
+        .max()
+        .unwrap_or(0);
+    let last = (arrival + ANIMATION_HOLD).min(figure.movers_at.len().saturating_sub(1));
+    let rows = figure.panels.len().div_ceil(ANIMATION_COLUMNS).max(1);
+    let size = (
+        ANIMATION_PANEL * ANIMATION_COLUMNS as u32,
+        40 + ANIMATION_PANEL * rows as u32,
+    );
+    let root = BitMapBackend::gif(path, size, 120)
+        .map_err(plot_error)?
+        .into_drawing_area();
+    for t in 0..=last {
+        root.fill(&WHITE).map_err(plot_error)?;
+        let body = root
+            .titled(
+                &format!(
+                    "{}, seed 0, step {t}: robot blue (red on a collision), movers orange",
+                    figure.title_short()
+                ),
+                ("sans-serif", 16),
+            )
+            .map_err(plot_error)?;
+        for (i, (panel, area)) in figure
+            .panels
+            .iter()
+            .zip(body.split_evenly((rows, ANIMATION_COLUMNS)))
+            .enumerate()
+        {
+            let method = panel.title.split(':').next().unwrap_or(&panel.title);
+            let mut chart = map_chart(&area, &figure.grid, method, 12)?;
+            let movers = figure.movers_at.get(t).map_or(&[][..], Vec::as_slice);
+            chart
+                .draw_series(movers.iter().map(|c| {
+                    let (x, y) = (c.x as f64, c.y as f64);
+                    Rectangle::new(
+                        [(x, y), (x + 1.0, y + 1.0)],
+                        RGBColor(245, 150, 30).filled(),
+                    )
+                }))
+                .map_err(plot_error)?;
+            let now = t.min(panel.cells.len() - 1);
+            chart
+                .draw_series(LineSeries::new(
+                    panel.cells[..=now].iter().map(centre),
+                    color(i).stroke_width(2),
+                ))
+                .map_err(plot_error)?;
+            draw_endpoints(&mut chart, figure.start, figure.goal, 4)?;
+            let hit = t > 0 && now == t && panel.collision_steps.contains(&(t - 1));
+            let robot = if hit { RED } else { RGBColor(40, 90, 220) };
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    centre(&panel.cells[now]),
+                    5,
+                    robot.filled(),
+                )))
+                .map_err(plot_error)?;
+        }
+        root.present().map_err(plot_error)?;
+    }
+    Ok(())
+}
+
+impl DriveFigure {
+    /// The title up to its parenthesised legend, for the animation's frames.
+    fn title_short(&self) -> &str {
+        self.title.split(" (").next().unwrap_or(&self.title).trim()
     }
 }
 

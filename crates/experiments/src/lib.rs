@@ -24,7 +24,10 @@ pub use output::OutputError;
 pub use runner::{RunResult, Shard, run_seed, run_spec};
 pub use spec::{Spec, SpecError, load_specs};
 
-use figures::{BarFigure, Curve, DriveFigure, DrivePanel, Panel, PanelFigure, PathFigure, render};
+use figures::{
+    BarFigure, Curve, DriveFigure, DrivePanel, Panel, PanelFigure, PathFigure, animate_drives,
+    render,
+};
 use stats::moving_average;
 use tables::MetricSummary;
 
@@ -202,7 +205,15 @@ pub fn produce(
             "steps" => render(&steps_figure(spec, &labels, runs), &base)?,
             "cost" => render(&cost_figure(spec, &labels, runs), &base)?,
             "path" => render(&path_figure(spec, runs), &base)?,
-            "dynamic" => render(&drive_figure(spec, &drives), &base)?,
+            "dynamic" => {
+                let figure = drive_figure(spec, &drives);
+                render(&figure, &base)?;
+                // The same drives, step by step, as a GIF to share (README, slides).
+                animate_drives(
+                    &figure,
+                    &stage(staging, format!("figures/{name}_drive.gif"))?,
+                )?;
+            }
 
             _ => render(&ablation_figure(spec, &summaries), &base)?,
         }
@@ -458,7 +469,7 @@ fn drive_figure(spec: &Spec, drives: &[tables::DriveRow<'_>]) -> DriveFigure {
             DrivePanel {
                 title: format!("{}: {outcome}, {} waits", d.method, d.drive.waits),
                 cells: d.drive.cells.clone(),
-                collisions: d
+                collision_steps: d
                     .drive
                     .cells
                     .windows(2)
@@ -468,7 +479,7 @@ fn drive_figure(spec: &Spec, drives: &[tables::DriveRow<'_>]) -> DriveFigure {
                             .as_ref()
                             .is_some_and(|tr| tr.collides(pair[0], pair[1], *t))
                     })
-                    .map(|(_, pair)| pair[1])
+                    .map(|(t, _)| t)
                     .collect(),
             }
         })
@@ -483,6 +494,10 @@ fn drive_figure(spec: &Spec, drives: &[tables::DriveRow<'_>]) -> DriveFigure {
         start: grid.cell(spec.mdp.start()),
         goal: grid.cell(spec.mdp.goal()),
         tracks,
+        movers_at: traffic
+            .as_ref()
+            .map(|t| (0..=budget).map(|step| t.at(step).to_vec()).collect())
+            .unwrap_or_default(),
         panels,
     }
 }

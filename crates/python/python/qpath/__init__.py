@@ -1,0 +1,126 @@
+"""qpath from Python: tabular RL path planning on grid maps, with a Rust core.
+
+The paper's packaging workshop and any grid map as Gymnasium environments, registered on
+import::
+
+    import gymnasium, qpath
+    env = gymnasium.make("qpath/Workshop-v0")
+    obs, info = env.reset(seed=0)
+
+=====================================  ==================================================
+``qpath/Workshop-v0``                  the reconstructed 30x30 workshop, start (23,22), goal (9,3)
+``qpath/DynamicWorkshop-v0``           the same among the six movers of Fig. 3 (traffic seeded by reset)
+``qpath/Grid-v0``                      a MovingAI ``.map`` file (``map=PATH``) or a generated family
+                                       (``family``, ``size``, ``density``, ``seed``), ``start``, ``goal``
+=====================================  ==================================================
+
+Observations are ``Discrete(width * height)`` (the robot's cell ``y * width + x``, as in
+FrozenLake), actions 4 (up, down, left, right) or 8 (then the diagonals) by ``connectivity``.
+The reward is the paper's: +1 at the goal, -1 for moving into an obstacle, the border or a
+mover, 0 otherwise. ``collision="stay"`` keeps the robot in place, ``"terminate"`` ends the
+episode. ``info`` has ``cell`` (x, y) and ``collided``.
+
+The Rust side: :func:`load_map`, :func:`parse_map`, :func:`generate_map`, :func:`plan`,
+:func:`oracle` and :func:`train` (any of the nine learners, the same names and parameters as
+``qpath train``; a bad one raises ``ValueError`` with the command line's message).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import gymnasium
+
+from ._qpath import EnvCore, Map, MapError, experiment_file, generate_map, load_map, parse_map
+from ._qpath import oracle as _oracle
+from ._qpath import plan as _plan
+from ._qpath import train as _train
+
+__all__ = [
+    "Map",
+    "MapError",
+    "load_map",
+    "parse_map",
+    "generate_map",
+    "plan",
+    "oracle",
+    "train",
+    "EnvCore",
+    "experiment_file",
+]
+
+def _as_map(map: Any) -> Map:
+    return map if isinstance(map, Map) else load_map(os.fspath(map))
+
+
+def plan(map: Map | str | os.PathLike, start, goal, connectivity: int = 4, planner: str = "astar") -> dict:
+    """Shortest path from ``start`` to ``goal`` (cells as ``(x, y)``) with ``astar``, ``dijkstra``
+    or ``bfs``. Returns ``{"found": bool, "length": float | None, "path": [(x, y), ...]}``, what
+    ``qpath plan`` prints."""
+    return _plan(_as_map(map), tuple(start), tuple(goal), connectivity, planner)
+
+
+def oracle(map: Map | str | os.PathLike, goal, connectivity: int = 4):
+    """The exact optimal length from every cell to ``goal`` as a float array of shape
+    (height, width), indexed ``[y, x]``; ``inf`` where the goal cannot be reached."""
+    return _oracle(_as_map(map), tuple(goal), connectivity)
+
+
+def _param_text(value: Any) -> str:
+    # repr() of a float is its shortest round-trip form, so Rust parses back the same double.
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def train(
+    map: Map | str | os.PathLike,
+    start,
+    goal,
+    algo: str,
+    episodes: int = 5000,
+    seed: int = 0,
+    *,
+    connectivity: int = 4,
+    collision: str = "stay",
+    step_cap: int = 1000,
+    eval_every: int = 10,
+    **params: Any,
+) -> dict:
+    """Trains one learner, exactly as ``qpath train`` with the same arguments does (bit for bit).
+
+    ``algo`` is one of q-learning, sarsa, expected-sarsa, double-q, dyna-q, shaped-ql, haql,
+    improved-ql, rnh-ql; ``params`` are its parameters (``alpha=0.1``, ``reduction="safe"``, ...),
+    defaults the paper's (alpha 0.01, gamma 0.9, epsilon 0.1). Returns ``algo``, ``episodes``,
+    ``seed``, ``env_steps``, ``greedy_path_length`` (None when the greedy policy does not reach
+    the goal), ``optimal_length``, ``converged_episode`` (first evaluation, every
+    ``eval_every`` episodes, from which the greedy path stayed optimal), ``wall_s`` and ``q``,
+    the Q table as an array of shape (n_states, n_actions)."""
+    pairs = [(key, _param_text(value)) for key, value in params.items()]
+    return _train(
+        _as_map(map),
+        tuple(start),
+        tuple(goal),
+        algo,
+        episodes,
+        seed,
+        connectivity,
+        collision,
+        step_cap,
+        eval_every,
+        pairs,
+    )
+
+
+def _register() -> None:
+    from .envs import STEP_CAP
+
+    for env_id, entry in [
+        ("qpath/Workshop-v0", "qpath.envs:WorkshopEnv"),
+        ("qpath/DynamicWorkshop-v0", "qpath.envs:DynamicWorkshopEnv"),
+        ("qpath/Grid-v0", "qpath.envs:GridEnv"),
+    ]:
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=entry, max_episode_steps=STEP_CAP)
+
+
+_register()
