@@ -1,12 +1,14 @@
 //! The subcommands.
 
+use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use qpath_algorithms::{
-    Algorithm, NoObserver, Planner, converged_episode, greedy_path, plan, train, train_steps,
+    Algorithm, GreedyEvaluations, Heuristic, NoObserver, Planner, greedy_path, plan, solve, train,
+    train_steps,
 };
 use qpath_environments::{
     Cell, CollisionMode, Connectivity, Family, Grid, Mdp, MdpConfig, far_endpoints, generate,
@@ -32,6 +34,9 @@ enum Command {
     Train(TrainArgs),
     /// Time a learner's training loop over a fixed number of environment steps.
     Bench(BenchArgs),
+    /// Solve exactly (value iteration) the objective a learner's reading optimises, and say
+    /// whether its optimum reaches the goal.
+    Solve(SolveArgs),
     /// Run one experiment spec.
     Run(qpath_experiments::cli::RunArgs),
     /// Run every spec in experiments/ and rewrite reports/.
@@ -193,6 +198,18 @@ struct TrainArgs {
 }
 
 #[derive(Debug, clap::Args)]
+struct SolveArgs {
+    #[command(flatten)]
+    environment: EnvironmentArgs,
+    /// Learner whose objective to solve (its reward, heuristic term and reduction).
+    #[arg(long)]
+    algo: String,
+    /// Learner parameter as key=value (repeatable).
+    #[arg(long = "set", value_parser = parse_key_value)]
+    params: Vec<(String, String)>,
+}
+
+#[derive(Debug, clap::Args)]
 struct BenchArgs {
     #[command(flatten)]
     environment: EnvironmentArgs,
@@ -234,6 +251,7 @@ pub(crate) fn execute(cli: Cli) -> Result<()> {
         Command::Validate(args) => validate_command(args),
         Command::Train(args) => train_command(args),
         Command::Bench(args) => bench_command(args),
+        Command::Solve(args) => solve_command(args),
         Command::Run(args) => Ok(qpath_experiments::cli::run(&args)?),
         Command::Reproduce(args) => Ok(qpath_experiments::cli::reproduce(&args)?),
         Command::Merge(args) => Ok(qpath_experiments::cli::merge(&args)?),
@@ -390,36 +408,54 @@ fn validate_command(args: ValidateArgs) -> Result<()> {
         let length = plan(&grid, start, goal, connectivity, Planner::AStar).map(|p| p.length);
         report["reachable"] = json!(length.is_some());
         report["optimal_length"] = json!(length);
+        if length.is_some() {
+            report["descends_to_goal"] = descent_report(grid, start, goal, connectivity)?;
+        }
     }
     print(report);
     Ok(())
 }
 
-/// The MDP of `args`; without a start and goal, the first free cell and the free cell farthest
-/// from it, so any map can be benchmarked.
+/// Per distance heuristic: the share of free cells that reach the goal by always-closer moves,
+/// and whether the start is one of them (where pruning moves away cannot cut the goal off).
+fn descent_report(
+    grid: Grid,
+    start: Cell,
+    goal: Cell,
+    connectivity: Connectivity,
+) -> Result<serde_json::Value> {
+    let config = MdpConfig {
+        connectivity,
+        collision: CollisionMode::Stay,
+        step_cap: 1,
+    };
+    let n_free = grid.n_free() as f64;
+    let mdp = Mdp::new(grid, start, goal, config)?;
+    let mut report = serde_json::Map::new();
+    for (name, heuristic) in Heuristic::NAMES {
+        let descends = heuristic.descends_to_goal(&mdp);
+        let share = descends.iter().filter(|d| **d).count() as f64 / n_free;
+        report.insert(
+            name.to_string(),
+            json!({"share": share, "start_inside": descends[mdp.start()]}),
+        );
+    }
+    Ok(report.into())
+}
+
+/// The MDP of `args`; without a start and goal, the far pair that map sets use
+/// ([`far_endpoints`]), so any map can be benchmarked.
 fn build_mdp(args: &EnvironmentArgs) -> Result<Mdp> {
     let grid = load(&args.map)?;
     let connectivity = Connectivity::from(args.connectivity);
     let (start, goal) = match (args.start, args.goal) {
         (Some(start), Some(goal)) => (start, goal),
-        (None, None) => {
-            let start = grid
-                .free_cells()
-                .next()
-                .with_context(|| format!("{}: the map has no free cell", args.map.display()))?;
-            let field = qpath_environments::DistanceField::to_goal(&grid, start, connectivity);
-            let goal = grid
-                .free_cells()
-                .filter(|c| field.distance(*c).is_some())
-                .max_by(|a, b| {
-                    field
-                        .distance(*a)
-                        .partial_cmp(&field.distance(*b))
-                        .expect("finite")
-                })
-                .unwrap_or(start);
-            (start, goal)
-        }
+        (None, None) => far_endpoints(&grid).with_context(|| {
+            format!(
+                "{}: the map has fewer than two free cells",
+                args.map.display()
+            )
+        })?,
         _ => bail!("--start and --goal go together"),
     };
     let config = MdpConfig {
@@ -444,43 +480,16 @@ fn algorithm(name: &str, params: &[(String, String)]) -> Result<Algorithm> {
     Ok(Algorithm::from_params(name, &pairs)?)
 }
 
-/// Records the greedy path length every `every` episodes.
-struct Evaluations<'a> {
-    mdp: &'a Mdp,
-    every: usize,
-    points: Vec<(usize, Option<f64>)>,
-}
-
-impl qpath_algorithms::Observer for Evaluations<'_> {
-    fn on_episode(
-        &mut self,
-        episode: usize,
-        _: &qpath_algorithms::EpisodeStats,
-        _: &[usize],
-        _: &[u32],
-        policy: &dyn qpath_algorithms::Policy,
-    ) {
-        if (episode + 1).is_multiple_of(self.every) {
-            self.points
-                .push((episode + 1, greedy_path(self.mdp, policy).length));
-        }
-    }
-}
-
 fn train_command(args: TrainArgs) -> Result<()> {
     let mdp = build_mdp(&args.environment)?;
     let algorithm = algorithm(&args.algo, &args.params)?;
     if args.episodes == 0 {
         bail!("--episodes must be positive");
     }
-    if args.eval_every == 0 {
+    let Some(eval_every) = NonZeroUsize::new(args.eval_every) else {
         bail!("--eval-every must be positive");
-    }
-    let mut evaluations = Evaluations {
-        mdp: &mdp,
-        every: args.eval_every,
-        points: Vec::new(),
     };
+    let mut evaluations = GreedyEvaluations::new(&mdp, eval_every);
     let started = Instant::now();
     let trained = train(&mdp, &algorithm, args.episodes, args.seed, &mut evaluations);
     let wall_s = started.elapsed().as_secs_f64();
@@ -493,7 +502,7 @@ fn train_command(args: TrainArgs) -> Result<()> {
         "env_steps": trained.env_steps,
         "greedy_path_length": greedy.length,
         "optimal_length": optimal,
-        "converged_episode": converged_episode(&evaluations.points, optimal, 0.0),
+        "converged_episode": evaluations.converged_episode(),
         "wall_s": wall_s,
     }));
     Ok(())
@@ -513,6 +522,19 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         "env_steps": trained.env_steps,
         "ns_per_step": seconds * 1e9 / trained.env_steps as f64,
         "env_steps_per_sec": trained.env_steps as f64 / seconds,
+    }));
+    Ok(())
+}
+
+fn solve_command(args: SolveArgs) -> Result<()> {
+    let mdp = build_mdp(&args.environment)?;
+    let algorithm = algorithm(&args.algo, &args.params)?;
+    let solution = solve(&mdp, &algorithm);
+    print(json!({
+        "algo": algorithm.name,
+        "reaches_goal": solution.path.length.is_some(),
+        "length": solution.path.length,
+        "optimal_length": mdp.optimal_length(),
     }));
     Ok(())
 }

@@ -714,8 +714,8 @@ fn spec_dynamic_shards_merged_equal_the_unsharded_run() {
     let compared = assert_shards_merge_to_the_full_run(dir.path(), &spec);
     assert_eq!(
         compared,
-        6 + 2,
-        "6 tables (drives included) and the dynamic figure × 2 formats"
+        6 + 2 + 1,
+        "6 tables (drives included), the dynamic figure × 2 formats and its GIF"
     );
 }
 
@@ -1239,4 +1239,74 @@ fn generate_prints_a_map_that_validates() {
         &qpath(&["generate", "--family", "maze", "--size", "2x2"]),
         &["maze", "3x3"],
     );
+}
+
+#[test]
+fn solve_tells_a_wrong_objective_from_slow_learning() {
+    let w = workshop();
+    let base = [
+        "solve", "--map", &w, "--start", "23,22", "--goal", "9,3", "--algo",
+    ];
+    let solve = |extra: &[&str]| json(&qpath(&[&base[..], extra].concat()));
+    let plain = solve(&["q-learning"]);
+    assert_eq!(plain["reaches_goal"], true);
+    assert_eq!(plain["length"], 43.0);
+    assert_eq!(plain["optimal_length"], 43.0);
+    // The penalty reading at the weight the specs used: its own optimum stays in the bay.
+    let heavy = solve(&["improved-ql", "--set", "heuristic_use=penalty"]);
+    assert_eq!(heavy["reaches_goal"], false);
+    assert!(heavy["length"].is_null());
+    let light = solve(&[
+        "improved-ql",
+        "--set",
+        "heuristic_use=penalty",
+        "--set",
+        "weight=0.001",
+    ]);
+    assert_eq!(light["length"], 43.0);
+}
+
+#[test]
+fn bad_solve_arguments() {
+    let w = workshop();
+    let base = ["solve", "--map", w.as_str(), "--start", "23,22", "--goal"];
+    let run = |extra: &[&str]| qpath(&[&base[..], extra].concat());
+    assert_bad(
+        &run(&["9,3", "--algo", "deep-q"]),
+        &["unknown algorithm \"deep-q\""],
+    );
+    assert_bad(
+        &run(&["9,3", "--algo", "improved-ql", "--set", "weight=-1"]),
+        &["weight", "> 0"],
+    );
+    assert_bad(
+        &run(&["0,0", "--algo", "q-learning"]),
+        &["goal (0,0) is on an obstacle"],
+    );
+    assert_bad(
+        &qpath(&["solve", "--map", "missing.map", "--algo", "q-learning"]),
+        &["missing.map"],
+    );
+}
+
+#[test]
+fn validate_reports_where_always_closer_moves_reach_the_goal() {
+    let maps = root().join("experiments/maps");
+    let report = |map: &str| {
+        let path = maps.join(map).display().to_string();
+        json(&qpath(&[
+            "validate", "--map", &path, "--start", "23,22", "--goal", "9,3",
+        ]))
+    };
+    let trap = report("workshop.map");
+    assert_eq!(trap["descends_to_goal"]["euclidean"]["start_inside"], false);
+    let share = trap["descends_to_goal"]["euclidean"]["share"]
+        .as_f64()
+        .unwrap();
+    assert!((share - 188.0 / 636.0).abs() < 1e-12, "{share}");
+    // The exact distance always descends: every reachable cell has a closer neighbour.
+    assert_eq!(trap["descends_to_goal"]["geodesic"]["share"], 1.0);
+    let open = report("workshop-open.map");
+    assert_eq!(open["descends_to_goal"]["euclidean"]["start_inside"], true);
+    assert_eq!(open["optimal_length"], 33.0);
 }

@@ -50,4 +50,25 @@ impl Heuristic {
             })
             .collect()
     }
+
+    /// Which states reach the goal by moves that always get strictly closer under this
+    /// distance (the goal itself included). A method that prunes moves away from the goal can
+    /// keep the goal reachable from the start only if the start is among them.
+    pub fn descends_to_goal(self, mdp: &Mdp) -> Vec<bool> {
+        let distances = self.distances(mdp);
+        let mut order: Vec<usize> = (0..mdp.n_states())
+            .filter(|&s| mdp.grid().is_free(mdp.grid().cell(s)))
+            .collect();
+        // Nearest first: a state's closer neighbours are decided before it.
+        order.sort_by(|&a, &b| distances[a].total_cmp(&distances[b]));
+        let mut descends = vec![false; mdp.n_states()];
+        descends[mdp.goal()] = true;
+        for state in order {
+            descends[state] |= (0..mdp.n_actions()).any(|a| {
+                mdp.target(state, a)
+                    .is_some_and(|next| distances[next] < distances[state] && descends[next])
+            });
+        }
+        descends
+    }
 }

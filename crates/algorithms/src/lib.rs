@@ -11,6 +11,8 @@
 //!   shares one hot loop: a flat Q table, the MDP's precomputed transitions, one draw of a
 //!   portable seeded generator (`Xoshiro256PlusPlus`) per step, no allocation per step.
 //! - [`greedy_path`]: the greedy rollout of a learned [`Policy`], scored against the oracle.
+//! - [`solve`]: the exact fixed point of a learner's objective (value iteration), to tell a
+//!   wrong objective from slow learning.
 //! - [`Algorithm::from_params`]: learners are named and configured from `key=value` pairs, and
 //!   validated once there.
 //!
@@ -36,16 +38,19 @@ mod learners;
 mod params;
 mod planners;
 mod rng;
+mod solve;
 
 pub use dstar::DStarLite;
 pub use dynamic::{Avoidance, Execution, dstar_moves, execute, path_moves, policy_moves};
-pub use evaluate::{GreedyPath, converged_episode, greedy_path};
+pub use evaluate::{GreedyEvaluations, GreedyPath, converged_episode, greedy_path};
 pub use heuristic::Heuristic;
 pub use learners::{
-    EpisodeStats, NoObserver, Observer, Policy, Trained, train, train_in, train_steps,
+    EpisodeStats, NoObserver, Observer, Policy, Trained, reduced_moves, train, train_in,
+    train_steps,
 };
 pub use params::{
     ALGORITHM_NAMES, Algorithm, Common, EpsilonSchedule, HeuristicUse, ImprovedConfig, ParamError,
     Reduction, RnhConfig, Variant,
 };
 pub use planners::{PlannedPath, Planner, path_length, plan};
+pub use solve::{Solution, solve};

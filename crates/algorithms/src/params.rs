@@ -141,9 +141,13 @@ pub enum Reduction {
     /// No reduction.
     Off,
     /// The paper: once a state has been visited, its moves to neighbours farther from the goal
-    /// than itself are deleted from the next episode on. Can disconnect the goal when the
-    /// shortest path must first move away from it.
+    /// than itself are deleted from the next episode on, unless that would leave the state no
+    /// free move. Can disconnect the goal when the shortest path must first move away from it.
     Paper,
+    /// The paper's deletion as first implemented here: a wall bump counts as a move that is
+    /// kept, so a state whose free moves all lead away (the bottom of a trap) keeps only its
+    /// wall bumps. Kept to show what that choice did to the earlier results.
+    PaperBumpGuard,
     /// Dead-end filling: cells (other than start and goal) with at most one open neighbour are
     /// removed, repeatedly. Such a cell is never inside a simple path, so every shortest path
     /// survives.
@@ -152,9 +156,10 @@ pub enum Reduction {
 
 impl Reduction {
     /// Every option with its spec name.
-    pub const NAMES: [(&'static str, Reduction); 3] = [
+    pub const NAMES: [(&'static str, Reduction); 4] = [
         ("off", Reduction::Off),
         ("paper", Reduction::Paper),
+        ("paper-bump-guard", Reduction::PaperBumpGuard),
         ("safe", Reduction::Safe),
     ];
 }
@@ -374,7 +379,7 @@ impl Algorithm {
                     "reduction",
                     Reduction::Off,
                     &Reduction::NAMES,
-                    "one of off, paper, safe",
+                    "one of off, paper, paper-bump-guard, safe",
                 )?,
             }),
             "rnh-ql" => {
@@ -499,7 +504,7 @@ mod tests {
         let err = Algorithm::from_params("improved-ql", &[("reduction", "most")]).unwrap_err();
         assert_eq!(
             err.to_string(),
-            "parameter reduction = \"most\": expected one of off, paper, safe"
+            "parameter reduction = \"most\": expected one of off, paper, paper-bump-guard, safe"
         );
     }
 

@@ -70,6 +70,21 @@ pub(crate) fn heuristic_terms(
     terms
 }
 
+/// The action HAQL's heuristic prefers in each state: the move that most reduces the distance
+/// to the goal; `None` where no move gets closer.
+pub(crate) fn haql_preferred(mdp: &Mdp, heuristic: Heuristic) -> Vec<Option<usize>> {
+    let distances = heuristic.distances(mdp);
+    (0..mdp.n_states())
+        .map(|state| {
+            (0..mdp.n_actions())
+                .filter_map(|a| mdp.target(state, a).map(|next| (a, distances[next])))
+                .filter(|&(_, d)| d < distances[state])
+                .min_by(|x, y| x.1.total_cmp(&y.1))
+                .map(|(a, _)| a)
+        })
+        .collect()
+}
+
 /// Heuristically accelerated Q-learning (Bianchi, Ribeiro, Costa 2004): acts by
 /// argmax[Q(s,a) + ξ·H(s,a)], H = max Q(s,·) − Q(s,a) + η for the action that most reduces the
 /// distance to the goal and 0 for the others; the Q update is plain Q-learning.
@@ -85,15 +100,9 @@ const NONE: u8 = u8::MAX;
 
 impl Haql {
     pub(crate) fn new(mdp: &Mdp, common: Common, heuristic: Heuristic, xi: f64, eta: f64) -> Self {
-        let distances = heuristic.distances(mdp);
-        let preferred = (0..mdp.n_states())
-            .map(|state| {
-                (0..mdp.n_actions())
-                    .filter_map(|a| mdp.target(state, a).map(|next| (a, distances[next])))
-                    .filter(|&(_, d)| d < distances[state])
-                    .min_by(|x, y| x.1.total_cmp(&y.1))
-                    .map_or(NONE, |(a, _)| a as u8)
-            })
+        let preferred = haql_preferred(mdp, heuristic)
+            .into_iter()
+            .map(|a| a.map_or(NONE, |a| a as u8))
             .collect();
         Self {
             q_learning: QLearning::new(mdp, common),
@@ -155,6 +164,8 @@ pub(crate) struct Improved {
     allowed: Vec<bool>,
     /// Per (state, action): whether the move leads farther from the goal (paper reduction).
     farther: Vec<bool>,
+    /// Per (state, action): whether the move leads to another cell (is not a collision).
+    free: Vec<bool>,
     /// States first visited in the current episode; their moves away are deleted next episode.
     newly_visited: Vec<usize>,
     visited: Vec<bool>,
@@ -170,18 +181,11 @@ impl Improved {
             config.weight,
             common.gamma,
         );
-        let n_actions = mdp.n_actions();
-        let farther = (0..mdp.n_states() * n_actions)
-            .map(|pair| {
-                let state = pair / n_actions;
-                mdp.target(state, pair % n_actions)
-                    .is_some_and(|next| distances[next] > distances[state])
-            })
-            .collect();
-        let allowed = match config.reduction {
-            Reduction::Safe => dead_end_filled_moves(mdp),
-            Reduction::Off | Reduction::Paper => vec![true; mdp.n_states() * n_actions],
-        };
+        let Moves {
+            allowed,
+            farther,
+            free,
+        } = Moves::before_learning(mdp, &config, &distances);
         Self {
             q_learning: QLearning::new(mdp, common),
             config,
@@ -189,28 +193,113 @@ impl Improved {
             distances,
             allowed,
             farther,
+            free,
             newly_visited: Vec::with_capacity(mdp.n_states()),
             visited: vec![false; mdp.n_states()],
         }
     }
 
-    /// The paper's deletion: from each newly visited state, moves to farther neighbours go —
-    /// unless that would leave the state no move at all.
+    /// The paper's deletion, from each state first visited in the episode that just ended.
     fn delete_moves_away(&mut self) {
         let n_actions = self.q_learning.table.n_actions();
         for &state in &self.newly_visited {
             let row = state * n_actions..(state + 1) * n_actions;
-            let keeps_a_move = row
-                .clone()
-                .any(|pair| self.allowed[pair] && !self.farther[pair]);
-            if keeps_a_move {
-                for pair in row {
-                    self.allowed[pair] &= !self.farther[pair];
-                }
-            }
+            delete_farther(
+                self.config.reduction,
+                &mut self.allowed[row.clone()],
+                &self.farther[row.clone()],
+                &self.free[row],
+            );
         }
         self.newly_visited.clear();
     }
+}
+
+/// What the reductions need per (state, action), row-major.
+struct Moves {
+    /// Whether the learner may take it; all true before any deletion, except under `safe`.
+    allowed: Vec<bool>,
+    /// Whether it leads to a neighbour farther from the goal.
+    farther: Vec<bool>,
+    /// Whether it leads to another cell at all (is not a wall bump).
+    free: Vec<bool>,
+}
+
+impl Moves {
+    fn before_learning(mdp: &Mdp, config: &ImprovedConfig, distances: &[f64]) -> Self {
+        let n_actions = mdp.n_actions();
+        let pairs = 0..mdp.n_states() * n_actions;
+        let target = |pair: usize| mdp.target(pair / n_actions, pair % n_actions);
+        Self {
+            allowed: match config.reduction {
+                Reduction::Safe => dead_end_filled_moves(mdp),
+                Reduction::Off | Reduction::Paper | Reduction::PaperBumpGuard => {
+                    vec![true; pairs.len()]
+                }
+            },
+            farther: pairs
+                .clone()
+                .map(|pair| {
+                    target(pair).is_some_and(|next| distances[next] > distances[pair / n_actions])
+                })
+                .collect(),
+            free: pairs.map(|pair| target(pair).is_some()).collect(),
+        }
+    }
+}
+
+/// The paper's deletion at one state (one row of each table): its moves to farther neighbours
+/// go — unless that would leave it without a way on. Under [`Reduction::Paper`] a way on is a
+/// free move (the paper deletes neighbour *states*; a wall bump leads nowhere); under
+/// [`Reduction::PaperBumpGuard`] a wall bump counts as one, so a state whose free moves all lead
+/// away keeps only its wall bumps.
+fn delete_farther(reduction: Reduction, allowed: &mut [bool], farther: &[bool], free: &[bool]) {
+    let keeps_a_way_on = (0..allowed.len())
+        .any(|a| allowed[a] && !farther[a] && (free[a] || reduction == Reduction::PaperBumpGuard));
+    if keeps_a_way_on {
+        for (ok, away) in allowed.iter_mut().zip(farther) {
+            *ok &= !away;
+        }
+    }
+}
+
+/// The moves `config`'s reduction leaves once every state reachable from the start (over the
+/// moves still allowed) has been visited: what the learner's search space converges to,
+/// row-major per (state, action). [`crate::solve`] solves a reading's objective over it.
+pub fn reduced_moves(mdp: &Mdp, config: &ImprovedConfig, distances: &[f64]) -> Vec<bool> {
+    let Moves {
+        mut allowed,
+        farther,
+        free,
+    } = Moves::before_learning(mdp, config, distances);
+    if matches!(
+        config.reduction,
+        Reduction::Paper | Reduction::PaperBumpGuard
+    ) {
+        let n_actions = mdp.n_actions();
+        let mut seen = vec![false; mdp.n_states()];
+        let mut stack = vec![mdp.start()];
+        seen[mdp.start()] = true;
+        while let Some(state) = stack.pop() {
+            let row = state * n_actions..(state + 1) * n_actions;
+            delete_farther(
+                config.reduction,
+                &mut allowed[row.clone()],
+                &farther[row.clone()],
+                &free[row],
+            );
+            for action in 0..n_actions {
+                if let Some(next) = mdp.target(state, action)
+                    && allowed[state * n_actions + action]
+                    && !seen[next]
+                {
+                    seen[next] = true;
+                    stack.push(next);
+                }
+            }
+        }
+    }
+    allowed
 }
 
 /// Dead-end filling: repeatedly removes free cells, other than start and goal, with at most one
@@ -269,12 +358,19 @@ impl Agent for Improved {
     }
     fn begin_episode(&mut self, episode: usize) {
         self.q_learning.begin_episode(episode);
-        if self.config.reduction == Reduction::Paper {
+        if matches!(
+            self.config.reduction,
+            Reduction::Paper | Reduction::PaperBumpGuard
+        ) {
             self.delete_moves_away();
         }
     }
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
-        if self.config.reduction == Reduction::Paper && !self.visited[state] {
+        if matches!(
+            self.config.reduction,
+            Reduction::Paper | Reduction::PaperBumpGuard
+        ) && !self.visited[state]
+        {
             self.visited[state] = true;
             self.newly_visited.push(state);
         }

@@ -4,6 +4,9 @@ mod guided;
 mod rnh;
 mod tabular;
 
+pub use guided::reduced_moves;
+pub(crate) use guided::{haql_preferred, heuristic_terms};
+
 use qpath_environments::{Environment, Mdp, Outcome};
 
 use crate::params::{Algorithm, Common, Variant};

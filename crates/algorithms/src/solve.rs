@@ -1,0 +1,191 @@
+//! The objective a learner optimises, solved exactly by value iteration on the deterministic
+//! MDP: tells "the objective is wrong" (its optimum does not reach the goal) from "the learning
+//! is slow" (the optimum does, the learner does not, yet).
+
+use qpath_environments::Mdp;
+
+use crate::learners::{heuristic_terms, reduced_moves};
+use crate::params::{Algorithm, HeuristicUse, Variant};
+use crate::{GreedyPath, Policy, greedy_path};
+
+/// The exact fixed point of a learner's update rule and the greedy path it implies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    /// Q(s, a) at the fixed point, row-major by state; `-inf` where a reduction deleted the move.
+    pub q: Vec<f64>,
+    /// The greedy rollout from the start on the learner's preference at that fixed point.
+    pub path: GreedyPath,
+    /// Value-iteration sweeps until the largest change fell below 1e-12 (or the sweep cap).
+    pub sweeps: usize,
+}
+
+/// A solved table read as a [`Policy`], with the learner's way of choosing among actions.
+struct Solved {
+    n_actions: usize,
+    q: Vec<f64>,
+    /// Added to Q when choosing (the action bias of `action-bias` and HAQL), else zeros.
+    bias: Vec<f64>,
+    allowed: Vec<bool>,
+}
+
+impl Policy for Solved {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        self.q[state * self.n_actions + action]
+    }
+    fn preference(&self, state: usize, action: usize) -> f64 {
+        let pair = state * self.n_actions + action;
+        self.q[pair] + self.bias[pair]
+    }
+    fn allowed(&self, state: usize, action: usize) -> bool {
+        self.allowed[state * self.n_actions + action]
+    }
+}
+
+const TOLERANCE: f64 = 1e-12;
+const MAX_SWEEPS: usize = 100_000;
+
+/// How the backed-up value of a state is formed from its row of Q.
+#[derive(Debug, Clone, Copy)]
+enum Backup {
+    /// max over allowed actions: Q-learning and its relatives.
+    Greedy,
+    /// The ε-greedy policy's expectation: SARSA and Expected SARSA with a fixed ε converge to
+    /// the value of that policy, not of the greedy one.
+    EpsilonGreedy(f64),
+}
+
+/// Value iteration of Q(s,a) = r(s,a) + extra(s,a) + γ·V(s′), V(s′) = 0 after a terminal step.
+fn iterate(
+    mdp: &Mdp,
+    gamma: f64,
+    extra: &[f64],
+    allowed: &[bool],
+    backup: Backup,
+) -> (Vec<f64>, usize) {
+    let n_actions = mdp.n_actions();
+    let outcomes: Vec<_> = (0..mdp.n_states() * n_actions)
+        .map(|pair| mdp.step(pair / n_actions, pair % n_actions))
+        .collect();
+    let mut q = vec![0.0; outcomes.len()];
+    let mut values = vec![0.0; mdp.n_states()];
+    let value_of = |row: &[f64], allowed: &[bool]| -> f64 {
+        let best = row
+            .iter()
+            .zip(allowed)
+            .filter(|(_, ok)| **ok)
+            .map(|(v, _)| *v)
+            .fold(f64::NEG_INFINITY, f64::max);
+        match backup {
+            Backup::Greedy => best,
+            Backup::EpsilonGreedy(epsilon) => {
+                let open: Vec<f64> = row
+                    .iter()
+                    .zip(allowed)
+                    .filter(|(_, ok)| **ok)
+                    .map(|(v, _)| *v)
+                    .collect();
+                let mean = open.iter().sum::<f64>() / open.len().max(1) as f64;
+                (1.0 - epsilon) * best + epsilon * mean
+            }
+        }
+    };
+    for sweep in 1..=MAX_SWEEPS {
+        let mut change: f64 = 0.0;
+        for (pair, outcome) in outcomes.iter().enumerate() {
+            let future = if outcome.terminal {
+                0.0
+            } else {
+                values[outcome.next]
+            };
+            q[pair] = outcome.reward + extra[pair] + gamma * future;
+        }
+        for (state, value) in values.iter_mut().enumerate() {
+            let row = state * n_actions..(state + 1) * n_actions;
+            let new = value_of(&q[row.clone()], &allowed[row]);
+            let new = if new.is_finite() { new } else { 0.0 };
+            change = change.max((new - *value).abs());
+            *value = new;
+        }
+        if change < TOLERANCE {
+            return (q, sweep);
+        }
+    }
+    (q, MAX_SWEEPS)
+}
+
+/// Solves the objective of `algorithm` on `mdp`: its reward plus its heuristic term, over the
+/// moves its search-space reduction leaves once every state reachable from the start has been
+/// visited. For plain Q-learning (and Double Q, Dyna-Q, potential shaping, RNH-QL, whose
+/// shaping is potential-based) that is the true optimum, so [`Solution::path`] is a shortest
+/// path; for SARSA and Expected SARSA it is the value of the ε-greedy policy at the final ε; for
+/// the literal Eq. 11 it is Q = H (the update never bootstraps).
+pub fn solve(mdp: &Mdp, algorithm: &Algorithm) -> Solution {
+    let n_pairs = mdp.n_states() * mdp.n_actions();
+    let gamma = algorithm.common.gamma;
+    let zeros = vec![0.0; n_pairs];
+    let everything = vec![true; n_pairs];
+    let final_epsilon = algorithm.common.epsilon.at(usize::MAX);
+    let (q, bias, allowed, sweeps) = match algorithm.variant {
+        Variant::QLearning | Variant::DoubleQ | Variant::DynaQ { .. } | Variant::RnhQl(_) => {
+            let (q, sweeps) = iterate(mdp, gamma, &zeros, &everything, Backup::Greedy);
+            (q, zeros, everything, sweeps)
+        }
+        Variant::Sarsa | Variant::ExpectedSarsa => {
+            let backup = Backup::EpsilonGreedy(final_epsilon);
+            let (q, sweeps) = iterate(mdp, gamma, &zeros, &everything, backup);
+            (q, zeros, everything, sweeps)
+        }
+        Variant::Haql { heuristic, xi, eta } => {
+            let (q, sweeps) = iterate(mdp, gamma, &zeros, &everything, Backup::Greedy);
+            let preferred = crate::learners::haql_preferred(mdp, heuristic);
+            let n_actions = mdp.n_actions();
+            let bias = (0..n_pairs)
+                .map(|pair| {
+                    let (state, action) = (pair / n_actions, pair % n_actions);
+                    if preferred[state] == Some(action) {
+                        let row = &q[state * n_actions..(state + 1) * n_actions];
+                        let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                        xi * (best - q[pair] + eta)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            (q, bias, everything, sweeps)
+        }
+        Variant::Improved(config) => {
+            let distances = config.heuristic.distances(mdp);
+            let terms =
+                heuristic_terms(mdp, &distances, config.heuristic_use, config.weight, gamma);
+            let allowed = reduced_moves(mdp, &config, &distances);
+            match config.heuristic_use {
+                HeuristicUse::Literal => (terms, zeros, allowed, 0),
+                HeuristicUse::ActionBias => {
+                    let (q, sweeps) = iterate(mdp, gamma, &zeros, &allowed, Backup::Greedy);
+                    (q, terms, allowed, sweeps)
+                }
+                HeuristicUse::Bonus | HeuristicUse::Penalty | HeuristicUse::Potential => {
+                    let (q, sweeps) = iterate(mdp, gamma, &terms, &allowed, Backup::Greedy);
+                    (q, zeros, allowed, sweeps)
+                }
+            }
+        }
+    };
+    let q: Vec<f64> = q
+        .iter()
+        .zip(&allowed)
+        .map(|(v, ok)| if *ok { *v } else { f64::NEG_INFINITY })
+        .collect();
+    let solved = Solved {
+        n_actions: mdp.n_actions(),
+        q,
+        bias,
+        allowed,
+    };
+    let path = greedy_path(mdp, &solved);
+    Solution {
+        q: solved.q,
+        path,
+        sweeps,
+    }
+}
