@@ -714,8 +714,8 @@ fn spec_dynamic_shards_merged_equal_the_unsharded_run() {
     let compared = assert_shards_merge_to_the_full_run(dir.path(), &spec);
     assert_eq!(
         compared,
-        6 + 2 + 1,
-        "6 tables (drives included), the dynamic figure × 2 formats and its GIF"
+        7 + 2 + 1,
+        "7 tables (drives and objectives included), the dynamic figure × 2 formats and its GIF"
     );
 }
 
@@ -726,7 +726,11 @@ fn spec_shards_merged_equal_the_unsharded_run() {
     let spec = d.join("tiny.toml").display().to_string();
     let out = |name: &str| d.join(name).display().to_string();
     let compared = assert_shards_merge_to_the_full_run(d, &spec);
-    assert_eq!(compared, 4 + 8, "4 tables and 4 figures × 2 formats");
+    assert_eq!(
+        compared,
+        5 + 8,
+        "5 tables (objectives included) and 4 figures × 2 formats"
+    );
     // Slice j of the 6 jobs (2 learners × 3 seeds) holds every job with index j mod 2.
     let mut parts = walk(&d.join("parts"));
     parts.sort();
@@ -1049,8 +1053,8 @@ fn spec_map_set_runs_every_map_and_fits_exponents() {
     let compared = assert_shards_merge_to_the_full_run(set_dir.path(), &spec);
     assert_eq!(
         compared,
-        4 * 4 + 2 + 2,
-        "4 tables per map, 2 set tables, the figure (timing aside)"
+        5 * 4 + 2 + 2,
+        "5 tables per map (objectives included), 2 set tables, the figure (timing aside)"
     );
 }
 

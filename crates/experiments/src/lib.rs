@@ -49,6 +49,10 @@ pub struct SpecOutcome {
     /// Env steps to convergence of every seed, per algorithm in spec order; `None` for a seed
     /// that did not converge (the scaling fit needs the censored ones too).
     pub convergence_steps: Vec<Vec<Option<f64>>>,
+    /// Per algorithm in spec order: the greedy path length at the exact optimum of its
+    /// objective on the static map ([`qpath_algorithms::solve`]); `None` when that optimum
+    /// does not reach the goal.
+    pub objectives: Vec<Option<f64>>,
 }
 
 /// What a map set left for the report, besides its members' outcomes.
@@ -169,6 +173,15 @@ pub fn produce(
         &mut tables::runs_frame(runs, optimal)?,
         &stage(staging, format!("tables/{name}_runs.csv"))?,
     )?;
+    let objectives: Vec<Option<f64>> = spec
+        .algorithms
+        .iter()
+        .map(|(_, algorithm)| qpath_algorithms::solve(&spec.mdp, algorithm).path.length)
+        .collect();
+    tables::write_csv(
+        &mut tables::objectives_frame(&labels, &objectives)?,
+        &stage(staging, format!("tables/{name}_objectives.csv"))?,
+    )?;
     tables::write_csv(
         &mut tables::timing_frame(runs)?,
         &stage(staging, format!("tables/{name}_timing.csv"))?,
@@ -235,6 +248,7 @@ pub fn produce(
     let total_seconds: f64 = runs.iter().map(|r| r.wall_s).sum();
     Ok(SpecOutcome {
         spec: spec.clone(),
+        objectives,
         summaries,
         files,
         steps_per_second: total_steps / total_seconds.max(1e-12),

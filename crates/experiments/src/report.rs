@@ -3,6 +3,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use qpath_algorithms::{Algorithm, Heuristic, HeuristicUse, Variant};
+
 use crate::spec::DrivePlanner;
 use crate::stats::Summary;
 use crate::tables::{find, first_seen};
@@ -128,6 +130,7 @@ pub fn render(
     let _ = writeln!(md, "## Reading the paper (DESIGN.md §4)\n");
     let _ = writeln!(md, "{}", READING_NOTES);
     ablation_findings(&mut md, outcomes);
+    weight_findings(&mut md, outcomes);
     for (set, members) in sets {
         set_section(&mut md, set, members);
     }
@@ -292,41 +295,143 @@ potential-based: step-away/step-back cycles earn a bonus each round trip); `pena
 (non-positive, no profitable cycle); `potential` is Ng et al.'s γΦ(s′) − Φ(s), Φ = −w·D (policy-invariant); \
 `action-bias` leaves Q alone and acts by argmax[Q + w·progress].
 - **Search-space reduction.** `paper`: once a state is visited, its moves to neighbours farther from the goal are \
-deleted from the next episode on (kept if that would leave no move). `safe`: dead-end filling, which provably keeps \
-every shortest path.
+deleted from the next episode on, unless that would leave it no free move (the paper deletes neighbour *states*; a \
+wall bump is not a way on). `paper-bump-guard` is the rule the earlier reports used, where a wall bump counted as a \
+kept move, so at the bottom of the trap only wall bumps were left (the source of their ~990 collisions per episode). \
+`safe`: dead-end filling, which provably keeps every shortest path.
+- **Weights.** The heuristic's weight w is not in the paper, and it changes the objective, not only the speed; \
+the `weights` specs sweep it, with each weight's objective solved exactly.
 - **Collision semantics** are not stated in the paper; specs say `collision = \"stay\"` (the robot stays, −1, \
 the episode goes on) unless noted, because with `terminate` plain Q-learning at α = 0.01 rarely reaches the goal.
 ";
 
+/// Whether a learner is told the exact distance to the goal (the oracle, which already solves
+/// the problem): an upper bound, kept out of the verdicts on the paper's method.
+fn oracle_guided(algorithm: &Algorithm) -> bool {
+    match algorithm.variant {
+        Variant::Improved(config) => config.heuristic == Heuristic::Geodesic,
+        Variant::Haql { heuristic, .. } => heuristic == Heuristic::Geodesic,
+        _ => false,
+    }
+}
+
+/// A table row's method name, marked when it is oracle-guided.
+fn row_name(label: &str, algorithm: &Algorithm) -> String {
+    if oracle_guided(algorithm) {
+        format!("{label} *(oracle-guided)*")
+    } else {
+        label.to_string()
+    }
+}
+
+/// Where the exact optimum of a learner's objective leads: the objective check of every row.
+fn objective_cell(length: Option<f64>) -> String {
+    match length {
+        Some(length) => format!("reaches the goal ({length:.0})"),
+        None => "**never reaches the goal**".to_string(),
+    }
+}
+
+/// The trap condition of a map: the share of free cells that reach the goal by always-closer
+/// (Euclidean) moves, and whether the start is one of them.
+fn trap_condition(outcome: &SpecOutcome) -> String {
+    let mdp = &outcome.spec.mdp;
+    let descends = Heuristic::Euclidean.descends_to_goal(mdp);
+    let reaching = descends.iter().filter(|d| **d).count();
+    format!(
+        "{reaching} of {} free cells ({:.0}%) reach the goal by always-closer (Euclidean) moves, and the start is {}",
+        mdp.grid().n_free(),
+        100.0 * reaching as f64 / mdp.grid().n_free() as f64,
+        if descends[mdp.start()] {
+            "one of them: pruning moves away from the goal cannot cut it off"
+        } else {
+            "**not** one of them: once the paper's reduction has seen the start, the goal is cut off"
+        }
+    )
+}
+
 fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
     let _ = writeln!(md, "## The paper's claims against the measurements\n");
-    let Some(fig1) = outcomes.iter().find(|o| o.spec.file.name == "fig1") else {
+    let figures: Vec<&SpecOutcome> = ["fig1", "fig1-open"]
+        .iter()
+        .filter_map(|name| find_spec(outcomes, name))
+        .collect();
+    if figures.is_empty() {
         let _ = writeln!(md, "(no `fig1` spec was run)\n");
         return;
-    };
-    let optimal = fig1.spec.mdp.optimal_length();
+    }
     let _ = writeln!(
         md,
-        "Claim (abstract, Fig. 1): the improved method *reduces the length of path* and *accelerates the speed of robot \
-         learning* compared with standard Q-learning and RNH-QL. Workshop, optimal length {optimal:.0}, {} episodes, {} seeds:\n",
-        fig1.spec.file.episodes, fig1.spec.file.seeds
+        "**Both workshops are reconstructions.** The paper's workshop figure is not available, so \
+         `experiments/maps/workshop.map` was drawn by hand from its description (conveyors, packing stations, pallet \
+         racks) with a concave bay between start and goal that traps greedy Euclidean descent — on purpose: it is the \
+         case the paper's Fig. 3 claims to handle, and a reconstruction like it decides the result before anything is \
+         learned. `workshop-open.map` is the same workshop with two doorways, the case where the paper's idea should \
+         shine. Both are described in `experiments/maps/WORKSHOP.md`. The *trap condition* separates them:\n"
     );
-    let _ = writeln!(
-        md,
-        "| method | final greedy length | greedy reaches goal | episodes to optimal | converged seeds |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|");
-    for (label, _) in &fig1.spec.algorithms {
-        let s = |m: &str| find(&fig1.summaries, label, m);
+    for outcome in &figures {
         let _ = writeln!(
             md,
-            "| {label} | {} | {} | {} | {} |",
-            mean_ci(s("final_path_length"), 1),
-            percent(s("final_success")),
-            mean_ci(s("converged_episode"), 0),
-            percent(s("converged")),
+            "- `{}` (`{}`): {}.",
+            outcome.spec.file.name,
+            outcome
+                .spec
+                .file
+                .environment
+                .map
+                .as_deref()
+                .unwrap_or(Path::new("?"))
+                .display(),
+            trap_condition(outcome)
         );
     }
+    let _ = writeln!(
+        md,
+        "\nClaim (abstract, Fig. 1): the improved method *reduces the length of path* and *accelerates the speed of robot \
+         learning* compared with standard Q-learning and RNH-QL. At the paper's settings (α = 0.01, γ = 0.9, ε = 0.1). \
+         The *objective* column solves each learner's own objective exactly (value iteration of its reward plus its \
+         heuristic term over the moves its reduction leaves, `qpath solve`): where it never reaches the goal, the \
+         objective is wrong and no amount of learning helps; where it does and the learner fails, the learning is what \
+         fails. Rows marked *oracle-guided* are told the exact distance to the goal, which already solves the problem \
+         (A* needs zero episodes): an upper bound, not the paper's method.\n"
+    );
+    for fig1 in &figures {
+        let optimal = fig1.spec.mdp.optimal_length();
+        let _ = writeln!(
+            md,
+            "**{}** (`{}`): optimal length {optimal:.0}, {} episodes, {} seeds.\n",
+            fig1.spec.file.title,
+            fig1.spec.file.name,
+            fig1.spec.file.episodes,
+            fig1.spec.file.seeds
+        );
+        let _ = writeln!(
+            md,
+            "| method | final greedy length | greedy reaches goal | episodes to optimal | converged seeds | training episodes reaching goal | objective (exact DP) |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+        for (index, (label, algorithm)) in fig1.spec.algorithms.iter().enumerate() {
+            let s = |m: &str| find(&fig1.summaries, label, m);
+            let name = row_name(label, algorithm);
+            let _ = writeln!(
+                md,
+                "| {name} | {} | {} | {} | {} | {} | {} |",
+                mean_ci(s("final_path_length"), 1),
+                percent(s("final_success")),
+                mean_ci(s("converged_episode"), 0),
+                percent(s("converged")),
+                percent(s("training_success_rate")),
+                objective_cell(fig1.objectives.get(index).copied().flatten()),
+            );
+        }
+        let _ = writeln!(md);
+        verdicts(md, fig1);
+    }
+}
+
+/// The improved method's rows against Q-learning and RNH-QL, and the best of the spec, all
+/// without the oracle-guided rows.
+fn verdicts(md: &mut String, fig1: &SpecOutcome) {
     let verdict = |label: Option<&str>, against: Option<&str>| -> Option<String> {
         let (a, b) = (label?, against?);
         let conv = |l: &str| find(&fig1.summaries, l, "converged_episode").copied();
@@ -369,22 +474,20 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
             }
         })
     };
-    let _ = writeln!(md);
-    let improved = fig1
+    let methods: Vec<&(String, Algorithm)> = fig1
         .spec
         .algorithms
         .iter()
-        .filter(|(_, a)| a.name == "improved-ql");
-    for (label, _) in improved {
+        .filter(|(_, a)| !oracle_guided(a))
+        .collect();
+    for (label, _) in methods.iter().filter(|(_, a)| a.name == "improved-ql") {
         for other in ["q-learning", "rnh-ql"] {
             if let Some(line) = verdict(Some(label.as_str()), label_of(fig1, other)) {
                 let _ = writeln!(md, "- {line}");
             }
         }
     }
-    let best = fig1
-        .spec
-        .algorithms
+    let best = methods
         .iter()
         .map(|(l, _)| {
             let frac = find(&fig1.summaries, l, "converged").map_or(0.0, |s| s.mean);
@@ -393,12 +496,20 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
             (l, frac, episode)
         })
         .max_by(|a, b| a.1.total_cmp(&b.1).then(b.2.total_cmp(&a.2)));
-    if let Some((label, frac, episode)) = best {
-        let _ = writeln!(
-            md,
-            "- Best in this spec (most seeds converged, then fewest episodes): **{label}** ({:.0}% of seeds, {episode:.0} episodes).",
-            100.0 * frac
-        );
+    match best {
+        Some((label, frac, episode)) if frac > 0.0 => {
+            let _ = writeln!(
+                md,
+                "- Best method in this spec that is not oracle-guided (most seeds converged, then fewest episodes): **{label}** ({:.0}% of seeds, {episode:.0} episodes).",
+                100.0 * frac
+            );
+        }
+        _ => {
+            let _ = writeln!(
+                md,
+                "- No method in this spec that is not oracle-guided converged in any seed within the budget."
+            );
+        }
     }
     let _ = writeln!(md);
 }
@@ -408,39 +519,72 @@ fn find_spec<'a>(outcomes: &'a [SpecOutcome], name: &str) -> Option<&'a SpecOutc
 }
 
 fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
-    let Some(fig2) = find_spec(outcomes, "fig2") else {
+    let figures: Vec<&SpecOutcome> = ["fig2", "fig2-open"]
+        .iter()
+        .filter_map(|name| find_spec(outcomes, name))
+        .collect();
+    let Some(first) = figures.first() else {
         return;
     };
+    let gamma = 0.9_f64;
     let _ = writeln!(
         md,
-        "Claim (Fig. 2): the improved method's cost value (Eq. 12, the discounted return) \"becomes stable\" at about \
-         12000 rounds against about 6000 for standard Q-learning, which the paper calls better. With reward only at the \
-         goal, a *higher* discounted return means a shorter, collision-free path, and settling *later* is not better. \
-         Measured over {} episodes ({} seeds; settling = the first episode after which the {}-episode moving average stays \
-         within 10% of the curve's range of its final level; final cost = mean over the last tenth of the episodes):\n",
-        fig2.spec.file.episodes,
-        fig2.spec.file.seeds,
-        crate::stats::smoothing_window(fig2.spec.file.episodes)
+        "Claim (Fig. 2): the improved method's cost value (Eq. 12, the discounted return Σ γ^i r_i of a training \
+         episode) \"becomes stable\" at about 12000 rounds against about 6000 for standard Q-learning, which the paper \
+         calls better. What moves this number: the goal's +1 arrives after at least {:.0} steps on the trap workshop, \
+         worth γ^{:.0} = {:.3} at γ = 0.9, while a wall bump in the first steps costs up to −1. So a training episode's \
+         cost is set almost entirely by its *early exploratory collisions*, not by its path: a learner that hugs walls \
+         on a good route scores below one that wanders in the open, and a learner's curve can *fall* as it learns a \
+         route along walls. The path is measured by the *greedy* policy's cost, γ^(L−1) for a collision-free greedy \
+         path of length L (shown at the mean final length), or ≤ 0 when the greedy policy never arrives. Both are \
+         tabulated; {} episodes, {} seeds; settling = the first episode after which the {}-episode moving average \
+         stays within 10% of the curve's range of its final level; final cost = mean over the last tenth of the \
+         episodes.\n",
+        first.spec.mdp.optimal_length(),
+        first.spec.mdp.optimal_length() - 1.0,
+        gamma.powf(first.spec.mdp.optimal_length() - 1.0),
+        first.spec.file.episodes,
+        first.spec.file.seeds,
+        crate::stats::smoothing_window(first.spec.file.episodes)
     );
-    let _ = writeln!(
-        md,
-        "| method | cost settles at episode | final cost | training episodes reaching goal |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|");
-    for (label, _) in &fig2.spec.algorithms {
-        let s = |m: &str| find(&fig2.summaries, label, m);
+    for fig2 in &figures {
         let _ = writeln!(
             md,
-            "| {label} | {} | {} | {} |",
-            mean_ci(s("cost_settled_episode"), 0),
-            mean_ci(s("final_cost"), 3),
-            percent(s("training_success_rate")),
+            "**{}** (`{}`):\n",
+            fig2.spec.file.title, fig2.spec.file.name
         );
+        let _ = writeln!(
+            md,
+            "| method | training cost settles at episode | final training cost | collisions / episode | training episodes reaching goal | greedy reaches goal | greedy policy's cost |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+        for (label, algorithm) in &fig2.spec.algorithms {
+            let s = |m: &str| find(&fig2.summaries, label, m);
+            let name = row_name(label, algorithm);
+            let greedy_cost = s("final_path_length").map_or("—".to_string(), |l| {
+                format!("{:.4}", gamma.powf(l.mean - 1.0))
+            });
+            let _ = writeln!(
+                md,
+                "| {name} | {} | {} | {} | {} | {} | {greedy_cost} |",
+                mean_ci(s("cost_settled_episode"), 0),
+                mean_ci(s("final_cost"), 3),
+                mean_ci(s("collisions_per_episode"), 2),
+                percent(s("training_success_rate")),
+                percent(s("final_success")),
+            );
+        }
+        let _ = writeln!(md);
     }
     let _ = writeln!(
         md,
-        "\nA curve that never leaves its band (a learner that never reaches the goal) \"settles\" early at a low cost: \
-         read the settling episode together with the final cost.\n"
+        "What of Fig. 2 can be tested: the *shape* of each method's training-cost curve and when it settles (the \
+         figures below), and whether the method that settles later is the one with the better path (the greedy \
+         columns). Settling later is not better by itself: a curve that never leaves its band (a learner that never \
+         reaches the goal) \"settles\" early, and the settling episode of a run that keeps exploring at ε = 0.1 moves \
+         with the run's length (the statistics issue replaces it). The paper's reading of Fig. 2 as evidence for its \
+         method does not survive: the training cost ranks methods by how often they bump into walls early in an \
+         episode.\n"
     );
 }
 
@@ -459,7 +603,7 @@ fn collision_choice(md: &mut String, outcomes: &[SpecOutcome]) {
     );
     let _ = writeln!(md, "| method | `stay` (default) | `terminate` |");
     let _ = writeln!(md, "|---|---|---|");
-    for (label, _) in &stay.spec.algorithms {
+    for (label, _) in &terminate.spec.algorithms {
         let cell = |o: &SpecOutcome| {
             format!(
                 "{} / {}",
@@ -512,6 +656,71 @@ fn ablation_findings(md: &mut String, outcomes: &[SpecOutcome]) {
     let _ = writeln!(md, "{}", MECHANISMS);
 }
 
+/// The weight sweeps: per reading and weight, the converged share and whether the objective's
+/// optimum reaches the goal, on both workshops.
+fn weight_findings(md: &mut String, outcomes: &[SpecOutcome]) {
+    let sweeps: Vec<&SpecOutcome> = ["weights", "weights-open"]
+        .iter()
+        .filter_map(|name| find_spec(outcomes, name))
+        .collect();
+    if sweeps.is_empty() {
+        return;
+    }
+    let _ = writeln!(md, "### The heuristic weight (the `weights` specs)\n");
+    let _ = writeln!(
+        md,
+        "The weight w of the heuristic term is not in the paper. Each cell: share of seeds whose greedy path became \
+         and stayed optimal / whether the exact optimum of that objective reaches the goal (✓) or not (✗). No \
+         search-space reduction, so only w varies; paper's settings otherwise.\n"
+    );
+    for sweep in sweeps {
+        let mut weights: Vec<f64> = Vec::new();
+        let mut readings: Vec<HeuristicUse> = Vec::new();
+        for (_, algorithm) in &sweep.spec.algorithms {
+            if let Variant::Improved(config) = algorithm.variant {
+                if !weights.contains(&config.weight) {
+                    weights.push(config.weight);
+                }
+                if !readings.contains(&config.heuristic_use) {
+                    readings.push(config.heuristic_use);
+                }
+            }
+        }
+        let _ = writeln!(
+            md,
+            "**{}** (`{}`, {} seeds):\n",
+            sweep.spec.file.title, sweep.spec.file.name, sweep.spec.file.seeds
+        );
+        let header: Vec<String> = weights.iter().map(|w| format!("w = {w}")).collect();
+        let _ = writeln!(md, "| reading | {} |", header.join(" | "));
+        let _ = writeln!(md, "|---|{}", "---|".repeat(weights.len()));
+        for reading in &readings {
+            let name = HeuristicUse::NAMES
+                .iter()
+                .find(|(_, h)| h == reading)
+                .map_or("?", |(n, _)| n);
+            let cells: Vec<String> = weights
+                .iter()
+                .map(|w| {
+                    let found = sweep.spec.algorithms.iter().enumerate().find(|(_, (_, a))| {
+                        matches!(a.variant, Variant::Improved(c) if c.heuristic_use == *reading && c.weight == *w)
+                    });
+                    match found {
+                        Some((index, (label, _))) => format!(
+                            "{} / {}",
+                            percent(find(&sweep.summaries, label, "converged")),
+                            if sweep.objectives[index].is_some() { "✓" } else { "✗" }
+                        ),
+                        None => "—".to_string(),
+                    }
+                })
+                .collect();
+            let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+        }
+        let _ = writeln!(md);
+    }
+}
+
 /// Interpretation of the ablation, written by hand from diagnostic runs; each point names the rows
 /// of the ablation table that test it.
 const MECHANISMS: &str = "\
@@ -519,11 +728,20 @@ Interpretation (from the rows above and from diagnostic runs; read it against th
 - **The concave bay defeats every Euclidean-guided reading.** Greedy Euclidean descent from the start is trapped \
 in the bay (`tests`: `greedy_euclidean_descent_is_trapped_on_the_workshop`); `iQL literal`, `iQL action-bias` and \
 `HAQL` follow the heuristic into it. Compare the same methods with the exact distance (the `… geodesic` rows). The paper's speed-up therefore depends on the heuristic being right about the map.
-- **The paper's reduction disconnects the goal.** With `reduction = paper` the moves out of the bay (which first lead \
-away from the goal) are deleted after the first visit; the agent is left bumping into walls (see the rows' collisions \
-per episode). Dead-end filling (`safe`) keeps every shortest path but removes almost nothing on this open map. With \
-the exact distance the paper's rule is safe (moves along a shortest path always get closer), see \
-`improved-QL, exact distance` in Fig. 1.
+- **The paper's reduction fails on both workshops, for two different reasons.** On the trap workshop it cuts the \
+goal off: seen from the start, the moves out of the bay all lead away from the goal and are deleted, so the \
+objective's optimum never reaches the goal whatever the weight (`objective` column of `improved-QL, w = 0.001` in \
+Fig. 1). On the open workshop the goal stays reachable (objective ✓) and the learner still fails: after the first \
+episode every visited state keeps only moves that get closer, so exploration turns into a descent that ends in the \
+nearest local minimum of the Euclidean distance (strict greedy descent from the start stops at (9,13), under conveyor \
+B) and never reaches the goal (0% of training episodes, ~47 collisions per episode). The same penalty term *without* \
+the reduction (`improved-QL without reduction`) converges in every seed, sooner than Q-learning. With the exact \
+distance the paper's rule is safe (moves along a shortest path always get closer): `improved-QL, oracle distance`. \
+Dead-end filling (`safe`) keeps every shortest path but removes almost nothing on these maps.
+- **The weight decides the trap workshop before learning starts.** Leaving the bay costs at least 0.33·w of \
+penalty and the goal is worth γ^42 ≈ 0.012, so for w ≥ 0.01 staying in the bay is the penalty objective's optimum \
+(`weights`: ✗); for w ≤ 0.003 the optimum is the 43-step path, but 5000 episodes at α = 0.01 are not enough to \
+learn it (0% converged): that is slow learning, not a wrong objective.
 - **Potential-based shaping is policy-invariant but slow here.** With γ = 0.9 and Φ = −w·D, a step-away/step-back cycle \
 costs almost nothing in shaped return, so the agent cycles; `Shaped-QL` fails even with the exact distance. This is \
 the DESIGN §4 caveat in practice: invariance of the optimum says nothing about learning speed.
@@ -675,10 +893,10 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     );
     let _ = writeln!(
         md,
-        "| algorithm | parameters | final greedy length | greedy reaches goal | episodes to optimal | converged | training episodes reaching goal | collisions / episode |"
+        "| algorithm | parameters | final greedy length | greedy reaches goal | episodes to optimal | converged | training episodes reaching goal | collisions / episode | objective (exact DP) |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
-    for (label, algorithm) in &spec.algorithms {
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    for (index, (label, algorithm)) in spec.algorithms.iter().enumerate() {
         let s = |m: &str| find(&outcome.summaries, label, m);
         let params = file
             .algorithms
@@ -696,13 +914,14 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
             .unwrap_or_default();
         let _ = writeln!(
             md,
-            "| {label} | {params} | {} | {} | {} | {} | {} | {} |",
+            "| {label} | {params} | {} | {} | {} | {} | {} | {} | {} |",
             mean_ci(s("final_path_length"), 1),
             percent(s("final_success")),
             mean_ci(s("converged_episode"), 0),
             percent(s("converged")),
             percent(s("training_success_rate")),
             mean_ci(s("collisions_per_episode"), 2),
+            objective_cell(outcome.objectives.get(index).copied().flatten()),
         );
     }
     let _ = writeln!(

@@ -264,6 +264,16 @@ pub fn timing_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
     )
 }
 
+/// Per learner: where the exact optimum of its objective leads (`qpath solve`), so a failed
+/// run can be read as "the objective is wrong" or "the learning did not get there".
+pub fn objectives_frame(labels: &[String], lengths: &[Option<f64>]) -> PolarsResult<DataFrame> {
+    df!(
+        "algorithm" => labels.to_vec(),
+        "objective_reaches_goal" => lengths.iter().map(Option::is_some).collect::<Vec<_>>(),
+        "objective_length" => lengths.to_vec(),
+    )
+}
+
 /// The summaries as a table.
 pub fn summary_frame(rows: &[MetricSummary]) -> PolarsResult<DataFrame> {
     let get = |f: fn(&Summary) -> f64| {

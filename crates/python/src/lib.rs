@@ -30,12 +30,20 @@ pyo3::create_exception!(
 
 /// The maps and specs the registered environments are built from, compiled in so that an
 /// installed wheel needs no checkout. `(path relative to experiments/, text)`.
-const EXPERIMENT_FILES: [(&str, &str); 3] = [
+const EXPERIMENT_FILES: [(&str, &str); 5] = [
     (
         "maps/workshop.map",
         include_str!("../../../experiments/maps/workshop.map"),
     ),
+    (
+        "maps/workshop-open.map",
+        include_str!("../../../experiments/maps/workshop-open.map"),
+    ),
     ("fig1.toml", include_str!("../../../experiments/fig1.toml")),
+    (
+        "fig1-open.toml",
+        include_str!("../../../experiments/fig1-open.toml"),
+    ),
     ("fig3.toml", include_str!("../../../experiments/fig3.toml")),
 ];
 
@@ -493,7 +501,7 @@ impl EnvCore {
 }
 
 /// The text of a file under `experiments/` compiled into the package (`"maps/workshop.map"`,
-/// `"fig1.toml"`, `"fig3.toml"`).
+/// `"maps/workshop-open.map"`, `"fig1.toml"`, `"fig1-open.toml"`, `"fig3.toml"`).
 #[pyfunction]
 fn experiment_file(name: &str) -> PyResult<&'static str> {
     EXPERIMENT_FILES

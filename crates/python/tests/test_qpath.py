@@ -21,7 +21,7 @@ import qpath
 ROOT = Path(os.environ.get("QPATH_ROOT", Path(__file__).resolve().parents[3]))
 WORKSHOP = ROOT / "experiments" / "maps" / "workshop.map"
 MOVINGAI = ROOT.parent / "shared" / "benchmarks" / "movingai"
-ENV_IDS = ["qpath/Workshop-v0", "qpath/DynamicWorkshop-v0", "qpath/Grid-v0"]
+ENV_IDS = ["qpath/Workshop-v0", "qpath/WorkshopOpen-v0", "qpath/DynamicWorkshop-v0", "qpath/Grid-v0"]
 GRID_KWARGS = {"family": "random", "size": (12, 10), "density": 0.2, "seed": 3}
 
 
@@ -79,6 +79,14 @@ def test_same_seed_same_trajectory(env_id):
     assert first != other
 
 
+def test_the_open_workshop_is_the_fig1_open_spec():
+    env = gymnasium.make("qpath/WorkshopOpen-v0")
+    obs, info = env.reset(seed=0)
+    assert info["cell"] == (23, 22) and env.unwrapped.goal_state == 3 * 30 + 9
+    assert env.unwrapped.optimal_length == 33.0
+    assert qpath.plan(ROOT / "experiments/maps/workshop-open.map", (23, 22), (9, 3))["length"] == 33.0
+
+
 def test_traffic_follows_the_reset_seed():
     env = make("qpath/DynamicWorkshop-v0")
     env.reset(seed=5)
@@ -114,7 +122,7 @@ def info_cell_is_top(env) -> bool:
     return env.unwrapped._state < env.unwrapped.map.width
 
 
-@pytest.mark.parametrize("env_id", ["qpath/Workshop-v0", "qpath/Grid-v0"])
+@pytest.mark.parametrize("env_id", ["qpath/Workshop-v0", "qpath/WorkshopOpen-v0", "qpath/Grid-v0"])
 def test_P_agrees_with_step(env_id):
     env = make(env_id).unwrapped
     P = env.P
@@ -179,6 +187,22 @@ def test_renders():
     assert len(board) == 30 and all(len(row) == 30 for row in board)
     assert board[22][23] == "R" and board[3][9] == "G"
     assert sum(row.count("M") for row in board) >= 1
+
+
+def test_record_video_takes_the_frames(tmp_path):
+    from gymnasium.wrappers import RecordVideo
+
+    env = gymnasium.make("qpath/DynamicWorkshop-v0", render_mode="rgb_array", max_episode_steps=30)
+    env = RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda e: True, disable_logger=True)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        done = terminated or truncated
+    env.close()
+    [video] = list((tmp_path / "videos").iterdir())
+    assert video.name == "rl-video-episode-0.mp4" and video.stat().st_size > 1000
 
 
 def test_plan_matches_the_cli_on_the_workshop():

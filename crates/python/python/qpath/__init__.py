@@ -9,6 +9,7 @@ import::
 
 =====================================  ==================================================
 ``qpath/Workshop-v0``                  the reconstructed 30x30 workshop, start (23,22), goal (9,3)
+``qpath/WorkshopOpen-v0``              the same with two doorways: no trap between start and goal
 ``qpath/DynamicWorkshop-v0``           the same among the six movers of Fig. 3 (traffic seeded by reset)
 ``qpath/Grid-v0``                      a MovingAI ``.map`` file (``map=PATH``) or a generated family
                                        (``family``, ``size``, ``density``, ``seed``), ``start``, ``goal``
@@ -116,6 +117,7 @@ def _register() -> None:
 
     for env_id, entry in [
         ("qpath/Workshop-v0", "qpath.envs:WorkshopEnv"),
+        ("qpath/WorkshopOpen-v0", "qpath.envs:WorkshopOpenEnv"),
         ("qpath/DynamicWorkshop-v0", "qpath.envs:DynamicWorkshopEnv"),
         ("qpath/Grid-v0", "qpath.envs:GridEnv"),
     ]:

@@ -218,6 +218,18 @@ class WorkshopEnv(GridEnv):
         super().__init__(render_mode=render_mode, **kwargs)
 
 
+class WorkshopOpenEnv(GridEnv):
+    """The second reconstruction of the workshop (the Fig. 1 spec on the open workshop): the same
+    map with a door in the bay's north wall and a crossing through conveyor B, so the start
+    reaches the goal by always-closer moves (optimal length 33). ``collision`` and
+    ``connectivity`` may be overridden."""
+
+    def __init__(self, *, render_mode: str | None = None, **overrides: Any):
+        kwargs = _workshop_kwargs("fig1-open.toml")
+        kwargs.update(overrides)
+        super().__init__(render_mode=render_mode, **kwargs)
+
+
 class DynamicWorkshopEnv(GridEnv):
     """The workshop among the six movers of the Fig. 3 spec (four AGVs and forklifts on cyclic
     routes, two random walkers). ``reset(seed=...)`` fixes the traffic; the movers are not in
