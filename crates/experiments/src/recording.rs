@@ -69,12 +69,13 @@ fn blueprint(spec: &Spec, drive_methods: &[&str]) -> Blueprint {
         ContainerLike::from(ViewGrid::new(views).with_name("among the movers (seed 0)"))
     });
     let learner_tabs = spec.algorithms.iter().map(|(label, _)| {
+        let part = path_part(label);
         let contents = |layer: &str| {
             vec![
                 "/world/map".to_string(),
-                format!("/world/{label}/{layer}/**"),
-                format!("/world/{label}/agent"),
-                format!("/world/{label}/trajectory"),
+                format!("/world/{part}/{layer}/**"),
+                format!("/world/{part}/agent"),
+                format!("/world/{part}/trajectory"),
                 "/world/endpoints".to_string(),
             ]
         };
@@ -196,23 +197,24 @@ fn log_all(
     )?;
     for run in runs.iter().filter(|r| r.seed_index == 0) {
         let label = &run.label;
+        let part = path_part(label);
         rec.log_static(
-            format!("metrics/steps/{label}"),
+            format!("metrics/steps/{part}"),
             &rerun::SeriesLines::new().with_names([label.as_str()]),
         )?;
         rec.log_static(
-            format!("metrics/cost/{label}"),
+            format!("metrics/cost/{part}"),
             &rerun::SeriesLines::new().with_names([label.as_str()]),
         )?;
         rec.reset_time();
         for (episode, stats) in run.episodes.iter().enumerate() {
             rec.set_time_sequence("episode", episode as i64);
             rec.log(
-                format!("metrics/steps/{label}"),
+                format!("metrics/steps/{part}"),
                 &rerun::Scalars::single(stats.steps as f64),
             )?;
             rec.log(
-                format!("metrics/cost/{label}"),
+                format!("metrics/cost/{part}"),
                 &rerun::Scalars::single(stats.discounted_return),
             )?;
         }
@@ -229,7 +231,7 @@ fn log_all(
                 .map(|v| (v - low) / (high - low).max(1e-9))
                 .collect();
             rec.log(
-                format!("world/{label}/value/heatmap"),
+                format!("world/{part}/value/heatmap"),
                 &heatmap(grid, &values),
             )?;
             let max_visits = snapshot.visits.iter().copied().max().unwrap_or(0).max(1) as f32;
@@ -246,12 +248,12 @@ fn log_all(
                 })
                 .collect();
             rec.log(
-                format!("world/{label}/visits/heatmap"),
+                format!("world/{part}/visits/heatmap"),
                 &heatmap(grid, &visits),
             )?;
             let strip: Vec<[f32; 2]> = snapshot.trajectory.iter().map(|&s| centre(s)).collect();
             rec.log(
-                format!("world/{label}/trajectory"),
+                format!("world/{part}/trajectory"),
                 &rerun::LineStrips2D::new([strip])
                     .with_radii([0.12f32])
                     .with_colors([rerun::Color::from_rgb(255, 140, 0)]),
@@ -259,7 +261,7 @@ fn log_all(
             for (step, &state) in snapshot.trajectory.iter().enumerate() {
                 rec.set_time_sequence("step", step as i64);
                 rec.log(
-                    format!("world/{label}/agent"),
+                    format!("world/{part}/agent"),
                     &rerun::Points2D::new([centre(state)])
                         .with_radii([0.35f32])
                         .with_colors([rerun::Color::from_rgb(255, 60, 200)]),
@@ -276,7 +278,7 @@ fn log_all(
             rerun::Color::from_rgb(255, 0, 0)
         };
         rec.log(
-            format!("world/{label}/value/greedy_path"),
+            format!("world/{part}/value/greedy_path"),
             &rerun::LineStrips2D::new([path])
                 .with_radii([0.18f32])
                 .with_colors([color])
@@ -389,4 +391,10 @@ fn heatmap(grid: &Grid, values: &[f32]) -> rerun::Image {
         })
         .collect();
     rerun::Image::from_rgb24(pixels, [grid.width() as u32, grid.height() as u32])
+}
+
+/// A label as one entity-path part, escaped: labels have spaces, commas and `=`, which an
+/// unescaped path would split or warn about in the viewer.
+fn path_part(label: &str) -> String {
+    rerun::EntityPathPart::new(label).escaped_string()
 }
