@@ -15,7 +15,7 @@ pub struct Solution {
     pub q: Vec<f64>,
     /// The greedy rollout from the start on the learner's preference at that fixed point.
     pub path: GreedyPath,
-    /// Value-iteration sweeps until the largest change fell below 1e-12 (or the sweep cap).
+    /// Value-iteration sweeps until no value changed any more (or the sweep cap).
     pub sweeps: usize,
 }
 
@@ -41,8 +41,11 @@ impl Policy for Solved {
     }
 }
 
-const TOLERANCE: f64 = 1e-12;
-const MAX_SWEEPS: usize = 100_000;
+/// A cap for objectives that have no fixed point in floating point (γ = 1 with a negative
+/// cycle). Otherwise the values settle bit for bit after about (longest path + 350) sweeps at
+/// γ = 0.9: a state's value changes at the sweep the goal's reward first reaches it, and the
+/// geometric tails of cycles settle below an ulp.
+const MAX_SWEEPS: usize = 20_000;
 
 /// How the backed-up value of a state is formed from its row of Q.
 #[derive(Debug, Clone, Copy)]
@@ -106,7 +109,9 @@ fn iterate(
             change = change.max((new - *value).abs());
             *value = new;
         }
-        if change < TOLERANCE {
+        // Not a tolerance: the goal's reward is worth γ^L at distance L (1e-23 at L = 500), so
+        // any absolute threshold would stop before it reached a far start.
+        if change == 0.0 {
             return (q, sweep);
         }
     }

@@ -54,6 +54,24 @@ fn q_learning_optimum_is_the_planners_path() {
     }
 }
 
+#[test]
+fn far_goals_are_solved_although_their_reward_is_tiny() {
+    // On a 64x64 maze the goal is hundreds of steps away: γ^L is far below any tolerance.
+    let grid = generate(Family::from_name("maze", None).unwrap(), 64, 64, 1).unwrap();
+    let (start, goal) = far_endpoints(&grid).unwrap();
+    let mdp = Mdp::new(
+        grid,
+        start,
+        goal,
+        config(Connectivity::Four, CollisionMode::Stay),
+    )
+    .unwrap();
+    assert!(mdp.optimal_length() > 500.0, "{}", mdp.optimal_length());
+    let solution = solve(&mdp, &algorithm("q-learning", &[]));
+    assert_eq!(solution.path.length, Some(mdp.optimal_length()));
+    assert!(solution.sweeps < 20_000);
+}
+
 /// The discounted return from the start of the deterministic stationary policy `choice`
 /// (one action per state), following it until the episode ends or a state repeats, then
 /// summing the cycle geometrically.

@@ -216,6 +216,7 @@ pub fn produce(
         stage(staging, format!("figures/{name}_{kind}.svg"))?;
         match kind.as_str() {
             "steps" => render(&steps_figure(spec, &labels, runs), &base)?,
+            "weights" => render(&weights_figure(spec, runs, &objectives), &base)?,
             "cost" => render(&cost_figure(spec, &labels, runs), &base)?,
             "path" => render(&path_figure(spec, runs), &base)?,
             "dynamic" => {
@@ -278,6 +279,118 @@ fn runs_of_index(runs: &[RunResult], algorithm: usize) -> impl Iterator<Item = &
 
 fn runs_of<'a>(runs: &'a [RunResult], label: &'a str) -> impl Iterator<Item = &'a RunResult> + 'a {
     runs.iter().filter(move |r| r.label == label)
+}
+
+/// The weight sweep: per reading of `improved-ql`, the share of seeds converged and whether the
+/// objective's exact optimum reaches the goal, against log10 of the weight.
+fn weights_figure(spec: &Spec, runs: &[RunResult], objectives: &[Option<f64>]) -> PanelFigure {
+    let mut readings: Vec<qpath_algorithms::HeuristicUse> = Vec::new();
+    for (_, algorithm) in &spec.algorithms {
+        if let qpath_algorithms::Variant::Improved(c) = algorithm.variant
+            && !readings.contains(&c.heuristic_use)
+        {
+            readings.push(c.heuristic_use);
+        }
+    }
+    let name = |reading: qpath_algorithms::HeuristicUse| {
+        qpath_algorithms::HeuristicUse::NAMES
+            .iter()
+            .find(|(_, h)| *h == reading)
+            .map_or("?", |(n, _)| *n)
+    };
+    // (weight, algorithm index) of one reading, by weight.
+    let points = |reading| {
+        let mut points: Vec<(f64, usize)> = spec
+            .algorithms
+            .iter()
+            .enumerate()
+            .filter_map(|(index, (_, a))| match a.variant {
+                qpath_algorithms::Variant::Improved(c) if c.heuristic_use == reading => {
+                    Some((c.weight, index))
+                }
+                _ => None,
+            })
+            .collect();
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        points
+    };
+    let converged: Vec<Curve> = readings
+        .iter()
+        .map(|&reading| {
+            let points = points(reading);
+            let xs = points.iter().map(|(w, _)| w.log10()).collect();
+            let samples: Vec<Vec<f64>> = (0..spec.file.seeds)
+                .map(|seed| {
+                    points
+                        .iter()
+                        .map(|&(_, index)| {
+                            runs.iter()
+                                .find(|r| r.algorithm_index == index && r.seed_index == seed)
+                                .map_or(f64::NAN, |r| {
+                                    if r.converged_episode.is_some() {
+                                        100.0
+                                    } else {
+                                        0.0
+                                    }
+                                })
+                        })
+                        .collect()
+                })
+                .collect();
+            Curve::from_samples(name(reading), xs, &samples)
+        })
+        .collect();
+    let objective: Vec<Curve> = readings
+        .iter()
+        .map(|&reading| {
+            let points = points(reading);
+            let xs = points.iter().map(|(w, _)| w.log10()).collect();
+            let reaches = points
+                .iter()
+                .map(|&(_, index)| {
+                    if objectives[index].is_some() {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            Curve::from_samples(name(reading), xs, &[reaches])
+        })
+        .collect();
+    let x_range = {
+        let all: Vec<f64> = converged.iter().flat_map(|c| c.xs.clone()).collect();
+        let low = all.iter().copied().fold(f64::INFINITY, f64::min);
+        let high = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (low.is_finite() && high > low).then_some((low, high))
+    };
+    PanelFigure {
+        title: format!(
+            "{} ({} seeds, mean and 95% CI)",
+            spec.file.title, spec.file.seeds
+        ),
+        panels: vec![
+            Panel {
+                title: "greedy path became and stayed optimal".into(),
+                x_label: "log10 of the heuristic weight w".into(),
+                y_label: "% of seeds".into(),
+                curves: converged,
+                // Also keeps the axis from collapsing when every reading fails.
+                reference: Some((100.0, "every seed".into())),
+                x_range,
+            },
+            Panel {
+                title: "the exact optimum of the objective reaches the goal (1 = yes)".into(),
+                x_label: "log10 of the heuristic weight w".into(),
+                y_label: "objective reaches the goal".into(),
+                curves: objective,
+                reference: Some((0.0, "never reaches the goal".into())),
+                x_range,
+            },
+        ],
+        columns: 1,
+        color_per_panel: false,
+    }
 }
 
 fn steps_figure(spec: &Spec, labels: &[String], runs: &[RunResult]) -> PanelFigure {

@@ -166,6 +166,7 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         exponent_table(md, set, members);
     }
     family_table(md, set, members);
+    predictor_table(md, set, members);
     scaling_table(md, set);
 }
 
@@ -210,6 +211,61 @@ fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
             })
             .collect();
         let _ = writeln!(md, "| {family} | {maps} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(md);
+}
+
+/// How well the trap condition (the start reaches the goal by always-closer Euclidean moves, or
+/// not) predicts each learner's success over the maps of a set.
+fn predictor_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let inside = set
+        .rows
+        .iter()
+        .filter(|r| r.start_descends)
+        .map(|r| r.instance.as_str());
+    let (n_inside, n_all) = (
+        first_seen(inside).len(),
+        first_seen(set.rows.iter().map(|r| r.instance.as_str())).len(),
+    );
+    let _ = writeln!(
+        md,
+        "The trap condition as a predictor: on {n_inside} of {n_all} maps the start reaches the goal by always-closer \
+         (Euclidean) moves (`descends_share` and `start_descends` in the scaling table). Share of seeds converged, over \
+         the maps on each side:\n"
+    );
+    let _ = writeln!(
+        md,
+        "| learner | start descends | start does not | objective reaches the goal on |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|");
+    for (label, algorithm) in &members[0].spec.algorithms {
+        let mine: Vec<&crate::scaling::ScalingRow> =
+            set.rows.iter().filter(|r| &r.label == label).collect();
+        let share = |descends: bool| {
+            let side: Vec<f64> = mine
+                .iter()
+                .filter(|r| r.start_descends == descends)
+                .map(|r| r.converged)
+                .collect();
+            if side.is_empty() {
+                "—".to_string()
+            } else {
+                format!(
+                    "{:.0}% ({} maps)",
+                    100.0 * side.iter().sum::<f64>() / side.len() as f64,
+                    side.len()
+                )
+            }
+        };
+        let objective = mine.iter().filter(|r| r.objective_reaches_goal).count();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {objective} of {} maps |",
+            row_name(label, algorithm),
+            share(true),
+            share(false),
+            mine.len()
+        );
     }
     let _ = writeln!(md);
 }

@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use polars::prelude::*;
-use qpath_algorithms::{Planner, plan};
+use qpath_algorithms::{Heuristic, Planner, plan};
 
 use crate::SpecOutcome;
 use crate::figures::{Curve, Panel, PanelFigure};
@@ -24,6 +24,13 @@ pub struct ScalingRow {
     pub free_cells: usize,
     /// Optimal start–goal length (A*).
     pub optimal_length: f64,
+    /// Share of free cells that reach the goal by always-closer (Euclidean) moves.
+    pub descends_share: f64,
+    /// Whether the start is one of them: where it is not, pruning moves away from the goal
+    /// (the paper's reduction) cuts the goal off, and greedy Euclidean guidance must fail.
+    pub start_descends: bool,
+    /// Whether the exact optimum of this learner's objective reaches the goal (`solve`).
+    pub objective_reaches_goal: bool,
     /// Learner label.
     pub label: String,
     /// Share of seeds whose greedy path became and stayed optimal.
@@ -50,6 +57,9 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
         let spec = &outcome.spec;
         let Some(set) = &spec.set else { continue };
         let grid = spec.mdp.grid();
+        let descends = Heuristic::Euclidean.descends_to_goal(&spec.mdp);
+        let descends_share =
+            descends.iter().filter(|d| **d).count() as f64 / grid.n_free().max(1) as f64;
         for (index, (label, _)) in spec.algorithms.iter().enumerate() {
             rows.push(ScalingRow {
                 instance: set.instance.clone(),
@@ -57,6 +67,9 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
                 size: (grid.width(), grid.height()),
                 free_cells: grid.n_free(),
                 optimal_length: spec.mdp.optimal_length(),
+                descends_share,
+                start_descends: descends[spec.mdp.start()],
+                objective_reaches_goal: outcome.objectives[index].is_some(),
                 label: label.clone(),
                 converged: find(&outcome.summaries, label, "converged").map_or(0.0, |s| s.mean),
                 episodes: find(&outcome.summaries, label, "converged_episode").copied(),
@@ -196,7 +209,10 @@ pub fn scaling_frame(rows: &[ScalingRow]) -> PolarsResult<DataFrame> {
         "height" => rows.iter().map(|r| r.size.1 as u32).collect::<Vec<_>>(),
         "free_cells" => rows.iter().map(|r| r.free_cells as u32).collect::<Vec<_>>(),
         "optimal_length" => rows.iter().map(|r| r.optimal_length).collect::<Vec<_>>(),
+        "descends_share" => rows.iter().map(|r| r.descends_share).collect::<Vec<_>>(),
+        "start_descends" => rows.iter().map(|r| r.start_descends).collect::<Vec<_>>(),
         "algorithm" => rows.iter().map(|r| r.label.clone()).collect::<Vec<_>>(),
+        "objective_reaches_goal" => rows.iter().map(|r| r.objective_reaches_goal).collect::<Vec<_>>(),
         "converged" => rows.iter().map(|r| r.converged).collect::<Vec<_>>(),
         "episodes_mean" => get(|r| r.episodes.map(|s| s.mean)),
         "episodes_ci95_low" => get(|r| r.episodes.map(|s| s.ci_low)),

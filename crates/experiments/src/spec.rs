@@ -264,7 +264,9 @@ pub struct QuickSpec {
 }
 
 /// The figures a spec may ask for.
-pub const FIGURE_KINDS: [&str; 6] = ["steps", "cost", "path", "ablation", "dynamic", "scaling"];
+pub const FIGURE_KINDS: [&str; 7] = [
+    "steps", "cost", "path", "ablation", "dynamic", "scaling", "weights",
+];
 
 /// A validated spec: the MDP built, the learners configured.
 #[derive(Debug, Clone)]
