@@ -42,9 +42,9 @@ impl Policy for Solved {
 }
 
 /// A cap for objectives that have no fixed point in floating point (γ = 1 with a negative
-/// cycle). Otherwise the values settle bit for bit after about (longest path + 350) sweeps at
-/// γ = 0.9: a state's value changes at the sweep the goal's reward first reaches it, and the
-/// geometric tails of cycles settle below an ulp.
+/// cycle). Otherwise the values settle bit for bit: the goal's reward reaches every state after
+/// finitely many sweeps, and the geometric tails of cycles settle below an ulp (about 350
+/// updates at γ = 0.9).
 const MAX_SWEEPS: usize = 20_000;
 
 /// How the backed-up value of a state is formed from its row of Q.
@@ -65,53 +65,54 @@ fn iterate(
     allowed: &[bool],
     backup: Backup,
 ) -> (Vec<f64>, usize) {
-    let n_actions = mdp.n_actions();
-    let outcomes: Vec<_> = (0..mdp.n_states() * n_actions)
+    let (n_states, n_actions) = (mdp.n_states(), mdp.n_actions());
+    let outcomes: Vec<_> = (0..n_states * n_actions)
         .map(|pair| mdp.step(pair / n_actions, pair % n_actions))
         .collect();
     let mut q = vec![0.0; outcomes.len()];
-    let mut values = vec![0.0; mdp.n_states()];
+    let mut values = vec![0.0; n_states];
     let value_of = |row: &[f64], allowed: &[bool]| -> f64 {
-        let best = row
-            .iter()
-            .zip(allowed)
-            .filter(|(_, ok)| **ok)
-            .map(|(v, _)| *v)
-            .fold(f64::NEG_INFINITY, f64::max);
-        match backup {
+        let (mut best, mut sum, mut open) = (f64::NEG_INFINITY, 0.0, 0usize);
+        for (&v, _) in row.iter().zip(allowed).filter(|(_, ok)| **ok) {
+            best = best.max(v);
+            sum += v;
+            open += 1;
+        }
+        let value = match backup {
             Backup::Greedy => best,
             Backup::EpsilonGreedy(epsilon) => {
-                let open: Vec<f64> = row
-                    .iter()
-                    .zip(allowed)
-                    .filter(|(_, ok)| **ok)
-                    .map(|(v, _)| *v)
-                    .collect();
-                let mean = open.iter().sum::<f64>() / open.len().max(1) as f64;
-                (1.0 - epsilon) * best + epsilon * mean
+                (1.0 - epsilon) * best + epsilon * sum / open.max(1) as f64
+            }
+        };
+        if value.is_finite() { value } else { 0.0 }
+    };
+    // Gauss–Seidel, alternating the sweep direction: a value updated early in a sweep is used
+    // by the states after it, so the goal's reward crosses an open map in a few sweeps instead
+    // of one cell per sweep.
+    for sweep in 1..=MAX_SWEEPS {
+        let mut changed = false;
+        for i in 0..n_states {
+            let state = if sweep % 2 == 1 { i } else { n_states - 1 - i };
+            let row = state * n_actions..(state + 1) * n_actions;
+            for pair in row.clone() {
+                let outcome = &outcomes[pair];
+                let future = if outcome.terminal {
+                    0.0
+                } else {
+                    values[outcome.next]
+                };
+                q[pair] = outcome.reward + extra[pair] + gamma * future;
+            }
+            let new = value_of(&q[row.clone()], &allowed[row]);
+            // Not a tolerance: the goal's reward is worth γ^L at distance L (1e-23 at L = 500),
+            // so any absolute threshold would stop before it reached a far start. A sweep that
+            // changes nothing also leaves `q` consistent with `values`.
+            if new != values[state] {
+                values[state] = new;
+                changed = true;
             }
         }
-    };
-    for sweep in 1..=MAX_SWEEPS {
-        let mut change: f64 = 0.0;
-        for (pair, outcome) in outcomes.iter().enumerate() {
-            let future = if outcome.terminal {
-                0.0
-            } else {
-                values[outcome.next]
-            };
-            q[pair] = outcome.reward + extra[pair] + gamma * future;
-        }
-        for (state, value) in values.iter_mut().enumerate() {
-            let row = state * n_actions..(state + 1) * n_actions;
-            let new = value_of(&q[row.clone()], &allowed[row]);
-            let new = if new.is_finite() { new } else { 0.0 };
-            change = change.max((new - *value).abs());
-            *value = new;
-        }
-        // Not a tolerance: the goal's reward is worth γ^L at distance L (1e-23 at L = 500), so
-        // any absolute threshold would stop before it reached a far start.
-        if change == 0.0 {
+        if !changed {
             return (q, sweep);
         }
     }
