@@ -40,32 +40,26 @@ fn venv(work: &Path) -> PathBuf {
         );
     }
     let requirements = root().join("crates/python/requirements-dev.txt");
-    run(
-        Command::new(&python)
+    let pip = |args: &[&str]| {
+        let mut command = Command::new(&python);
+        command
             .args([
                 "-m",
                 "pip",
                 "install",
                 "--quiet",
                 "--disable-pip-version-check",
-                "-r",
             ])
-            .arg(&requirements),
+            .args(args);
+        command
+    };
+    run(
+        pip(&["-r"]).arg(&requirements),
         "pip install -r crates/python/requirements-dev.txt",
     );
     // Its own target folder: the outer cargo still holds the lock on this one.
     run(
-        Command::new(&python)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-                "--no-build-isolation",
-                "--force-reinstall",
-                "--no-deps",
-            ])
+        pip(&["--no-build-isolation", "--force-reinstall", "--no-deps"])
             .arg(root().join("crates/python"))
             .env("CARGO_TARGET_DIR", work.join("python-target"))
             // The build backend runs the venv's `maturin` executable.

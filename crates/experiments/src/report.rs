@@ -371,6 +371,20 @@ fn oracle_guided(algorithm: &Algorithm) -> bool {
     }
 }
 
+/// The cells of a learner row that every learning table shares: final greedy length, greedy
+/// success, episodes to optimal, converged share, training episodes reaching the goal.
+fn learning_cells(outcome: &SpecOutcome, label: &str) -> String {
+    let s = |m: &str| find(&outcome.summaries, label, m);
+    [
+        mean_ci(s("final_path_length"), 1),
+        percent(s("final_success")),
+        mean_ci(s("converged_episode"), 0),
+        percent(s("converged")),
+        percent(s("training_success_rate")),
+    ]
+    .join(" | ")
+}
+
 /// A table row's method name, marked when it is oracle-guided.
 fn row_name(label: &str, algorithm: &Algorithm) -> String {
     if oracle_guided(algorithm) {
@@ -467,16 +481,11 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
         );
         let _ = writeln!(md, "|---|---|---|---|---|---|---|");
         for (index, (label, algorithm)) in fig1.spec.algorithms.iter().enumerate() {
-            let s = |m: &str| find(&fig1.summaries, label, m);
-            let name = row_name(label, algorithm);
             let _ = writeln!(
                 md,
-                "| {name} | {} | {} | {} | {} | {} | {} |",
-                mean_ci(s("final_path_length"), 1),
-                percent(s("final_success")),
-                mean_ci(s("converged_episode"), 0),
-                percent(s("converged")),
-                percent(s("training_success_rate")),
+                "| {} | {} | {} |",
+                row_name(label, algorithm),
+                learning_cells(fig1, label),
                 objective_cell(fig1.objectives.get(index).copied().flatten()),
             );
         }
@@ -970,12 +979,8 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
             .unwrap_or_default();
         let _ = writeln!(
             md,
-            "| {label} | {params} | {} | {} | {} | {} | {} | {} | {} |",
-            mean_ci(s("final_path_length"), 1),
-            percent(s("final_success")),
-            mean_ci(s("converged_episode"), 0),
-            percent(s("converged")),
-            percent(s("training_success_rate")),
+            "| {label} | {params} | {} | {} | {} |",
+            learning_cells(outcome, label),
             mean_ci(s("collisions_per_episode"), 2),
             objective_cell(outcome.objectives.get(index).copied().flatten()),
         );
