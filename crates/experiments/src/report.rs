@@ -929,7 +929,8 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
     let _ = writeln!(
         md,
         "\nTables: `tables/{0}_drives.csv` (every drive), `tables/{0}_drive_summary.csv`. Figure `figures/{0}_dynamic.png` \
-         shows seed 0; the recording replays it on the `step` timeline.\n",
+         shows seed 0, `figures/{0}_drive.gif` animates it step by step, and the recording replays it on the `step` \
+         timeline.\n",
         spec.file.name
     );
 }
@@ -990,7 +991,11 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
         "\nMeans over seeds with 95% bootstrap CIs; lengths and convergence over the seeds that have them. Tables: `tables/{}_*.csv|parquet`.\n",
         file.name
     );
-    for figure in outcome.files.iter().filter(|f| f.ends_with(".png")) {
+    for figure in outcome
+        .files
+        .iter()
+        .filter(|f| f.ends_with(".png") || f.ends_with(".gif"))
+    {
         let _ = writeln!(md, "![{figure}]({figure})\n");
     }
     if let Some(rrd) = outcome.files.iter().find(|f| f.ends_with(".rrd")) {
