@@ -133,6 +133,14 @@ impl HeuristicUse {
         ("potential", HeuristicUse::Potential),
         ("action-bias", HeuristicUse::ActionBias),
     ];
+
+    /// The option's spec name.
+    pub fn name(self) -> &'static str {
+        Self::NAMES
+            .iter()
+            .find(|(_, h)| *h == self)
+            .map_or("?", |(n, _)| n)
+    }
 }
 
 /// The search-space reduction of `improved-ql`.

@@ -281,43 +281,36 @@ fn runs_of<'a>(runs: &'a [RunResult], label: &'a str) -> impl Iterator<Item = &'
     runs.iter().filter(move |r| r.label == label)
 }
 
+/// The `improved-ql` learners of a weight sweep, grouped by reading (in spec order), each with its
+/// `(weight, algorithm index)` points sorted by weight. Shared by the figure and the report.
+pub(crate) fn weight_sweep(
+    spec: &Spec,
+) -> Vec<(qpath_algorithms::HeuristicUse, Vec<(f64, usize)>)> {
+    let mut sweep: Vec<(qpath_algorithms::HeuristicUse, Vec<(f64, usize)>)> = Vec::new();
+    for (index, (_, algorithm)) in spec.algorithms.iter().enumerate() {
+        if let qpath_algorithms::Variant::Improved(c) = algorithm.variant {
+            match sweep
+                .iter_mut()
+                .find(|(reading, _)| *reading == c.heuristic_use)
+            {
+                Some((_, points)) => points.push((c.weight, index)),
+                None => sweep.push((c.heuristic_use, vec![(c.weight, index)])),
+            }
+        }
+    }
+    for (_, points) in &mut sweep {
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    sweep
+}
+
 /// The weight sweep: per reading of `improved-ql`, the share of seeds converged and whether the
 /// objective's exact optimum reaches the goal, against log10 of the weight.
 fn weights_figure(spec: &Spec, runs: &[RunResult], objectives: &[Option<f64>]) -> PanelFigure {
-    let mut readings: Vec<qpath_algorithms::HeuristicUse> = Vec::new();
-    for (_, algorithm) in &spec.algorithms {
-        if let qpath_algorithms::Variant::Improved(c) = algorithm.variant
-            && !readings.contains(&c.heuristic_use)
-        {
-            readings.push(c.heuristic_use);
-        }
-    }
-    let name = |reading: qpath_algorithms::HeuristicUse| {
-        qpath_algorithms::HeuristicUse::NAMES
-            .iter()
-            .find(|(_, h)| *h == reading)
-            .map_or("?", |(n, _)| *n)
-    };
-    // (weight, algorithm index) of one reading, by weight.
-    let points = |reading| {
-        let mut points: Vec<(f64, usize)> = spec
-            .algorithms
-            .iter()
-            .enumerate()
-            .filter_map(|(index, (_, a))| match a.variant {
-                qpath_algorithms::Variant::Improved(c) if c.heuristic_use == reading => {
-                    Some((c.weight, index))
-                }
-                _ => None,
-            })
-            .collect();
-        points.sort_by(|a, b| a.0.total_cmp(&b.0));
-        points
-    };
-    let converged: Vec<Curve> = readings
+    let sweep = weight_sweep(spec);
+    let converged: Vec<Curve> = sweep
         .iter()
-        .map(|&reading| {
-            let points = points(reading);
+        .map(|(reading, points)| {
             let xs = points.iter().map(|(w, _)| w.log10()).collect();
             let samples: Vec<Vec<f64>> = (0..spec.file.seeds)
                 .map(|seed| {
@@ -337,13 +330,12 @@ fn weights_figure(spec: &Spec, runs: &[RunResult], objectives: &[Option<f64>]) -
                         .collect()
                 })
                 .collect();
-            Curve::from_samples(name(reading), xs, &samples)
+            Curve::from_samples(reading.name(), xs, &samples)
         })
         .collect();
-    let objective: Vec<Curve> = readings
+    let objective: Vec<Curve> = sweep
         .iter()
-        .map(|&reading| {
-            let points = points(reading);
+        .map(|(reading, points)| {
             let xs = points.iter().map(|(w, _)| w.log10()).collect();
             let reaches = points
                 .iter()
@@ -355,7 +347,7 @@ fn weights_figure(spec: &Spec, runs: &[RunResult], objectives: &[Option<f64>]) -
                     }
                 })
                 .collect();
-            Curve::from_samples(name(reading), xs, &[reaches])
+            Curve::from_samples(reading.name(), xs, &[reaches])
         })
         .collect();
     let x_range = {

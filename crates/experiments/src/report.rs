@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use qpath_algorithms::{Algorithm, Heuristic, HeuristicUse, Variant};
+use qpath_algorithms::{Algorithm, Heuristic, Variant};
 
 use crate::spec::DrivePlanner;
 use crate::stats::Summary;
@@ -739,18 +739,13 @@ fn weight_findings(md: &mut String, outcomes: &[SpecOutcome]) {
          search-space reduction, so only w varies; paper's settings otherwise.\n"
     );
     for sweep in sweeps {
-        let mut weights: Vec<f64> = Vec::new();
-        let mut readings: Vec<HeuristicUse> = Vec::new();
-        for (_, algorithm) in &sweep.spec.algorithms {
-            if let Variant::Improved(config) = algorithm.variant {
-                if !weights.contains(&config.weight) {
-                    weights.push(config.weight);
-                }
-                if !readings.contains(&config.heuristic_use) {
-                    readings.push(config.heuristic_use);
-                }
-            }
-        }
+        let readings = crate::weight_sweep(&sweep.spec);
+        let mut weights: Vec<f64> = readings
+            .iter()
+            .flat_map(|(_, points)| points.iter().map(|(w, _)| *w))
+            .collect();
+        weights.sort_by(f64::total_cmp);
+        weights.dedup();
         let _ = writeln!(
             md,
             "**{}** (`{}`, {} seeds):\n",
@@ -759,28 +754,27 @@ fn weight_findings(md: &mut String, outcomes: &[SpecOutcome]) {
         let header: Vec<String> = weights.iter().map(|w| format!("w = {w}")).collect();
         let _ = writeln!(md, "| reading | {} |", header.join(" | "));
         let _ = writeln!(md, "|---|{}", "---|".repeat(weights.len()));
-        for reading in &readings {
-            let name = HeuristicUse::NAMES
-                .iter()
-                .find(|(_, h)| h == reading)
-                .map_or("?", |(n, _)| n);
+        for (reading, points) in &readings {
             let cells: Vec<String> = weights
                 .iter()
-                .map(|w| {
-                    let found = sweep.spec.algorithms.iter().enumerate().find(|(_, (_, a))| {
-                        matches!(a.variant, Variant::Improved(c) if c.heuristic_use == *reading && c.weight == *w)
-                    });
-                    match found {
-                        Some((index, (label, _))) => format!(
-                            "{} / {}",
-                            percent(find(&sweep.summaries, label, "converged")),
-                            if sweep.objectives[index].is_some() { "✓" } else { "✗" }
-                        ),
-                        None => "—".to_string(),
-                    }
+                .map(|w| match points.iter().find(|(pw, _)| pw == w) {
+                    Some(&(_, index)) => format!(
+                        "{} / {}",
+                        percent(find(
+                            &sweep.summaries,
+                            &sweep.spec.algorithms[index].0,
+                            "converged"
+                        )),
+                        if sweep.objectives[index].is_some() {
+                            "✓"
+                        } else {
+                            "✗"
+                        }
+                    ),
+                    None => "—".to_string(),
                 })
                 .collect();
-            let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+            let _ = writeln!(md, "| {} | {} |", reading.name(), cells.join(" | "));
         }
         let _ = writeln!(md);
     }
