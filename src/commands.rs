@@ -1,14 +1,14 @@
 //! The subcommands.
 
-use std::num::NonZeroUsize;
+use std::num::{NonZeroU64, NonZeroUsize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use qpath_algorithms::{
-    Algorithm, GreedyEvaluations, Heuristic, NoObserver, Planner, greedy_path, plan, solve, train,
-    train_steps,
+    Algorithm, GreedyEvaluations, Heuristic, NoObserver, Planner, check_scenarios, greedy_path,
+    plan, solve, train, train_steps,
 };
 use qpath_environments::{
     Cell, CollisionMode, Connectivity, Family, Grid, Mdp, MdpConfig, far_endpoints, generate,
@@ -172,8 +172,8 @@ struct EnvironmentArgs {
     #[arg(long, default_value = "stay")]
     collision: CollisionArg,
     /// Episodes end after this many steps.
-    #[arg(long, default_value_t = 1000)]
-    step_cap: usize,
+    #[arg(long, default_value = "1000")]
+    step_cap: NonZeroUsize,
 }
 
 #[derive(Debug, clap::Args)]
@@ -184,8 +184,8 @@ struct TrainArgs {
     #[arg(long)]
     algo: String,
     /// Training episodes.
-    #[arg(long, default_value_t = 5000)]
-    episodes: usize,
+    #[arg(long, default_value = "5000")]
+    episodes: NonZeroUsize,
     /// Seed of the run.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -193,8 +193,8 @@ struct TrainArgs {
     #[arg(long = "set", value_parser = parse_key_value)]
     params: Vec<(String, String)>,
     /// Evaluate the greedy path every this many episodes (for converged_episode).
-    #[arg(long, default_value_t = 10)]
-    eval_every: usize,
+    #[arg(long, default_value = "10")]
+    eval_every: NonZeroUsize,
 }
 
 #[derive(Debug, clap::Args)]
@@ -217,8 +217,8 @@ struct BenchArgs {
     #[arg(long)]
     algo: String,
     /// Environment steps to run.
-    #[arg(long, default_value_t = 10_000_000)]
-    steps: u64,
+    #[arg(long, default_value = "10000000")]
+    steps: NonZeroU64,
     /// Seed of the run.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -294,32 +294,13 @@ fn plan_command(args: PlanArgs) -> Result<()> {
             .connectivity
             .map_or(Connectivity::Eight, Connectivity::from);
         let scenarios = load_scenarios(scen)?;
-        let mut matched = 0;
-        let mut max_abs_error: f64 = 0.0;
-        for (index, s) in scenarios.iter().enumerate() {
-            if (s.width, s.height) != (grid.width(), grid.height()) {
-                bail!(
-                    "{}: scenario {} is for a {}x{} map, but {} is {}x{}",
-                    scen.display(),
-                    index + 1,
-                    s.width,
-                    s.height,
-                    args.map.display(),
-                    grid.width(),
-                    grid.height()
-                );
-            }
-            let length = plan(&grid, s.start, s.goal, connectivity, planner).map(|p| p.length);
-            let error = length.map_or(f64::INFINITY, |l| (l - s.optimal_length).abs());
-            // Scenario files print lengths with 5 (older files, e.g. arena) to 8 decimals.
-            if error <= 1e-4 {
-                matched += 1;
-            }
-            max_abs_error = max_abs_error.max(error);
-        }
-        print(
-            json!({"scenarios": scenarios.len(), "matched": matched, "max_abs_error": max_abs_error}),
-        );
+        let check = check_scenarios(&grid, &scenarios, connectivity, planner)
+            .with_context(|| format!("{} on {}", scen.display(), args.map.display()))?;
+        print(json!({
+            "scenarios": check.scenarios,
+            "matched": check.matched,
+            "max_abs_error": check.max_abs_error,
+        }));
         return Ok(());
     }
     let (start, goal) = (
@@ -356,13 +337,13 @@ fn validate_command(args: ValidateArgs) -> Result<()> {
                 path.display()
             );
         };
-        let labels: Vec<&str> = spec.algorithms.iter().map(|(l, _)| l.as_str()).collect();
+        let labels = spec.labels();
         let mut report = json!({
             "spec": path.display().to_string(),
-            "name": spec.set.as_ref().map_or(&spec.file.name, |s| &s.set),
+            "name": spec.file_name(),
             "algorithms": labels,
-            "jobs": specs.len() * spec.algorithms.len() * spec.file.seeds,
-            "episodes": spec.file.episodes,
+            "jobs": specs.len() * spec.learners.len() * spec.seeds.get(),
+            "episodes": spec.episodes,
         });
         if spec.set.is_some() {
             report["maps"] = specs
@@ -464,11 +445,8 @@ fn build_mdp(args: &EnvironmentArgs) -> Result<Mdp> {
             CollisionArg::Stay => CollisionMode::Stay,
             CollisionArg::Terminate => CollisionMode::Terminate,
         },
-        step_cap: args.step_cap,
+        step_cap: args.step_cap.get(),
     };
-    if args.step_cap == 0 {
-        bail!("--step-cap must be positive");
-    }
     Mdp::new(grid, start, goal, config).with_context(|| format!("{}", args.map.display()))
 }
 
@@ -483,15 +461,19 @@ fn algorithm(name: &str, params: &[(String, String)]) -> Result<Algorithm> {
 fn train_command(args: TrainArgs) -> Result<()> {
     let mdp = build_mdp(&args.environment)?;
     let algorithm = algorithm(&args.algo, &args.params)?;
-    if args.episodes == 0 {
-        bail!("--episodes must be positive");
-    }
-    let Some(eval_every) = NonZeroUsize::new(args.eval_every) else {
-        bail!("--eval-every must be positive");
-    };
-    let mut evaluations = GreedyEvaluations::new(&mdp, eval_every);
+    let mut evaluations = GreedyEvaluations::new(&mdp, args.eval_every);
+    #[expect(
+        clippy::disallowed_methods,
+        reason = "wall_s / ns_per_step: timings, not results"
+    )]
     let started = Instant::now();
-    let trained = train(&mdp, &algorithm, args.episodes, args.seed, &mut evaluations);
+    let trained = train(
+        &mdp,
+        &algorithm,
+        args.episodes.get(),
+        args.seed,
+        &mut evaluations,
+    );
     let wall_s = started.elapsed().as_secs_f64();
     let greedy = greedy_path(&mdp, trained.policy.as_ref());
     let optimal = mdp.optimal_length();
@@ -511,11 +493,18 @@ fn train_command(args: TrainArgs) -> Result<()> {
 fn bench_command(args: BenchArgs) -> Result<()> {
     let mdp = build_mdp(&args.environment)?;
     let algorithm = algorithm(&args.algo, &args.params)?;
-    if args.steps == 0 {
-        bail!("--steps must be positive");
-    }
+    #[expect(
+        clippy::disallowed_methods,
+        reason = "wall_s / ns_per_step: timings, not results"
+    )]
     let started = Instant::now();
-    let trained = train_steps(&mdp, &algorithm, args.steps, args.seed, &mut NoObserver);
+    let trained = train_steps(
+        &mdp,
+        &algorithm,
+        args.steps.get(),
+        args.seed,
+        &mut NoObserver,
+    );
     let seconds = started.elapsed().as_secs_f64();
     print(json!({
         "algo": algorithm.name,

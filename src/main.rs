@@ -10,7 +10,19 @@ use std::process::ExitCode;
 use clap::Parser;
 
 fn main() -> ExitCode {
-    let cli = commands::Cli::parse();
+    let cli = match commands::Cli::try_parse() {
+        Ok(cli) => cli,
+        // Help and version go to stdout with code 0, as clap prints them.
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            // clap's first line says what is wrong; the usage lines after it are not needed
+            // to fix one flag, and one line per error is this binary's rule.
+            let message = e.to_string();
+            let first = message.lines().next().unwrap_or_default();
+            eprintln!("qpath: error: {}", first.trim_start_matches("error: "));
+            return ExitCode::from(2);
+        }
+    };
     match commands::execute(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {

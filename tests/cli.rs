@@ -297,7 +297,7 @@ fn bad_train_arguments() {
     );
     assert_bad(
         &run(&["--algo", "q-learning", "--episodes", "0"]),
-        &["--episodes must be positive"],
+        &["--episodes", "zero"],
     );
 }
 
@@ -349,6 +349,12 @@ recording = true
 record_every = 40
 "#;
 
+/// `text` with `from` replaced by `to`; fails when `from` is not in it.
+fn edit(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "{from:?} is not in the spec text");
+    text.replacen(from, to, 1)
+}
+
 fn spec_dir() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
     write(dir.path(), "room.map", ".....\n.###.\n.....\n");
@@ -360,34 +366,26 @@ fn spec_dir() -> tempfile::TempDir {
 fn spec_bad_cases_name_the_file_and_field_and_write_nothing() {
     let dir = spec_dir();
     let d = dir.path();
+    // Every field's check is tested in process (`spec::tests`); through the binary, that a bad
+    // spec exits 2 with one line naming it and the field, and writes nothing.
     let variants = [
         (
-            SPEC.replace("seeds = 3", "seeds = 3\ncolour = 1"),
+            edit(SPEC, "seeds = 3", "seeds = 3\ncolour = 1"),
             "unknown field `colour`",
         ),
         (
-            SPEC.replace("\"q-learning\"", "\"deep-q\""),
-            "algorithms[0]",
+            edit(SPEC, "[\"steps\"", "[\"pie\""),
+            "field `outputs.figures`: unknown figure \"pie\"",
         ),
         (
-            SPEC.replace("alpha = 0.5", "alpha = 2.0"),
-            "parameter alpha",
+            edit(
+                SPEC,
+                "[outputs]",
+                "[report]\nsections = [\"epilogue\"]\n\n[outputs]",
+            ),
+            "field `report.sections`: unknown report section \"epilogue\"",
         ),
-        (SPEC.replace("room.map", "nowhere.map"), "environment.map"),
-        (
-            SPEC.replace("start = [0, 0]", "start = [1, 1]"),
-            "start (1,1) is on an obstacle",
-        ),
-        (SPEC.replace("room.map", "split.map"), "unreachable"),
-        (
-            SPEC.replace("episodes = 120", "episodes = 0"),
-            "field `episodes`",
-        ),
-        (SPEC.replace("[\"steps\"", "[\"pie\""), "unknown figure"),
-        (
-            SPEC.replace("episodes = 120", "episodes = 999999999999"),
-            "must be at most 10000000",
-        ),
+        (edit(SPEC, "room.map", "split.map"), "unreachable"),
     ];
     write(d, "split.map", "..#..\n..#..\n..#..\n");
     for (i, (text, needle)) in variants.iter().enumerate() {
@@ -573,7 +571,7 @@ fn spec_run_killed_midway_leaves_previous_outputs_intact() {
     let slow = write(
         dir.path(),
         "slow.toml",
-        &SPEC.replace("episodes = 120", "episodes = 3000000"),
+        &edit(SPEC, "episodes = 120", "episodes = 3000000"),
     );
     let mut child = Command::new(env!("CARGO_BIN_EXE_qpath"))
         .args(["run", &slow, "--out", &out_arg])
@@ -622,7 +620,8 @@ fn walk(dir: &Path) -> Vec<String> {
 
 /// The tiny spec with a shuttle across the bottom row and a walker, driven among them.
 fn dynamic_spec() -> String {
-    SPEC.replace("step_cap = 200", DYNAMIC).replace(
+    edit(
+        &edit(SPEC, "step_cap = 200", DYNAMIC),
         "figures = [\"steps\", \"cost\", \"path\", \"ablation\"]",
         "figures = [\"dynamic\"]",
     )
@@ -780,7 +779,7 @@ fn spec_shards_merged_equal_the_unsharded_run() {
         &out("m1"),
     ]);
     assert_bad(&mixed, &["1-of-2", "shard 1/2 in a set of 3 shards"]);
-    write(d, "tiny.toml", &SPEC.replace("seeds = 3", "seeds = 4"));
+    write(d, "tiny.toml", &edit(SPEC, "seeds = 3", "seeds = 4"));
     let edited = qpath(&["merge", &out("parts"), "--out", &out("m2")]);
     assert_bad(&edited, &["tiny.toml", "changed since the shards were run"]);
     assert!(!d.join("m1").exists() && !d.join("m2").exists());
@@ -880,70 +879,34 @@ fn spec_dynamic_run_drives_every_method_among_the_movers() {
 }
 
 #[test]
-fn bad_movers_name_the_spec_and_the_mover() {
+fn a_bad_mover_exits_2_naming_the_spec_and_the_mover() {
+    // Every mover check is tested in process (`spec::tests::bad_movers_name_the_mover`).
     let dir = spec_dir();
     let d = dir.path();
-    let base = dynamic_spec();
-    let cases = [
-        (
-            base.replace("route = [[0, 2], [4, 2]]", "route = [[0, 1], [4, 1]]"),
-            "mover \"shuttle\": route leg (0,1) -> (4,1) passes cell (1,1) is an obstacle",
+    let spec = write(
+        d,
+        "which.toml",
+        &edit(
+            &dynamic_spec(),
+            "random_walk = [4, 0]",
+            "random_walk = [9, 0]",
         ),
-        (
-            base.replace("route = [[0, 2], [4, 2]]", "route = [[2, 2], [2, 1]]"),
-            "mover \"shuttle\": cell (2,1) is an obstacle",
-        ),
-        (
-            base.replace("random_walk = [4, 0]", "random_walk = [9, 0]"),
-            "mover \"walker\": cell (9,0) is outside the 5x3 map",
-        ),
-        (
-            base.replace("speed = 0.5", "speed = 0.0"),
-            "mover \"shuttle\": speed must be in (0, 1] cells per step, found 0",
-        ),
-        (
-            base.replace("speed = 1.0", "speed = -2.0"),
-            "mover \"walker\": speed must be in (0, 1] cells per step, found -2",
-        ),
-        (
-            base.replace(
-                "random_walk = [4, 0]",
-                "random_walk = [4, 0]\nroute = [[4, 0]]",
-            ),
-            "give exactly one of `route` and `random_walk`",
-        ),
-        (
-            base.replace(
-                "[dynamic]\nbudget = 40",
-                "[dynamic]\nbudget = 40\nplanners = [\"rrt\"]",
-            ),
-            "unknown planner \"rrt\"",
-        ),
-        (
-            base.replace("avoidance = \"next-best\"", "avoidance = \"dodge\""),
-            "dynamic.avoidance",
-        ),
-        (
-            SPEC.replace(
-                "params = { alpha = 0.5 }",
-                "params = { alpha = 0.5 }\nonline = true",
-            ),
-            "needs environment.movers",
-        ),
-    ];
-    for (i, (text, needle)) in cases.iter().enumerate() {
-        let name = format!("movers{i}.toml");
-        let spec = write(d, &name, text);
-        let out_dir = d.join(format!("out{i}"));
+    );
+    let out_dir = d.join("out");
+    for args in [
+        vec!["validate", spec.as_str()],
+        vec!["run", &spec, "--out", out_dir.to_str().unwrap()],
+    ] {
         assert_bad(
-            &qpath(&["run", &spec, "--out", &out_dir.display().to_string()]),
-            &[&name, needle],
+            &qpath(&args),
+            &[
+                "which.toml",
+                "environment.movers[1]",
+                "cell (9,0) is outside the 5x3 map",
+            ],
         );
-        assert!(!out_dir.exists(), "nothing written for {name}");
     }
-    // The field names which mover.
-    let spec = write(d, "which.toml", &cases[2].0);
-    assert_bad(&qpath(&["validate", &spec]), &["environment.movers[1]"]);
+    assert!(!out_dir.exists());
 }
 
 /// A map set: two generated warehouses, two learners.
@@ -1059,96 +1022,37 @@ fn spec_map_set_runs_every_map_and_fits_exponents() {
 }
 
 #[test]
-fn bad_map_sets_name_the_spec_and_the_entry() {
+fn bad_map_sets_exit_2_and_a_set_of_absent_optional_maps_has_nothing_to_run() {
+    // Every set check is tested in process (`spec::tests::bad_map_sets_name_the_entry`).
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    write(d, "a.map", "....\n....\n");
-    write(
-        d,
-        "b.scen",
-        "version 1\n0\tother.map\t4\t2\t0\t0\t3\t1\t4.41421356\n",
-    );
     write(
         d,
         "a.scen",
         "version 1\n0\ta.map\t4\t2\t0\t0\t3\t1\t4.41421356\n",
     );
-    let movingai = |entry: &str| {
-        SET.replace(
-            "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [16, 16]]",
-            entry,
-        )
-    };
-    let cases = [
-        (
-            SET.replace("density = 0.2", "density = 1.0"),
-            "maps[1]",
-            "density must be in [0, 1), found 1",
-        ),
-        (
-            SET.replace("density = 0.2", "density = -0.1"),
-            "maps[1]",
-            "density must be in [0, 1)",
-        ),
-        (
-            SET.replace("family = \"warehouse\"", "family = \"caves\""),
-            "maps[0]",
-            "unknown map family \"caves\"",
-        ),
-        (
-            movingai("[[maps]]\nfile = \"nowhere.map\"\nscen = \"a.scen\"\nbuckets = [0]"),
-            "maps[0]",
-            "nowhere.map",
-        ),
-        (
-            movingai("[[maps]]\nfile = \"a.map\"\nscen = \"missing.scen\"\nbuckets = [0]"),
-            "maps[0]",
-            "missing.scen",
-        ),
-        (
-            movingai("[[maps]]\nfile = \"a.map\"\nscen = \"b.scen\"\nbuckets = [0]"),
-            "maps[0]",
-            "scenario refers to map \"other.map\", not \"a.map\"",
-        ),
-        (
-            movingai("[[maps]]\nfile = \"a.map\"\nscen = \"a.scen\"\nbuckets = [7]"),
-            "maps[0]",
-            "no scenario in bucket 7",
-        ),
-        (
-            movingai("[[maps]]\nfile = \"a.map\"\nfamily = \"maze\"\nsizes = [[5, 5]]"),
-            "maps[0]",
-            "exactly one of `family` and `file`",
-        ),
-        (
-            SPEC.replace("figures = [\"steps\"", "figures = [\"scaling\", \"steps\""),
-            "outputs.figures",
-            "needs a [[maps]] set",
-        ),
-    ];
-    write(d, "room.map", ".....\n.###.\n.....\n");
-    for (i, (text, field, needle)) in cases.iter().enumerate() {
-        let name = format!("set{i}.toml");
-        let spec = write(d, &name, text);
-        let out_dir = d.join(format!("out{i}"));
-        assert_bad(
-            &qpath(&["run", &spec, "--out", &out_dir.display().to_string()]),
-            &[&name, field, needle],
-        );
-        assert!(!out_dir.exists(), "nothing written for {name}");
-    }
-    // A missing optional map is skipped, not an error; a set of only those has nothing to run.
-    let optional = write(
+    let bad = write(
         d,
-        "optional.toml",
-        &movingai(
-            "[[maps]]\nfile = \"nowhere.map\"\nscen = \"a.scen\"\nbuckets = [0]\noptional = true",
-        )
-        .replace(
-            "[[maps]]\nfamily = \"random\"\ndensity = 0.2\nsizes = [[8, 8]]\nmap_seeds = [1, 2]\n",
-            "",
-        ),
+        "caves.toml",
+        &edit(SET, "family = \"warehouse\"", "family = \"caves\""),
     );
+    let out_dir = d.join("out");
+    assert_bad(
+        &qpath(&["run", &bad, "--out", out_dir.to_str().unwrap()]),
+        &["caves.toml", "maps[0]", "unknown map family \"caves\""],
+    );
+    assert!(!out_dir.exists());
+    let optional = edit(
+        SET,
+        "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [16, 16]]",
+        "[[maps]]\nfile = \"nowhere.map\"\nscen = \"a.scen\"\nbuckets = [0]\noptional = true",
+    );
+    let optional = edit(
+        &optional,
+        "[[maps]]\nfamily = \"random\"\ndensity = 0.2\nsizes = [[8, 8]]\nmap_seeds = [1, 2]\n",
+        "",
+    );
+    let optional = write(d, "optional.toml", &optional);
     assert_bad(
         &qpath(&["run", &optional]),
         &["optional.toml", "none of the optional maps"],
@@ -1167,16 +1071,17 @@ fn spec_movingai_set_takes_scenarios_from_buckets() {
         "[[maps]]\nfile = \"{0}/random-32-32-20.map\"\nscen = \"{0}/random-32-32-20-random-1.scen\"\nbuckets = [2, 7]\nper_bucket = 2",
         shared.display()
     );
-    let text = SET
-        .replace("[environment]\n", "[environment]\nconnectivity = 8\n")
-        .replace(
-            "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [16, 16]]",
-            &entry,
-        )
-        .replace(
-            "[[maps]]\nfamily = \"random\"\ndensity = 0.2\nsizes = [[8, 8]]\nmap_seeds = [1, 2]\n",
-            "",
-        );
+    let text = edit(SET, "[environment]\n", "[environment]\nconnectivity = 8\n");
+    let text = edit(
+        &text,
+        "[[maps]]\nfamily = \"warehouse\"\nsizes = [[10, 10], [16, 16]]",
+        &entry,
+    );
+    let text = edit(
+        &text,
+        "[[maps]]\nfamily = \"random\"\ndensity = 0.2\nsizes = [[8, 8]]\nmap_seeds = [1, 2]\n",
+        "",
+    );
     let spec = write(dir.path(), "bench.toml", &text);
     let validate = json(&qpath(&["validate", &spec]));
     let maps = validate["maps"].as_array().unwrap();

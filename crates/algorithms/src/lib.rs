@@ -52,5 +52,7 @@ pub use params::{
     ALGORITHM_NAMES, Algorithm, Common, EpsilonSchedule, HeuristicUse, ImprovedConfig, ParamError,
     Reduction, RnhConfig, Variant,
 };
-pub use planners::{PlannedPath, Planner, path_length, plan};
+pub use planners::{
+    PlannedPath, Planner, ScenarioCheck, ScenarioSizeError, check_scenarios, path_length, plan,
+};
 pub use solve::{Solution, solve};

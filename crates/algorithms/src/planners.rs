@@ -95,3 +95,62 @@ pub fn path_length(cells: &[Cell]) -> f64 {
         })
         .sum()
 }
+
+/// How a planner did on a MovingAI scenario file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScenarioCheck {
+    /// Scenarios planned.
+    pub scenarios: usize,
+    /// Those whose planned length matches the file's optimal length (to 1e-4: files print
+    /// lengths with 5 to 8 decimals).
+    pub matched: usize,
+    /// The largest |planned − optimal|; infinite when some goal was not reached.
+    pub max_abs_error: f64,
+}
+
+/// A scenario written for a map of another size.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("scenario {line} is for a {}x{} map, but the map is {}x{}", expected.0, expected.1, found.0, found.1)]
+pub struct ScenarioSizeError {
+    /// 1-based scenario number.
+    pub line: usize,
+    /// The size the scenario expects.
+    pub expected: (usize, usize),
+    /// The map's size.
+    pub found: (usize, usize),
+}
+
+/// Plans every scenario on `grid` and compares with its optimal length.
+pub fn check_scenarios(
+    grid: &Grid,
+    scenarios: &[qpath_environments::Scenario],
+    connectivity: Connectivity,
+    planner: Planner,
+) -> Result<ScenarioCheck, ScenarioSizeError> {
+    let found = (grid.width(), grid.height());
+    if let Some((index, s)) = scenarios
+        .iter()
+        .enumerate()
+        .find(|(_, s)| (s.width, s.height) != found)
+    {
+        return Err(ScenarioSizeError {
+            line: index + 1,
+            expected: (s.width, s.height),
+            found,
+        });
+    }
+    let mut check = ScenarioCheck {
+        scenarios: scenarios.len(),
+        matched: 0,
+        max_abs_error: 0.0,
+    };
+    for s in scenarios {
+        let length = plan(grid, s.start, s.goal, connectivity, planner).map(|p| p.length);
+        let error = length.map_or(f64::INFINITY, |l| (l - s.optimal_length).abs());
+        if error <= 1e-4 {
+            check.matched += 1;
+        }
+        check.max_abs_error = check.max_abs_error.max(error);
+    }
+    Ok(check)
+}

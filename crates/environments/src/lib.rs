@@ -36,6 +36,6 @@ pub use error::{EndpointError, MapError};
 pub use generate::{Family, GenerateError, far_endpoints, generate};
 pub use grid::{Cell, Connectivity, Grid};
 pub use mdp::{CollisionMode, Mdp, MdpConfig, Outcome};
-pub use movers::{Motion, Mover, MoverError, Traffic};
+pub use movers::{Motion, Mover, MoverError, Traffic, splitmix64};
 pub use oracle::DistanceField;
 pub use parse::{Scenario, load_map, load_scenarios, parse_map, parse_scenarios, to_movingai};

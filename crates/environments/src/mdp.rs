@@ -12,6 +12,16 @@ pub enum CollisionMode {
     Stay,
 }
 
+impl CollisionMode {
+    /// Its name in specs and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            CollisionMode::Terminate => "terminate",
+            CollisionMode::Stay => "stay",
+        }
+    }
+}
+
 /// The parts of the MDP that are not the map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MdpConfig {

@@ -241,7 +241,9 @@ fn mix(seed: u64, mover: u64, t: u64) -> u64 {
     splitmix64(seed ^ splitmix64(mover.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ splitmix64(t)))
 }
 
-fn splitmix64(mut z: u64) -> u64 {
+/// SplitMix64's output function (Steele et al. 2014): the one seed mixer of the workspace
+/// (run seeds, traffic seeds and the walkers' counter-based draws all derive through it).
+pub fn splitmix64(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);

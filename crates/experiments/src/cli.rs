@@ -2,12 +2,14 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::output::{Staging, write_atomic};
+use crate::analysis::SpecOutcome;
+use crate::output::{OutputError, Staging, write_atomic};
+use crate::produce::{LiveViewer, ProduceOptions, produce, produce_set};
+use crate::report;
+use crate::runner::{RunResult, Shard, run_spec};
+use crate::scaling::SetOutcome;
 use crate::shards::{ShardError, read_manifests, read_results, spec_digest, write_shard};
-use crate::{
-    LiveViewer, OutputError, ProduceOptions, RunResult, SetOutcome, Shard, Spec, SpecError,
-    SpecOutcome, load_specs, produce, produce_set, report, run_spec,
-};
+use crate::spec::{Spec, SpecError, load_specs};
 
 /// Flags of `qpath run`.
 #[derive(Debug, clap::Args)]
@@ -22,7 +24,7 @@ pub struct RunArgs {
     pub quick: bool,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
-    pub threads: Option<usize>,
+    pub threads: Option<std::num::NonZeroUsize>,
     /// Also stream the recording to a running Rerun viewer.
     #[arg(long, conflicts_with = "spawn")]
     pub connect: bool,
@@ -63,7 +65,7 @@ pub struct ReproduceArgs {
     pub quick: bool,
     /// Worker threads (default: all cores).
     #[arg(long)]
-    pub threads: Option<usize>,
+    pub threads: Option<std::num::NonZeroUsize>,
 }
 
 /// What `run` and `reproduce` can fail with.
@@ -83,22 +85,16 @@ pub enum CliError {
     Usage(String),
 }
 
-fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool, CliError> {
-    if threads == Some(0) {
-        return Err(CliError::Usage("--threads must be positive".into()));
-    }
+fn pool(threads: Option<std::num::NonZeroUsize>) -> Result<rayon::ThreadPool, CliError> {
     rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
+        .num_threads(threads.map_or(0, |t| t.get()))
         .build()
         .map_err(|e| CliError::Usage(format!("cannot start worker threads: {e}")))
 }
 
 /// The name a spec file's outputs stage under: the spec's, or its map set's.
 fn file_name(specs: &[Spec]) -> &str {
-    specs[0]
-        .set
-        .as_ref()
-        .map_or(specs[0].file.name.as_str(), |s| s.set.as_str())
+    specs[0].file_name()
 }
 
 /// What one spec file produced.
@@ -160,7 +156,7 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let mut staging = Staging::new(&args.out, &stage_name)?;
     let run_one = |spec: &Spec| {
         let shard = args.shard.unwrap_or(Shard::ALL);
-        pool.install(|| run_spec(spec, shard, spec.file.outputs.recording))
+        pool.install(|| run_spec(spec, shard, spec.recording))
     };
     let files = match args.shard {
         Some(shard) => {
@@ -202,11 +198,11 @@ pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
     // Every spec of the file needs its shards, and every shard its spec, unchanged.
     let mut specs = Vec::new();
     for spec in all {
-        let Some((manifest, _)) = groups.iter().find(|(m, _)| m.spec == spec.file.name) else {
+        let Some((manifest, _)) = groups.iter().find(|(m, _)| m.spec == spec.name) else {
             return Err(CliError::Usage(format!(
                 "{}: no shards of {} among the folders given",
                 spec_path.display(),
-                spec.file.name
+                spec.name
             )));
         };
         if spec_digest(&spec) != manifest.digest {
@@ -221,7 +217,7 @@ pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
     }
     if let Some((stray, _)) = groups
         .iter()
-        .find(|(m, _)| !specs.iter().any(|s| s.file.name == m.spec))
+        .find(|(m, _)| !specs.iter().any(|s| s.name == m.spec))
     {
         return Err(CliError::Usage(format!(
             "{}: has no spec {} (shards of another version of the file?)",
@@ -233,7 +229,7 @@ pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
     let runs = specs.iter().map(|spec| {
         let (_, folders) = groups
             .iter()
-            .find(|(m, _)| m.spec == spec.file.name)
+            .find(|(m, _)| m.spec == spec.name)
             .expect("checked above");
         Ok(read_results(spec, folders)?)
     });
@@ -282,13 +278,14 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
     }
     let pool = pool(args.threads)?;
     let commit = report::describe_commit();
+    #[expect(clippy::disallowed_methods, reason = "the report's elapsed-time line")]
     let started = std::time::Instant::now();
     let mut staged: Vec<(Staging, FileOutcome)> = Vec::new();
     for specs in &files {
         let mut staging = Staging::new(&args.out, file_name(specs))?;
-        let runs = specs.iter().map(|spec| {
-            Ok(pool.install(|| run_spec(spec, Shard::ALL, spec.file.outputs.recording)))
-        });
+        let runs = specs
+            .iter()
+            .map(|spec| Ok(pool.install(|| run_spec(spec, Shard::ALL, spec.recording))));
         let outcome =
             pool.install(|| produce_file(specs, runs, &mut staging, ProduceOptions::default()))?;
         staged.push((staging, outcome));

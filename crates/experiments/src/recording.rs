@@ -8,10 +8,10 @@ use rerun::blueprint::{
     TimeSeriesView, Vertical,
 };
 
-use crate::OutputError;
+use crate::analysis::{Analysis, Drive};
+use crate::output::OutputError;
 use crate::runner::RunResult;
 use crate::spec::Spec;
-use crate::tables::DriveRow;
 
 /// Where a recording goes.
 #[derive(Debug, Clone)]
@@ -30,7 +30,7 @@ fn rerun_error(e: impl std::fmt::Display) -> OutputError {
 
 /// The recording id of a spec: fixed, so re-recording a spec replaces it in the viewer.
 pub fn recording_id(spec: &Spec) -> String {
-    format!("qpath-{}", spec.file.name)
+    format!("qpath-{}", spec.name)
 }
 
 /// The entity path of the `index`-th drive method: numbered, since two labels may slug alike
@@ -68,7 +68,8 @@ fn blueprint(spec: &Spec, drive_methods: &[&str]) -> Blueprint {
             .collect();
         ContainerLike::from(ViewGrid::new(views).with_name("among the movers (seed 0)"))
     });
-    let learner_tabs = spec.algorithms.iter().map(|(label, _)| {
+    let learner_tabs = spec.learners.iter().map(|learner| {
+        let label = &learner.label;
         let part = path_part(label);
         let contents = |layer: &str| {
             vec![
@@ -129,15 +130,19 @@ fn blueprint(spec: &Spec, drive_methods: &[&str]) -> Blueprint {
 pub fn record(
     spec: &Spec,
     runs: &[RunResult],
-    drives: &[DriveRow<'_>],
+    analysis: &Analysis,
     sink: Sink<'_>,
 ) -> Result<(), OutputError> {
-    let drives: Vec<&DriveRow<'_>> = drives.iter().filter(|d| d.seed_index == 0).collect();
-    let methods: Vec<&str> = drives.iter().map(|d| d.method).collect();
+    let drives: Vec<&Drive> = analysis
+        .drives
+        .iter()
+        .filter(|d| d.seed_index == 0)
+        .collect();
+    let methods: Vec<&str> = drives.iter().map(|d| d.method.as_str()).collect();
     let builder = rerun::RecordingStreamBuilder::new("qpath")
         .recording_id(recording_id(spec))
         // A name for the viewer's list; the start time is pinned so nothing depends on the clock.
-        .recording_name(format!("{}: {}", spec.file.name, spec.file.title))
+        .recording_name(format!("{}: {}", spec.name, spec.title))
         .recording_started(0i64)
         .send_properties(true)
         .enabled(true)
@@ -151,7 +156,9 @@ pub fn record(
     // No wall-clock timeline: the recording's content depends on the spec only.
     rec.set_log_time_enabled(false);
     log_all(&rec, spec, runs).map_err(rerun_error)?;
-    log_drives(&rec, spec, &drives).map_err(rerun_error)?;
+    if let Some(traffic) = &analysis.traffic {
+        log_drives(&rec, traffic, &drives).map_err(rerun_error)?;
+    }
     rec.flush_blocking().map_err(rerun_error)?;
     drop(rec); // the last handle going writes the .rrd footer
     Ok(())
@@ -190,9 +197,9 @@ fn log_all(
              (step within a recorded episode, and the time step of the drives among the movers: \
              orange boxes are movers, the blue dot is the robot, red when it collides). \
              Heatmaps every {} episodes.",
-            spec.file.name,
-            spec.file.title,
-            spec.record_every()
+            spec.name,
+            spec.title,
+            spec.record_every
         )),
     )?;
     for run in runs.iter().filter(|r| r.seed_index == 0) {
@@ -295,14 +302,15 @@ fn log_all(
 /// The movers and every method's robot on the `step` timeline of drive 0.
 fn log_drives(
     rec: &rerun::RecordingStream,
-    spec: &Spec,
-    drives: &[&DriveRow<'_>],
+    traffic: &qpath_environments::Traffic,
+    drives: &[&Drive],
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let Some(traffic) = spec.traffic(0) else {
-        return Ok(());
-    };
     let point = |c: qpath_environments::Cell| [c.x as f32 + 0.5, c.y as f32 + 0.5];
-    let last = drives.iter().map(|d| d.drive.steps()).max().unwrap_or(0);
+    let last = drives
+        .iter()
+        .map(|d| d.execution.steps())
+        .max()
+        .unwrap_or(0);
     rec.reset_time();
     for step in 0..=last {
         rec.set_time_sequence("step", step as i64);
@@ -316,7 +324,7 @@ fn log_drives(
             .with_draw_order(15.0),
         )?;
         for (index, drive) in drives.iter().enumerate() {
-            let cells = &drive.drive.cells;
+            let cells = &drive.execution.cells;
             let at = cells[step.min(cells.len() - 1)];
             let hit = step > 0
                 && step < cells.len()
@@ -326,7 +334,7 @@ fn log_drives(
             } else {
                 rerun::Color::from_rgb(0, 120, 255)
             };
-            let entity = drive_entity(index, drive.method);
+            let entity = drive_entity(index, &drive.method);
             rec.log(
                 format!("{entity}/robot"),
                 &rerun::Points2D::new([point(at)])
@@ -341,9 +349,9 @@ fn log_drives(
     rec.reset_time();
     for (index, drive) in drives.iter().enumerate() {
         rec.log_static(
-            format!("{}/path", drive_entity(index, drive.method)),
+            format!("{}/path", drive_entity(index, &drive.method)),
             &rerun::LineStrips2D::new([drive
-                .drive
+                .execution
                 .cells
                 .iter()
                 .map(|&c| point(c))

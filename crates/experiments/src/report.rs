@@ -4,11 +4,13 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use qpath_algorithms::{Algorithm, Heuristic, Variant};
+use qpath_environments::CollisionMode;
 
-use crate::spec::DrivePlanner;
-use crate::stats::Summary;
-use crate::tables::{find, first_seen};
-use crate::{SetOutcome, SpecOutcome};
+use crate::analysis::{DriveSummary, LearnerSummary, SpecOutcome, weight_sweep};
+use crate::scaling::{ScalingRow, SetOutcome, censored_median};
+use crate::spec::{DrivePlanner, Learner, ReportSection};
+use crate::stats::{Summary, smoothing_window};
+use crate::tables::first_seen;
 
 /// Where and how the report was made.
 #[derive(Debug, Clone)]
@@ -68,13 +70,20 @@ fn percent(s: Option<&Summary>) -> String {
     s.map_or("—".to_string(), |s| format!("{:.0}%", 100.0 * s.mean))
 }
 
-fn label_of<'a>(outcome: &'a SpecOutcome, algorithm: &str) -> Option<&'a str> {
-    outcome
-        .spec
-        .algorithms
-        .iter()
-        .find(|(_, a)| a.name == algorithm)
-        .map(|(l, _)| l.as_str())
+/// The outcomes that feed `section`, in report order (`report.order`, then spec-file order).
+fn feeding(outcomes: &[SpecOutcome], section: ReportSection) -> Vec<&SpecOutcome> {
+    let mut feeding: Vec<&SpecOutcome> =
+        outcomes.iter().filter(|o| o.spec.feeds(section)).collect();
+    feeding.sort_by_key(|o| o.spec.report.order);
+    feeding
+}
+
+/// Learner `index` of an outcome with its summary.
+fn learner(outcome: &SpecOutcome, index: usize) -> (&Learner, &LearnerSummary) {
+    (
+        &outcome.spec.learners[index],
+        &outcome.analysis.learners[index],
+    )
 }
 
 /// Renders the whole report.
@@ -111,7 +120,7 @@ pub fn render(
     let busy_s: f64 = outcomes
         .iter()
         .chain(sets.iter().flat_map(|(_, members)| members))
-        .map(|o| o.wall_seconds.iter().sum::<f64>() * o.spec.file.seeds as f64)
+        .map(|o| o.analysis.wall_seconds.iter().sum::<f64>() * o.spec.seeds.get() as f64)
         .sum();
     let _ = writeln!(
         md,
@@ -124,7 +133,7 @@ pub fn render(
     claims(&mut md, outcomes);
     cost_claim(&mut md, outcomes);
     collision_choice(&mut md, outcomes);
-    for outcome in outcomes.iter().filter(|o| !o.drive_summaries.is_empty()) {
+    for outcome in feeding(outcomes, ReportSection::Dynamic) {
         dynamic_claim(&mut md, outcome);
     }
     let _ = writeln!(md, "## Reading the paper (DESIGN.md §4)\n");
@@ -146,20 +155,20 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     let Some(first) = members.first() else {
         return;
     };
-    let file = &first.spec.file;
+    let spec = &first.spec;
     let _ = writeln!(
         md,
         "Spec `{}`: {} maps, {} learners, {} seeds per map, at most {} episodes of at most {} steps; a run counts as \
          converged when its greedy path is optimal (within {}) at an evaluation (every {} episodes) and stays so. \
          Throughput over the whole set: {:.1} M env steps/s per core.\n",
-        first.spec.path.display(),
+        spec.path.display(),
         members.len(),
-        first.spec.algorithms.len(),
-        file.seeds,
-        file.episodes,
-        file.environment.step_cap,
-        file.convergence_tolerance,
-        file.eval_every,
+        spec.learners.len(),
+        spec.seeds,
+        spec.episodes,
+        spec.mdp.config().step_cap,
+        spec.convergence_tolerance,
+        spec.eval_every,
         set.steps_per_second / 1e6,
     );
     if !set.exponents.is_empty() {
@@ -175,9 +184,9 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
 fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     let labels: Vec<&str> = members[0]
         .spec
-        .algorithms
+        .learners
         .iter()
-        .map(|(l, _)| l.as_str())
+        .map(|l| l.label.as_str())
         .collect();
     let _ = writeln!(
         md,
@@ -197,7 +206,7 @@ fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         let cells: Vec<String> = labels
             .iter()
             .map(|label| {
-                let mine: Vec<&crate::scaling::ScalingRow> = set
+                let mine: Vec<&ScalingRow> = set
                     .rows
                     .iter()
                     .filter(|r| r.family == family && r.label == *label)
@@ -205,8 +214,8 @@ fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
                 let converged =
                     mine.iter().map(|r| r.converged).sum::<f64>() / mine.len().max(1) as f64;
                 let medians: Vec<Option<f64>> = mine.iter().map(|r| r.env_steps_median).collect();
-                let steps = crate::scaling::censored_median(&medians)
-                    .map_or("—".to_string(), |m| format!("{m:.0}"));
+                let steps =
+                    censored_median(&medians).map_or("—".to_string(), |m| format!("{m:.0}"));
                 format!("{:.0}% ({steps})", 100.0 * converged)
             })
             .collect();
@@ -238,9 +247,12 @@ fn predictor_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         "| learner | start descends | start does not | objective reaches the goal on |"
     );
     let _ = writeln!(md, "|---|---|---|---|");
-    for (label, algorithm) in &members[0].spec.algorithms {
-        let mine: Vec<&crate::scaling::ScalingRow> =
-            set.rows.iter().filter(|r| &r.label == label).collect();
+    for learner in &members[0].spec.learners {
+        let mine: Vec<&ScalingRow> = set
+            .rows
+            .iter()
+            .filter(|r| r.label == learner.label)
+            .collect();
         let share = |descends: bool| {
             let side: Vec<f64> = mine
                 .iter()
@@ -261,7 +273,7 @@ fn predictor_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         let _ = writeln!(
             md,
             "| {} | {} | {} | {objective} of {} maps |",
-            row_name(label, algorithm),
+            row_name(learner),
             share(true),
             share(false),
             mine.len()
@@ -284,7 +296,8 @@ fn exponent_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     let _ = writeln!(md, "|---|---|---|---|---|---|");
     let families = first_seen(set.rows.iter().map(|r| r.family.as_str()));
     for family in families {
-        for (label, _) in &members[0].spec.algorithms {
+        for learner in &members[0].spec.learners {
+            let label = &learner.label;
             match set
                 .exponents
                 .iter()
@@ -373,24 +386,23 @@ fn oracle_guided(algorithm: &Algorithm) -> bool {
 
 /// The cells of a learner row that every learning table shares: final greedy length, greedy
 /// success, episodes to optimal, converged share, training episodes reaching the goal.
-fn learning_cells(outcome: &SpecOutcome, label: &str) -> String {
-    let s = |m: &str| find(&outcome.summaries, label, m);
+fn learning_cells(s: &LearnerSummary) -> String {
     [
-        mean_ci(s("final_path_length"), 1),
-        percent(s("final_success")),
-        mean_ci(s("converged_episode"), 0),
-        percent(s("converged")),
-        percent(s("training_success_rate")),
+        mean_ci(s.final_path_length.as_ref(), 1),
+        percent(s.final_success.as_ref()),
+        mean_ci(s.converged_episode.as_ref(), 0),
+        percent(s.converged.as_ref()),
+        percent(s.training_success_rate.as_ref()),
     ]
     .join(" | ")
 }
 
 /// A table row's method name, marked when it is oracle-guided.
-fn row_name(label: &str, algorithm: &Algorithm) -> String {
-    if oracle_guided(algorithm) {
-        format!("{label} *(oracle-guided)*")
+fn row_name(learner: &Learner) -> String {
+    if oracle_guided(&learner.algorithm) {
+        format!("{} *(oracle-guided)*", learner.label)
     } else {
-        label.to_string()
+        learner.label.clone()
     }
 }
 
@@ -422,12 +434,9 @@ fn trap_condition(outcome: &SpecOutcome) -> String {
 
 fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
     let _ = writeln!(md, "## The paper's claims against the measurements\n");
-    let figures: Vec<&SpecOutcome> = ["fig1", "fig1-open"]
-        .iter()
-        .filter_map(|name| find_spec(outcomes, name))
-        .collect();
+    let figures = feeding(outcomes, ReportSection::Claims);
     if figures.is_empty() {
-        let _ = writeln!(md, "(no `fig1` spec was run)\n");
+        let _ = writeln!(md, "(no spec feeding the `claims` section was run)\n");
         return;
     }
     let _ = writeln!(
@@ -443,12 +452,10 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
         let _ = writeln!(
             md,
             "- `{}` (`{}`): {}.",
-            outcome.spec.file.name,
+            outcome.spec.name,
             outcome
                 .spec
-                .file
-                .environment
-                .map
+                .map_file
                 .as_deref()
                 .unwrap_or(Path::new("?"))
                 .display(),
@@ -470,23 +477,21 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
         let _ = writeln!(
             md,
             "**{}** (`{}`): optimal length {optimal:.0}, {} episodes, {} seeds.\n",
-            fig1.spec.file.title,
-            fig1.spec.file.name,
-            fig1.spec.file.episodes,
-            fig1.spec.file.seeds
+            fig1.spec.title, fig1.spec.name, fig1.spec.episodes, fig1.spec.seeds
         );
         let _ = writeln!(
             md,
             "| method | final greedy length | greedy reaches goal | episodes to optimal | converged seeds | training episodes reaching goal | objective (exact DP) |"
         );
         let _ = writeln!(md, "|---|---|---|---|---|---|---|");
-        for (index, (label, algorithm)) in fig1.spec.algorithms.iter().enumerate() {
+        for index in 0..fig1.spec.learners.len() {
+            let (learner, summary) = learner(fig1, index);
             let _ = writeln!(
                 md,
                 "| {} | {} | {} |",
-                row_name(label, algorithm),
-                learning_cells(fig1, label),
-                objective_cell(fig1.objectives.get(index).copied().flatten()),
+                row_name(learner),
+                learning_cells(summary),
+                objective_cell(fig1.analysis.objectives[index]),
             );
         }
         let _ = writeln!(md);
@@ -494,15 +499,17 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
     }
 }
 
-/// The improved method's rows against Q-learning and RNH-QL, and the best of the spec, all
-/// without the oracle-guided rows.
+/// The pairs the spec declares (`report.compare`), and the best learner of the spec that is not
+/// oracle-guided.
 fn verdicts(md: &mut String, fig1: &SpecOutcome) {
-    let verdict = |label: Option<&str>, against: Option<&str>| -> Option<String> {
-        let (a, b) = (label?, against?);
-        let conv = |l: &str| find(&fig1.summaries, l, "converged_episode").copied();
-        let conv_frac = |l: &str| find(&fig1.summaries, l, "converged").map_or(0.0, |s| s.mean);
-        let (fa, fb) = (conv_frac(a), conv_frac(b));
-        Some(match (conv(a), conv(b)) {
+    let verdict = |a: usize, b: usize| -> String {
+        let ((la, sa), (lb, sb)) = (learner(fig1, a), learner(fig1, b));
+        let (a, b) = (&la.label, &lb.label);
+        let (fa, fb) = (
+            LearnerSummary::share(sa.converged.as_ref()),
+            LearnerSummary::share(sb.converged.as_ref()),
+        );
+        match (sa.converged_episode, sb.converged_episode) {
             (Some(x), Some(y)) if fa >= fb && x.ci_high < y.ci_low => format!(
                 "**{a} learns the optimal path sooner than {b}**: {:.0} vs {:.0} episodes (95% CIs do not overlap; converged {:.0}% vs {:.0}% of seeds).",
                 x.mean,
@@ -537,28 +544,18 @@ fn verdicts(md: &mut String, fig1: &SpecOutcome) {
             (None, None) => {
                 format!("Neither {a} nor {b} reaches the optimal greedy path within the budget.")
             }
-        })
-    };
-    let methods: Vec<&(String, Algorithm)> = fig1
-        .spec
-        .algorithms
-        .iter()
-        .filter(|(_, a)| !oracle_guided(a))
-        .collect();
-    for (label, _) in methods.iter().filter(|(_, a)| a.name == "improved-ql") {
-        for other in ["q-learning", "rnh-ql"] {
-            if let Some(line) = verdict(Some(label.as_str()), label_of(fig1, other)) {
-                let _ = writeln!(md, "- {line}");
-            }
         }
+    };
+    for &(a, b) in &fig1.spec.report.compare {
+        let _ = writeln!(md, "- {}", verdict(a, b));
     }
-    let best = methods
-        .iter()
-        .map(|(l, _)| {
-            let frac = find(&fig1.summaries, l, "converged").map_or(0.0, |s| s.mean);
-            let episode =
-                find(&fig1.summaries, l, "converged_episode").map_or(f64::INFINITY, |s| s.mean);
-            (l, frac, episode)
+    let best = (0..fig1.spec.learners.len())
+        .map(|index| learner(fig1, index))
+        .filter(|(l, _)| !oracle_guided(&l.algorithm))
+        .map(|(l, s)| {
+            let frac = LearnerSummary::share(s.converged.as_ref());
+            let episode = s.converged_episode.map_or(f64::INFINITY, |s| s.mean);
+            (&l.label, frac, episode)
         })
         .max_by(|a, b| a.1.total_cmp(&b.1).then(b.2.total_cmp(&a.2)));
     match best {
@@ -579,15 +576,8 @@ fn verdicts(md: &mut String, fig1: &SpecOutcome) {
     let _ = writeln!(md);
 }
 
-fn find_spec<'a>(outcomes: &'a [SpecOutcome], name: &str) -> Option<&'a SpecOutcome> {
-    outcomes.iter().find(|o| o.spec.file.name == name)
-}
-
 fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
-    let figures: Vec<&SpecOutcome> = ["fig2", "fig2-open"]
-        .iter()
-        .filter_map(|name| find_spec(outcomes, name))
-        .collect();
+    let figures = feeding(outcomes, ReportSection::Cost);
     let Some(first) = figures.first() else {
         return;
     };
@@ -608,35 +598,31 @@ fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
         first.spec.mdp.optimal_length(),
         first.spec.mdp.optimal_length() - 1.0,
         gamma.powf(first.spec.mdp.optimal_length() - 1.0),
-        first.spec.file.episodes,
-        first.spec.file.seeds,
-        crate::stats::smoothing_window(first.spec.file.episodes)
+        first.spec.episodes,
+        first.spec.seeds,
+        smoothing_window(first.spec.episodes.get())
     );
     for fig2 in &figures {
-        let _ = writeln!(
-            md,
-            "**{}** (`{}`):\n",
-            fig2.spec.file.title, fig2.spec.file.name
-        );
+        let _ = writeln!(md, "**{}** (`{}`):\n", fig2.spec.title, fig2.spec.name);
         let _ = writeln!(
             md,
             "| method | training cost settles at episode | final training cost | collisions / episode | training episodes reaching goal | greedy reaches goal | greedy policy's cost |"
         );
         let _ = writeln!(md, "|---|---|---|---|---|---|---|");
-        for (label, algorithm) in &fig2.spec.algorithms {
-            let s = |m: &str| find(&fig2.summaries, label, m);
-            let name = row_name(label, algorithm);
-            let greedy_cost = s("final_path_length").map_or("—".to_string(), |l| {
+        for index in 0..fig2.spec.learners.len() {
+            let (learner, s) = learner(fig2, index);
+            let greedy_cost = s.final_path_length.map_or("—".to_string(), |l| {
                 format!("{:.4}", gamma.powf(l.mean - 1.0))
             });
             let _ = writeln!(
                 md,
-                "| {name} | {} | {} | {} | {} | {} | {greedy_cost} |",
-                mean_ci(s("cost_settled_episode"), 0),
-                mean_ci(s("final_cost"), 3),
-                mean_ci(s("collisions_per_episode"), 2),
-                percent(s("training_success_rate")),
-                percent(s("final_success")),
+                "| {} | {} | {} | {} | {} | {} | {greedy_cost} |",
+                row_name(learner),
+                mean_ci(s.cost_settled_episode.as_ref(), 0),
+                mean_ci(s.final_cost.as_ref(), 3),
+                mean_ci(s.collisions_per_episode.as_ref(), 2),
+                percent(s.training_success_rate.as_ref()),
+                percent(s.final_success.as_ref()),
             );
         }
         let _ = writeln!(md);
@@ -653,30 +639,47 @@ fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
     );
 }
 
+/// One column per spec feeding the `collision` section (`stay` first), one row per learner
+/// that every one of them has (matched by label, in the order of the first).
 fn collision_choice(md: &mut String, outcomes: &[SpecOutcome]) {
-    let (Some(stay), Some(terminate)) = (
-        find_spec(outcomes, "fig1"),
-        find_spec(outcomes, "collision-terminate"),
-    ) else {
+    let mut columns = feeding(outcomes, ReportSection::Collision);
+    columns.sort_by_key(|o| o.spec.mdp.config().collision != CollisionMode::Stay);
+    if columns.len() < 2 {
         return;
-    };
+    }
     let _ = writeln!(md, "### Collision semantics (DESIGN.md §4 item 5)\n");
     let _ = writeln!(
         md,
         "The paper does not say whether moving into an obstacle ends the episode. The same Fig. 1 setting under both \
          rules (share of training episodes that reach the goal / greedy policy reaches the goal at the end):\n"
     );
-    let _ = writeln!(md, "| method | `stay` (default) | `terminate` |");
-    let _ = writeln!(md, "|---|---|---|");
-    for (label, _) in &terminate.spec.algorithms {
-        let cell = |o: &SpecOutcome| {
-            format!(
-                "{} / {}",
-                percent(find(&o.summaries, label, "training_success_rate")),
-                percent(find(&o.summaries, label, "final_success"))
-            )
-        };
-        let _ = writeln!(md, "| {label} | {} | {} |", cell(stay), cell(terminate));
+    let headers: Vec<String> = columns
+        .iter()
+        .map(|o| match o.spec.mdp.config().collision {
+            CollisionMode::Stay => "`stay` (default)".to_string(),
+            other => format!("`{}`", other.name()),
+        })
+        .collect();
+    let _ = writeln!(md, "| method | {} |", headers.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---|".repeat(columns.len()));
+    let index_in =
+        |o: &SpecOutcome, label: &str| o.spec.learners.iter().position(|l| l.label == label);
+    let rows = feeding(outcomes, ReportSection::Collision)[0];
+    for row in &rows.spec.learners {
+        let cells: Option<Vec<String>> = columns
+            .iter()
+            .map(|o| {
+                let s = &o.analysis.learners[index_in(o, &row.label)?];
+                Some(format!(
+                    "{} / {}",
+                    percent(s.training_success_rate.as_ref()),
+                    percent(s.final_success.as_ref())
+                ))
+            })
+            .collect();
+        if let Some(cells) = cells {
+            let _ = writeln!(md, "| {} | {} |", row.label, cells.join(" | "));
+        }
     }
     let _ = writeln!(
         md,
@@ -686,28 +689,24 @@ fn collision_choice(md: &mut String, outcomes: &[SpecOutcome]) {
 }
 
 fn ablation_findings(md: &mut String, outcomes: &[SpecOutcome]) {
-    let Some(ablation) = find_spec(outcomes, "ablation") else {
+    let Some(ablation) = feeding(outcomes, ReportSection::Ablation).first().copied() else {
         return;
     };
-    let converged =
-        |label: &str| find(&ablation.summaries, label, "converged").map_or(0.0, |s| s.mean);
-    let (good, bad): (Vec<&str>, Vec<&str>) = ablation
-        .spec
-        .algorithms
-        .iter()
-        .map(|(l, _)| l.as_str())
-        .partition(|l| converged(l) >= 0.5);
+    let rows = (0..ablation.spec.learners.len()).map(|index| learner(ablation, index));
+    let (good, bad): (Vec<_>, Vec<_>) =
+        rows.partition(|(_, s)| LearnerSummary::share(s.converged.as_ref()) >= 0.5);
     let with_episodes: Vec<String> = good
         .iter()
-        .map(|l| {
-            let episodes =
-                find(&ablation.summaries, l, "converged_episode").map_or(f64::NAN, |s| s.mean);
+        .map(|(l, s)| {
+            let episodes = s.converged_episode.map_or(f64::NAN, |s| s.mean);
             format!(
-                "{l} ({:.0}% of seeds, {episodes:.0} episodes)",
-                100.0 * converged(l)
+                "{} ({:.0}% of seeds, {episodes:.0} episodes)",
+                l.label,
+                100.0 * LearnerSummary::share(s.converged.as_ref())
             )
         })
         .collect();
+    let bad: Vec<&str> = bad.iter().map(|(l, _)| l.label.as_str()).collect();
     let _ = writeln!(
         md,
         "### What each reading did on the workshop (the `ablation` spec)\n"
@@ -724,10 +723,7 @@ fn ablation_findings(md: &mut String, outcomes: &[SpecOutcome]) {
 /// The weight sweeps: per reading and weight, the converged share and whether the objective's
 /// optimum reaches the goal, on both workshops.
 fn weight_findings(md: &mut String, outcomes: &[SpecOutcome]) {
-    let sweeps: Vec<&SpecOutcome> = ["weights", "weights-open"]
-        .iter()
-        .filter_map(|name| find_spec(outcomes, name))
-        .collect();
+    let sweeps = feeding(outcomes, ReportSection::Weights);
     if sweeps.is_empty() {
         return;
     }
@@ -739,7 +735,7 @@ fn weight_findings(md: &mut String, outcomes: &[SpecOutcome]) {
          search-space reduction, so only w varies; paper's settings otherwise.\n"
     );
     for sweep in sweeps {
-        let readings = crate::weight_sweep(&sweep.spec);
+        let readings = weight_sweep(&sweep.spec);
         let mut weights: Vec<f64> = readings
             .iter()
             .flat_map(|(_, points)| points.iter().map(|(w, _)| *w))
@@ -749,7 +745,7 @@ fn weight_findings(md: &mut String, outcomes: &[SpecOutcome]) {
         let _ = writeln!(
             md,
             "**{}** (`{}`, {} seeds):\n",
-            sweep.spec.file.title, sweep.spec.file.name, sweep.spec.file.seeds
+            sweep.spec.title, sweep.spec.name, sweep.spec.seeds
         );
         let header: Vec<String> = weights.iter().map(|w| format!("w = {w}")).collect();
         let _ = writeln!(md, "| reading | {} |", header.join(" | "));
@@ -760,12 +756,8 @@ fn weight_findings(md: &mut String, outcomes: &[SpecOutcome]) {
                 .map(|w| match points.iter().find(|(pw, _)| pw == w) {
                     Some(&(_, index)) => format!(
                         "{} / {}",
-                        percent(find(
-                            &sweep.summaries,
-                            &sweep.spec.algorithms[index].0,
-                            "converged"
-                        )),
-                        if sweep.objectives[index].is_some() {
+                        percent(sweep.analysis.learners[index].converged.as_ref()),
+                        if sweep.analysis.objectives[index].is_some() {
                             "✓"
                         } else {
                             "✗"
@@ -818,7 +810,7 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
     let Some(dynamic) = &spec.dynamic else {
         return;
     };
-    let rows = &outcome.drive_summaries;
+    let rows = &outcome.analysis.drive_summaries;
     let _ = writeln!(
         md,
         "## Among moving obstacles (`{}`, Fig. 3)\n\n\
@@ -832,7 +824,7 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
          collision instead keeps the robot in place with reward −1, like a wall). *Waits* are steps standing still, \
          whatever the reason: yielding to a mover, a greedy action into a wall, or D* Lite seeing no free path. Time \
          and length are over the drives that reached the goal (n of them).\n",
-        spec.file.name,
+        spec.name,
         dynamic.movers.len(),
         dynamic
             .movers
@@ -840,7 +832,7 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
             .map(|m| format!("`{}`", m.name()))
             .collect::<Vec<_>>()
             .join(", "),
-        spec.file.seeds,
+        spec.seeds,
         dynamic.budget,
         dynamic.avoidance.name(),
         dynamic.sense_radius,
@@ -850,28 +842,30 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
         "| method | success | goal reached | collisions / drive | waits / drive | time to goal (steps) | path length |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
-    let methods = first_seen(rows.iter().map(|r| r.label.as_str()));
-    for method in &methods {
-        let s = |m: &str| find(rows, method, m);
+    for s in rows {
         let _ = writeln!(
             md,
-            "| {method} | {} | {} | {} | {} | {} | {} |",
-            percent_ci(s("drive_success")),
-            percent(s("drive_reached")),
-            mean_ci(s("drive_collisions"), 2),
-            mean_ci(s("drive_waits"), 1),
-            with_n(s("drive_steps"), 1),
-            with_n(s("drive_length"), 1),
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            s.method,
+            percent_ci(s.success.as_ref()),
+            percent(s.reached.as_ref()),
+            mean_ci(s.collisions.as_ref(), 2),
+            mean_ci(s.waits.as_ref(), 1),
+            with_n(s.steps.as_ref(), 1),
+            with_n(s.length.as_ref(), 1),
         );
     }
-    let success = |method: &str| find(rows, method, "drive_success").map_or(0.0, |s| s.mean);
-    let steps = |method: &str| find(rows, method, "drive_steps").map(|s| s.mean);
-    let (dstar, astar) = (DrivePlanner::DStarLite.name(), DrivePlanner::AStar.name());
+    // Drive summaries are in method order: the learners in spec order, then the planners.
+    let success = |s: &DriveSummary| LearnerSummary::share(s.success.as_ref());
+    let steps = |s: &DriveSummary| s.steps.map(|s| s.mean);
+    let planner = |p: DrivePlanner| rows.iter().find(|s| s.method == p.name());
     let _ = writeln!(md);
-    if let Some(paper) = label_of(outcome, "improved-ql") {
-        let reached = find(rows, paper, "drive_reached").map_or(0.0, |s| s.mean);
+    if let Some(index) = spec.report.method {
+        let paper = &spec.learners[index].label;
+        let drives = &rows[index];
+        let reached = LearnerSummary::share(drives.reached.as_ref());
         let static_success =
-            find(&outcome.summaries, paper, "final_success").map_or(0.0, |s| s.mean);
+            LearnerSummary::share(outcome.analysis.learners[index].final_success.as_ref());
         let why = if reached >= 0.999 {
             String::new()
         } else if static_success < 0.5 {
@@ -893,31 +887,33 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
             md,
             "- The paper's method as read here (**{paper}**) reaches the goal without a collision in **{:.0}%** of \
              drives (goal reached at all: {:.0}%).{why}",
-            100.0 * success(paper),
+            100.0 * success(drives),
             100.0 * reached,
         );
     }
-    let best = methods
-        .iter()
-        .filter(|m| spec.algorithms.iter().any(|(l, _)| l == *m))
-        .max_by(|a, b| {
-            success(a).total_cmp(&success(b)).then(
-                steps(b)
-                    .unwrap_or(f64::INFINITY)
-                    .total_cmp(&steps(a).unwrap_or(f64::INFINITY)),
-            )
-        });
-    if let (Some(best), true) = (best, methods.contains(&dstar)) {
+    let best = rows[..spec.learners.len()].iter().max_by(|a, b| {
+        success(a).total_cmp(&success(b)).then(
+            steps(b)
+                .unwrap_or(f64::INFINITY)
+                .total_cmp(&steps(a).unwrap_or(f64::INFINITY)),
+        )
+    });
+    if let (Some(best), Some(dstar), Some(astar)) = (
+        best,
+        planner(DrivePlanner::DStarLite),
+        planner(DrivePlanner::AStar),
+    ) {
         let _ = writeln!(
             md,
-            "- Best learned policy: **{best}**, {:.0}% success, {} steps to the goal; D* Lite: {:.0}% success, {} steps. \
+            "- Best learned policy: **{}**, {:.0}% success, {} steps to the goal; D* Lite: {:.0}% success, {} steps. \
              Blind A* on the static path: {:.0}% success ({} collisions per drive).",
+            best.method,
             100.0 * success(best),
             steps(best).map_or("—".to_string(), |s| format!("{s:.1}")),
             100.0 * success(dstar),
             steps(dstar).map_or("—".to_string(), |s| format!("{s:.1}")),
             100.0 * success(astar),
-            mean_ci(find(rows, astar, "drive_collisions"), 2),
+            mean_ci(astar.collisions.as_ref(), 2),
         );
     }
     let _ = writeln!(
@@ -925,65 +921,54 @@ fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
         "\nTables: `tables/{0}_drives.csv` (every drive), `tables/{0}_drive_summary.csv`. Figure `figures/{0}_dynamic.png` \
          shows seed 0, `figures/{0}_drive.gif` animates it step by step, and the recording replays it on the `step` \
          timeline.\n",
-        spec.file.name
+        spec.name
     );
 }
 
 fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     let spec = &outcome.spec;
-    let file = &spec.file;
-    let env = &file.environment;
-    let _ = writeln!(md, "## `{}` — {}\n", file.name, file.title);
+    let config = spec.mdp.config();
+    let _ = writeln!(md, "## `{}` — {}\n", spec.name, spec.title);
     let _ = writeln!(
         md,
         "Spec `{}`: map `{}`, start {}, goal {}, {}-connected, collision `{}`, step cap {}, {} episodes, {} seeds, \
          greedy evaluation every {} episodes; optimal length {:.2}. Throughput: {:.1} M env steps/s per core.\n",
         spec.path.display(),
-        env.map.as_deref().unwrap_or(Path::new("?")).display(),
+        spec.map_file.as_deref().unwrap_or(Path::new("?")).display(),
         spec.mdp.grid().cell(spec.mdp.start()),
         spec.mdp.grid().cell(spec.mdp.goal()),
-        env.connectivity,
-        env.collision,
-        env.step_cap,
-        file.episodes,
-        file.seeds,
-        file.eval_every,
+        config.connectivity.n_actions(),
+        config.collision.name(),
+        config.step_cap,
+        spec.episodes,
+        spec.seeds,
+        spec.eval_every,
         spec.mdp.optimal_length(),
-        outcome.steps_per_second / 1e6
+        outcome.analysis.steps_per_second / 1e6
     );
     let _ = writeln!(
         md,
         "| algorithm | parameters | final greedy length | greedy reaches goal | episodes to optimal | converged | training episodes reaching goal | collisions / episode | objective (exact DP) |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
-    for (index, (label, algorithm)) in spec.algorithms.iter().enumerate() {
-        let s = |m: &str| find(&outcome.summaries, label, m);
-        let params = file
-            .algorithms
-            .iter()
-            .find(|a| a.label.as_deref().unwrap_or(&a.name) == label)
-            .map(|a| {
-                let mut parts: Vec<String> = a
-                    .params
-                    .iter()
-                    .map(|(k, v)| format!("{k}={}", v.to_string().trim_matches('"')))
-                    .collect();
-                parts.insert(0, algorithm.name.to_string());
-                parts.join(", ")
-            })
-            .unwrap_or_default();
+    for index in 0..spec.learners.len() {
+        let (learner, s) = learner(outcome, index);
+        let mut params: Vec<String> = vec![learner.algorithm.name.to_string()];
+        params.extend(learner.params.iter().map(|(k, v)| format!("{k}={v}")));
         let _ = writeln!(
             md,
-            "| {label} | {params} | {} | {} | {} |",
-            learning_cells(outcome, label),
-            mean_ci(s("collisions_per_episode"), 2),
-            objective_cell(outcome.objectives.get(index).copied().flatten()),
+            "| {} | {} | {} | {} | {} |",
+            learner.label,
+            params.join(", "),
+            learning_cells(s),
+            mean_ci(s.collisions_per_episode.as_ref(), 2),
+            objective_cell(outcome.analysis.objectives[index]),
         );
     }
     let _ = writeln!(
         md,
         "\nMeans over seeds with 95% bootstrap CIs; lengths and convergence over the seeds that have them. Tables: `tables/{}_*.csv|parquet`.\n",
-        file.name
+        spec.name
     );
     for figure in outcome
         .files

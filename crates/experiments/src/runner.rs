@@ -4,26 +4,14 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qpath_algorithms::{
-    Avoidance, EpisodeStats, Execution, Observer, Planner, Policy, converged_episode, dstar_moves,
-    execute, greedy_path, path_moves, plan, policy_moves, train_in,
+    EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, converged_episode, execute,
+    greedy_path, policy_moves, train_in,
 };
 use qpath_environments::{DynamicMdp, Mdp};
 use rayon::prelude::*;
 
-use crate::spec::{DrivePlanner, Spec};
-
-/// The seed of run `seed_index`: SplitMix64 of the master seed and the index. The same for every
-/// algorithm, so runs with the same index are paired (common random numbers across methods).
-pub fn run_seed(master_seed: u64, seed_index: usize) -> u64 {
-    splitmix64(master_seed ^ splitmix64(seed_index as u64))
-}
-
-fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+use crate::seeds::run_seed;
+use crate::spec::Spec;
 
 /// The state of a learner at one recorded episode (seed 0 only).
 #[derive(Debug, Clone)]
@@ -81,23 +69,13 @@ impl RunResult {
     }
 }
 
-/// A planner baseline's drive among the movers.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlannerDrive {
-    /// Which baseline.
-    pub planner: DrivePlanner,
-    /// 0-based seed index: the traffic it met is [`Spec::traffic`] of this index.
-    pub seed_index: usize,
-    /// What happened.
-    pub drive: Execution,
-}
-
+/// What a run keeps of its episodes: their stats, the greedy evaluations and (seed 0 of a
+/// recorded spec) the snapshots.
 struct Collector<'a> {
     mdp: &'a Mdp,
-    eval_every: usize,
+    evaluations: GreedyEvaluations<'a>,
     record_every: Option<usize>,
     episodes: Vec<EpisodeStats>,
-    evaluations: Vec<(usize, Option<f64>)>,
     snapshots: Vec<Snapshot>,
 }
 
@@ -122,10 +100,8 @@ impl Observer for Collector<'_> {
         policy: &dyn Policy,
     ) {
         self.episodes.push(*stats);
-        if (episode + 1).is_multiple_of(self.eval_every) {
-            self.evaluations
-                .push((episode + 1, greedy_path(self.mdp, policy).length));
-        }
+        self.evaluations
+            .on_episode(episode, stats, path, visits, policy);
         if self.records(episode) {
             let grid = self.mdp.grid();
             let values = (0..self.mdp.n_states())
@@ -167,8 +143,8 @@ impl Shard {
 /// (algorithm-major, then seed), so the result does not depend on the thread count.
 /// `recording` keeps snapshots of seed 0 for the Rerun recording.
 pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
-    let jobs: Vec<(usize, usize)> = (0..spec.algorithms.len())
-        .flat_map(|a| (0..spec.file.seeds).map(move |s| (a, s)))
+    let jobs: Vec<(usize, usize)> = (0..spec.learners.len())
+        .flat_map(|a| (0..spec.seeds.get()).map(move |s| (a, s)))
         .enumerate()
         .filter(|(j, _)| j % shard.count == shard.index)
         .map(|(_, job)| job)
@@ -180,7 +156,7 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
             .expect("static template")
             .progress_chars("=> "),
     );
-    progress.set_prefix(spec.file.name.clone());
+    progress.set_prefix(spec.name.clone());
     let results = jobs
         .par_iter()
         .map(|&(algorithm_index, seed_index)| {
@@ -199,20 +175,24 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
 }
 
 fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bool) -> RunResult {
-    let (label, algorithm) = &spec.algorithms[algorithm_index];
-    let seed = run_seed(spec.file.seed, seed_index);
+    let learner = &spec.learners[algorithm_index];
+    let algorithm = &learner.algorithm;
+    let seed = run_seed(spec.seed, seed_index);
+    let episodes = spec.episodes.get();
     let mut collector = Collector {
         mdp: &spec.mdp,
-        eval_every: spec.file.eval_every,
-        record_every: recording.then(|| spec.record_every()),
-        episodes: Vec::with_capacity(spec.file.episodes),
-        evaluations: Vec::new(),
+        evaluations: GreedyEvaluations::new(&spec.mdp, spec.eval_every),
+        record_every: recording.then(|| spec.record_every.get()),
+        episodes: Vec::with_capacity(episodes),
         snapshots: Vec::new(),
     };
+    #[expect(
+        clippy::disallowed_methods,
+        reason = "wall_s of a run: *_timing tables only"
+    )]
     let started = Instant::now();
-    let episodes = spec.file.episodes;
     let trained = match &spec.dynamic {
-        Some(dynamic) if spec.online(algorithm_index) => train_in(
+        Some(dynamic) if learner.online => train_in(
             &mut DynamicMdp::new(&spec.mdp, &dynamic.movers, seed),
             algorithm,
             episodes,
@@ -238,18 +218,19 @@ fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bo
             )
         });
     let greedy = greedy_path(&spec.mdp, trained.policy.as_ref());
+    let evaluations = collector.evaluations.points().to_vec();
     let converged = converged_episode(
-        &collector.evaluations,
+        &evaluations,
         spec.mdp.optimal_length(),
-        spec.file.convergence_tolerance,
+        spec.convergence_tolerance,
     );
     RunResult {
         algorithm_index,
-        label: label.clone(),
+        label: learner.label.clone(),
         seed_index,
         seed,
         episodes: collector.episodes,
-        evaluations: collector.evaluations,
+        evaluations,
         final_path: greedy.states,
         final_length: greedy.length,
         converged_episode: converged,
@@ -258,60 +239,4 @@ fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bo
         snapshots: collector.snapshots,
         drive,
     }
-}
-
-/// Every planner baseline of a dynamic spec on every seed's traffic, in (planner, seed) order;
-/// empty for a static spec. Milliseconds of work, so it is recomputed wherever it is needed
-/// (and merged shards need not carry it).
-pub fn run_planner_drives(spec: &Spec) -> Vec<PlannerDrive> {
-    let Some(dynamic) = &spec.dynamic else {
-        return Vec::new();
-    };
-    let grid = spec.mdp.grid();
-    let (start, goal) = (grid.cell(spec.mdp.start()), grid.cell(spec.mdp.goal()));
-    let connectivity = spec.mdp.config().connectivity;
-    let path = plan(grid, start, goal, connectivity, Planner::AStar)
-        .expect("the spec checked the goal is reachable")
-        .cells;
-    let jobs: Vec<(DrivePlanner, usize)> = dynamic
-        .planners
-        .iter()
-        .flat_map(|&p| (0..spec.file.seeds).map(move |s| (p, s)))
-        .collect();
-    jobs.par_iter()
-        .map(|&(planner, seed_index)| {
-            let traffic = spec.traffic(seed_index).expect("dynamic spec");
-            let budget = dynamic.budget;
-            let drive = match planner {
-                DrivePlanner::DStarLite => execute(
-                    &traffic,
-                    start,
-                    goal,
-                    budget,
-                    dynamic.avoidance,
-                    dstar_moves(grid, goal, connectivity, &traffic, dynamic.sense_radius),
-                ),
-                DrivePlanner::AStar | DrivePlanner::AStarWait => {
-                    let avoidance = if planner == DrivePlanner::AStar {
-                        Avoidance::Blind
-                    } else {
-                        Avoidance::Wait
-                    };
-                    execute(
-                        &traffic,
-                        start,
-                        goal,
-                        budget,
-                        avoidance,
-                        path_moves(path.clone()),
-                    )
-                }
-            };
-            PlannerDrive {
-                planner,
-                seed_index,
-                drive,
-            }
-        })
-        .collect()
 }

@@ -1,15 +1,29 @@
 //! Map sets: how the cost of learning grows with the map. One row per (map, learner), the
 //! growth exponent of each learner fitted on a log-log scale, and the figure.
 
-use std::time::Instant;
-
 use polars::prelude::*;
-use qpath_algorithms::{Heuristic, Planner, plan};
+use qpath_algorithms::Heuristic;
 
-use crate::SpecOutcome;
-use crate::figures::{Curve, Panel, PanelFigure};
+use crate::analysis::{LearnerSummary, SpecOutcome};
 use crate::stats::Summary;
-use crate::tables::{find, first_seen};
+use crate::tables::first_seen;
+
+/// What a map set left for the report, besides its members' outcomes.
+#[derive(Debug, Clone)]
+pub struct SetOutcome {
+    /// The set spec's name.
+    pub name: String,
+    /// Its title.
+    pub title: String,
+    /// One row per (map, learner).
+    pub rows: Vec<ScalingRow>,
+    /// The fitted growth exponents.
+    pub exponents: Vec<Exponent>,
+    /// Output files written, relative to the output folder.
+    pub files: Vec<String>,
+    /// Env steps per second per core over every run of the set.
+    pub steps_per_second: f64,
+}
 
 /// One learner on one map of a set.
 #[derive(Debug, Clone)]
@@ -60,7 +74,9 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
         let descends = Heuristic::Euclidean.descends_to_goal(&spec.mdp);
         let descends_share =
             descends.iter().filter(|d| **d).count() as f64 / grid.n_free().max(1) as f64;
-        for (index, (label, _)) in spec.algorithms.iter().enumerate() {
+        let analysis = &outcome.analysis;
+        for (index, (learner, summary)) in spec.learners.iter().zip(&analysis.learners).enumerate()
+        {
             rows.push(ScalingRow {
                 instance: set.instance.clone(),
                 family: set.family.clone(),
@@ -69,14 +85,14 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
                 optimal_length: spec.mdp.optimal_length(),
                 descends_share,
                 start_descends: descends[spec.mdp.start()],
-                objective_reaches_goal: outcome.objectives[index].is_some(),
-                label: label.clone(),
-                converged: find(&outcome.summaries, label, "converged").map_or(0.0, |s| s.mean),
-                episodes: find(&outcome.summaries, label, "converged_episode").copied(),
-                env_steps: find(&outcome.summaries, label, "env_steps_to_convergence").copied(),
-                env_steps_median: censored_median(&outcome.convergence_steps[index]),
+                objective_reaches_goal: analysis.objectives[index].is_some(),
+                label: learner.label.clone(),
+                converged: LearnerSummary::share(summary.converged.as_ref()),
+                episodes: summary.converged_episode,
+                env_steps: summary.env_steps_to_convergence,
+                env_steps_median: censored_median(&analysis.convergence_steps[index]),
                 q_table_bytes: spec.mdp.n_states() * spec.mdp.n_actions() * 8,
-                wall_s: outcome.wall_seconds[index],
+                wall_s: analysis.wall_seconds[index],
             });
         }
     }
@@ -233,20 +249,8 @@ pub fn scaling_timing_frame(
     let astar_s: Vec<(String, f64)> = members
         .iter()
         .filter_map(|o| {
-            let spec = &o.spec;
-            let grid = spec.mdp.grid();
-            let started = Instant::now();
-            plan(
-                grid,
-                grid.cell(spec.mdp.start()),
-                grid.cell(spec.mdp.goal()),
-                spec.mdp.config().connectivity,
-                Planner::AStar,
-            )?;
-            Some((
-                spec.set.as_ref()?.instance.clone(),
-                started.elapsed().as_secs_f64(),
-            ))
+            let instance = o.spec.set.as_ref()?.instance.clone();
+            Some((instance, o.analysis.reference_seconds))
         })
         .collect();
     df!(
@@ -273,69 +277,6 @@ pub fn exponents_frame(exponents: &[Exponent]) -> PolarsResult<DataFrame> {
         "ci95_high" => exponents.iter().map(|e| round(e.ci.1)).collect::<Vec<_>>(),
         "r2" => exponents.iter().map(|e| round(e.r2)).collect::<Vec<_>>(),
     )
-}
-
-/// Log-log panels against free cells, one curve per learner over the maps where at least half
-/// the seeds converged: the median env steps to convergence (the fitted quantity), and the
-/// episodes to convergence of the converged seeds with their bootstrap CI.
-pub fn scaling_figure(title: &str, rows: &[ScalingRow]) -> PanelFigure {
-    let labels = first_seen(rows.iter().map(|r| r.label.as_str()));
-    let x_range = rows
-        .iter()
-        .map(|r| (r.free_cells as f64).log10())
-        .fold(None, |range: Option<(f64, f64)>, x| {
-            Some(range.map_or((x, x), |(lo, hi)| (lo.min(x), hi.max(x))))
-        })
-        .map(|(lo, hi)| (lo - 0.1, hi + 0.1));
-    // (centre, low, high) of a row, on a log10 scale.
-    type Band = fn(&ScalingRow) -> Option<(f64, f64, f64)>;
-    fn log(v: f64) -> f64 {
-        v.max(1.0).log10()
-    }
-    let panel = |band: Band, title: &str, y_label: &str| Panel {
-        title: title.into(),
-        x_label: "log10 free cells".into(),
-        y_label: y_label.into(),
-        curves: labels
-            .iter()
-            .map(|label| {
-                let points: Vec<(f64, (f64, f64, f64))> = rows
-                    .iter()
-                    .filter(|r| r.label == *label && r.converged >= 0.5)
-                    .filter_map(|r| band(r).map(|b| ((r.free_cells as f64).log10(), b)))
-                    .collect();
-                Curve {
-                    label: label.to_string(),
-                    xs: points.iter().map(|p| p.0).collect(),
-                    mean: points.iter().map(|p| p.1.0).collect(),
-                    low: points.iter().map(|p| p.1.1).collect(),
-                    high: points.iter().map(|p| p.1.2).collect(),
-                }
-            })
-            .collect(),
-        reference: None,
-        x_range,
-    };
-    PanelFigure {
-        title: format!("{title} (maps where at least half the seeds converged)"),
-        panels: vec![
-            panel(
-                |r| r.env_steps_median.map(|m| (log(m), log(m), log(m))),
-                "median env steps to convergence, all seeds (the fitted quantity)",
-                "log10 env steps",
-            ),
-            panel(
-                |r| {
-                    r.episodes
-                        .map(|s| (log(s.mean), log(s.ci_low), log(s.ci_high)))
-                },
-                "episodes to convergence, converged seeds (mean, 95% CI)",
-                "log10 episodes",
-            ),
-        ],
-        columns: 2,
-        color_per_panel: false,
-    }
 }
 
 #[cfg(test)]

@@ -95,7 +95,20 @@ pub struct ShardManifest {
 /// version, which the manifest also checks.
 pub fn spec_digest(spec: &Spec) -> String {
     let mut hasher = blake3::Hasher::new();
-    hasher.update(format!("{:?}", spec.file).as_bytes());
+    let settings = (
+        &spec.name,
+        &spec.title,
+        spec.seed,
+        spec.seeds,
+        spec.episodes,
+        spec.eval_every,
+        spec.convergence_tolerance,
+        &spec.learners,
+        &spec.figures,
+        spec.recording,
+        spec.record_every,
+    );
+    hasher.update(format!("{settings:?}").as_bytes());
     hasher.update(qpath_environments::to_movingai(spec.mdp.grid()).as_bytes());
     let world = (
         spec.mdp.start(),
@@ -113,12 +126,126 @@ pub fn shard_folder(name: &str, shard: Shard) -> String {
     format!("shards/{name}/{}-of-{}", shard.index, shard.count)
 }
 
-const TABLES: [&str; 4] = [
-    "runs.parquet",
-    "episodes.parquet",
-    "evaluations.parquet",
-    "snapshots.parquet",
+/// The type of a shard column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Str,
+    U32,
+    U64,
+    F64,
+    Bool,
+    ListU32,
+    ListF32,
+}
+
+impl Kind {
+    fn dtype(self) -> DataType {
+        match self {
+            Kind::Str => DataType::String,
+            Kind::U32 => DataType::UInt32,
+            Kind::U64 => DataType::UInt64,
+            Kind::F64 => DataType::Float64,
+            Kind::Bool => DataType::Boolean,
+            Kind::ListU32 => DataType::List(Box::new(DataType::UInt32)),
+            Kind::ListF32 => DataType::List(Box::new(DataType::Float32)),
+        }
+    }
+}
+
+/// `(column, type, may hold nulls)`: the one schema of a shard table, which the writer's frames
+/// are tested against and the reader checks before it reads a value.
+type Schema = &'static [(&'static str, Kind, bool)];
+
+/// A shard's tables: file name and schema.
+const TABLES: [(&str, Schema); 4] = [
+    (
+        "runs.parquet",
+        &[
+            ("algorithm", Kind::Str, false),
+            ("seed_index", Kind::U32, false),
+            ("seed", Kind::U64, false),
+            ("final_length", Kind::F64, true),
+            ("converged_episode", Kind::U32, true),
+            ("env_steps", Kind::U64, false),
+            ("wall_s", Kind::F64, false),
+            // A run of a static spec has no drive: the four are null together.
+            ("drive_reached", Kind::Bool, true),
+            ("drive_collisions", Kind::U32, true),
+            ("drive_waits", Kind::U32, true),
+            ("drive_length", Kind::F64, true),
+            ("drive_cells", Kind::ListU32, false),
+            ("final_path", Kind::ListU32, false),
+        ],
+    ),
+    (
+        "episodes.parquet",
+        &[
+            ("algorithm", Kind::Str, false),
+            ("seed_index", Kind::U32, false),
+            ("episode", Kind::U32, false),
+            ("steps", Kind::U32, false),
+            ("total_reward", Kind::F64, false),
+            ("discounted_return", Kind::F64, false),
+            ("reached_goal", Kind::Bool, false),
+            ("collisions", Kind::U32, false),
+            ("truncated", Kind::Bool, false),
+        ],
+    ),
+    (
+        "evaluations.parquet",
+        &[
+            ("algorithm", Kind::Str, false),
+            ("seed_index", Kind::U32, false),
+            ("episode", Kind::U32, false),
+            ("greedy_length", Kind::F64, true),
+            ("optimality_gap", Kind::F64, true),
+        ],
+    ),
+    (
+        "snapshots.parquet",
+        &[
+            ("algorithm", Kind::Str, false),
+            ("seed_index", Kind::U32, false),
+            ("episode", Kind::U32, false),
+            ("values", Kind::ListF32, false),
+            ("visits", Kind::ListU32, false),
+            ("trajectory", Kind::ListU32, false),
+        ],
+    ),
 ];
+
+/// Checks that `frame` has exactly the columns of `schema`, of its types, with nulls only where
+/// it allows them; the message names the column.
+fn check_schema(frame: &DataFrame, schema: Schema) -> Result<(), String> {
+    let names: Vec<&str> = frame
+        .get_column_names()
+        .into_iter()
+        .map(|n| n.as_str())
+        .collect();
+    let expected: Vec<&str> = schema.iter().map(|c| c.0).collect();
+    if names != expected {
+        return Err(format!(
+            "columns {names:?}, expected {expected:?} (a shard of another qpath version?)"
+        ));
+    }
+    for &(name, kind, nullable) in schema {
+        let column = frame.column(name).map_err(|e| e.to_string())?;
+        if column.dtype() != &kind.dtype() {
+            return Err(format!(
+                "column `{name}` is {}, expected {}",
+                column.dtype(),
+                kind.dtype()
+            ));
+        }
+        if !nullable && column.null_count() > 0 {
+            return Err(format!(
+                "column `{name}` has {} null values; it may have none",
+                column.null_count()
+            ));
+        }
+    }
+    Ok(())
+}
 
 /// Stages one shard's results (manifest and lossless tables) for `staging`'s output folder.
 pub fn write_shard(
@@ -128,10 +255,10 @@ pub fn write_shard(
     runs: &[RunResult],
     staging: &mut Staging,
 ) -> Result<Vec<String>, OutputError> {
-    let folder = shard_folder(&spec.file.name, shard);
+    let folder = shard_folder(&spec.name, shard);
     let manifest = ShardManifest {
         qpath_version: env!("CARGO_PKG_VERSION").to_string(),
-        spec: spec.file.name.clone(),
+        spec: spec.name.clone(),
         spec_path: std::path::absolute(&spec.path)?,
         digest: spec_digest(spec),
         quick,
@@ -147,14 +274,20 @@ pub fn write_shard(
     };
     let text = serde_json::to_string_pretty(&manifest).map_err(std::io::Error::other)?;
     std::fs::write(stage("manifest.json")?, text)?;
-    write_parquet(&mut runs_frame(spec, runs)?, &stage(TABLES[0])?)?;
-    write_parquet(&mut episodes_frame(runs)?, &stage(TABLES[1])?)?;
-    write_parquet(
-        &mut evaluations_frame(runs, spec.mdp.optimal_length())?,
-        &stage(TABLES[2])?,
-    )?;
-    write_parquet(&mut snapshots_frame(runs)?, &stage(TABLES[3])?)?;
+    for (mut frame, (name, _)) in shard_frames(spec, runs)?.into_iter().zip(TABLES) {
+        write_parquet(&mut frame, &stage(name)?)?;
+    }
     Ok(files)
+}
+
+/// The frames of a shard's tables, in [`TABLES`] order.
+fn shard_frames(spec: &Spec, runs: &[RunResult]) -> PolarsResult<[DataFrame; 4]> {
+    Ok([
+        runs_frame(spec, runs)?,
+        episodes_frame(runs)?,
+        evaluations_frame(runs, spec.mdp.optimal_length())?,
+        snapshots_frame(runs)?,
+    ])
 }
 
 /// A list column; typed even when empty (polars would infer `null` from no items).
@@ -173,7 +306,7 @@ fn u32_list(name: &str, rows: impl Iterator<Item = Vec<u32>>) -> Column {
 
 fn runs_frame(spec: &Spec, runs: &[RunResult]) -> PolarsResult<DataFrame> {
     let grid = spec.mdp.grid();
-    let drive = |f: fn(&Execution) -> u64| {
+    let drive = |f: fn(&Execution) -> u32| {
         runs.iter()
             .map(|r| r.drive.as_ref().map(f))
             .collect::<Vec<_>>()
@@ -183,12 +316,12 @@ fn runs_frame(spec: &Spec, runs: &[RunResult]) -> PolarsResult<DataFrame> {
         "seed_index" => runs.iter().map(|r| r.seed_index as u32).collect::<Vec<_>>(),
         "seed" => runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
         "final_length" => runs.iter().map(|r| r.final_length).collect::<Vec<_>>(),
-        "converged_episode" => runs.iter().map(|r| r.converged_episode.map(|e| e as u64)).collect::<Vec<_>>(),
+        "converged_episode" => runs.iter().map(|r| r.converged_episode.map(|e| e as u32)).collect::<Vec<_>>(),
         "env_steps" => runs.iter().map(|r| r.env_steps).collect::<Vec<_>>(),
         "wall_s" => runs.iter().map(|r| r.wall_s).collect::<Vec<_>>(),
         "drive_reached" => runs.iter().map(|r| r.drive.as_ref().map(|d| d.reached)).collect::<Vec<_>>(),
-        "drive_collisions" => drive(|d| d.collisions as u64),
-        "drive_waits" => drive(|d| d.waits as u64),
+        "drive_collisions" => drive(|d| d.collisions as u32),
+        "drive_waits" => drive(|d| d.waits as u32),
         "drive_length" => runs.iter().map(|r| r.drive.as_ref().map(|d| d.length)).collect::<Vec<_>>(),
     )?;
     frame.with_column(u32_list(
@@ -215,7 +348,7 @@ fn snapshots_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
     let mut frame = df!(
         "algorithm" => rows().map(|(r, _)| r.label.clone()).collect::<Vec<_>>(),
         "seed_index" => rows().map(|(r, _)| r.seed_index as u32).collect::<Vec<_>>(),
-        "episode" => rows().map(|(_, s)| s.episode as u64).collect::<Vec<_>>(),
+        "episode" => rows().map(|(_, s)| s.episode as u32).collect::<Vec<_>>(),
     )?;
     let values: Vec<Series> = rows()
         .map(|(_, s)| Series::new("".into(), s.values.clone()))
@@ -376,15 +509,20 @@ fn check_group(mut shards: Vec<LoadedShard>) -> Result<(ShardManifest, Vec<PathB
     Ok((first, folders))
 }
 
-fn read_table(path: &Path) -> Result<DataFrame, ShardError> {
-    let file = std::fs::File::open(path).map_err(|e| corrupt(path, e))?;
-    ParquetReader::new(file)
+/// Reads shard table `table` of `folder`, checked against its schema.
+fn read_table(folder: &Path, table: usize) -> Result<(PathBuf, DataFrame), ShardError> {
+    let (name, schema) = TABLES[table];
+    let path = folder.join(name);
+    let file = std::fs::File::open(&path).map_err(|e| corrupt(&path, e))?;
+    let frame = ParquetReader::new(file)
         .finish()
-        .map_err(|e| corrupt(path, e))
+        .map_err(|e| corrupt(&path, e))?;
+    check_schema(&frame, schema).map_err(|m| corrupt(&path, m))?;
+    Ok((path, frame))
 }
 
 /// The results of every shard folder of `spec` (as validated by [`read_manifests`]), in job
-/// order: the same vector [`crate::run_spec`] returns for the whole spec.
+/// order: the same vector [`crate::runner::run_spec`] returns for the whole spec.
 pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, ShardError> {
     let mut runs = Vec::new();
     for folder in folders {
@@ -392,8 +530,9 @@ pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, 
     }
     runs.sort_by_key(|r| (r.algorithm_index, r.seed_index));
     // Exactly the spec's jobs, each once, in job order.
-    let jobs = (0..spec.algorithms.len()).flat_map(|a| (0..spec.file.seeds).map(move |s| (a, s)));
-    let matches = runs.len() == spec.algorithms.len() * spec.file.seeds
+    let seeds = spec.seeds.get();
+    let jobs = (0..spec.learners.len()).flat_map(|a| (0..seeds).map(move |s| (a, s)));
+    let matches = runs.len() == spec.learners.len() * seeds
         && runs
             .iter()
             .zip(jobs)
@@ -404,7 +543,7 @@ pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, 
             format!(
                 "the shards hold {} runs that are not the spec's {} (learner, seed) jobs, each once",
                 runs.len(),
-                spec.algorithms.len() * spec.file.seeds
+                spec.learners.len() * seeds
             ),
         ));
     }
@@ -413,83 +552,62 @@ pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, 
 
 type Key = (String, u32);
 
-fn read_shard(spec: &Spec, folder: &Path) -> Result<Vec<RunResult>, ShardError> {
-    let grid = spec.mdp.grid();
-    let path = folder.join(TABLES[0]);
-    let table = read_table(&path)?;
-    let bad = |e: PolarsError| corrupt(&path, e);
-    let column = |name: &str| table.column(name).map_err(bad);
-    let algorithm = column("algorithm")?.str().map_err(bad)?;
-    let seed_index = column("seed_index")?.u32().map_err(bad)?;
-    let seed = column("seed")?.u64().map_err(bad)?;
-    let final_length = column("final_length")?.f64().map_err(bad)?;
-    let converged = column("converged_episode")?.u64().map_err(bad)?;
-    let env_steps = column("env_steps")?.u64().map_err(bad)?;
-    let wall_s = column("wall_s")?.f64().map_err(bad)?;
-    let final_path = column("final_path")?.list().map_err(bad)?;
-    let drive_reached = column("drive_reached")?.bool().map_err(bad)?;
-    let drive_collisions = column("drive_collisions")?.u64().map_err(bad)?;
-    let drive_waits = column("drive_waits")?.u64().map_err(bad)?;
-    let drive_length = column("drive_length")?.f64().map_err(bad)?;
-    let drive_cells = column("drive_cells")?.list().map_err(bad)?;
-    let mut runs = Vec::with_capacity(table.height());
-    let mut index: BTreeMap<Key, usize> = BTreeMap::new();
-    for row in 0..table.height() {
-        let label = algorithm.get(row).unwrap_or_default().to_string();
-        let algorithm_index = spec
-            .algorithms
-            .iter()
-            .position(|(l, _)| *l == label)
-            .ok_or_else(|| corrupt(&path, format!("algorithm {label:?} is not in the spec")))?;
-        let seed_index = seed_index.get(row).unwrap_or_default();
-        let drive = match drive_reached.get(row) {
-            None => None,
-            Some(reached) => Some(Execution {
-                cells: states(drive_cells.get_as_series(row), &path, grid.n_cells())?
-                    .into_iter()
-                    .map(|i| grid.cell(i))
-                    .collect(),
-                reached,
-                collisions: drive_collisions.get(row).unwrap_or_default() as usize,
-                waits: drive_waits.get(row).unwrap_or_default() as usize,
-                length: drive_length.get(row).unwrap_or_default(),
-            }),
-        };
-        index.insert((label.clone(), seed_index), runs.len());
-        runs.push(RunResult {
-            algorithm_index,
-            label,
-            seed_index: seed_index as usize,
-            seed: seed.get(row).unwrap_or_default(),
-            episodes: Vec::new(),
-            evaluations: Vec::new(),
-            final_path: states(final_path.get_as_series(row), &path, grid.n_cells())?,
-            final_length: final_length.get(row),
-            converged_episode: converged.get(row).map(|e| e as usize),
-            env_steps: env_steps.get(row).unwrap_or_default(),
-            wall_s: wall_s.get(row).unwrap_or_default(),
-            snapshots: Vec::new(),
-            drive,
-        });
-    }
-    read_episodes(&folder.join(TABLES[1]), &index, &mut runs)?;
-    read_evaluations(&folder.join(TABLES[2]), &index, &mut runs)?;
-    read_snapshots(&folder.join(TABLES[3]), &index, &mut runs, grid.n_cells())?;
-    Ok(runs)
+/// The values of a column the schema declares nullable.
+fn optional<T>(
+    table: &DataFrame,
+    path: &Path,
+    name: &str,
+    read: fn(&Column) -> PolarsResult<Vec<Option<T>>>,
+) -> Result<Vec<Option<T>>, ShardError> {
+    let column = table.column(name).map_err(|e| corrupt(path, e))?;
+    read(column).map_err(|e| corrupt(path, format!("column `{name}`: {e}")))
 }
 
-fn u32s(series: Option<Series>, path: &Path) -> Result<Vec<u32>, ShardError> {
-    let series = series.ok_or_else(|| corrupt(path, "a list cell is null"))?;
-    Ok(series
-        .u32()
-        .map_err(|e| corrupt(path, e))?
-        .into_no_null_iter()
+/// The values of a column the schema declares non-null: a null is an error naming it.
+fn values<T>(
+    table: &DataFrame,
+    path: &Path,
+    name: &str,
+    read: fn(&Column) -> PolarsResult<Vec<Option<T>>>,
+) -> Result<Vec<T>, ShardError> {
+    optional(table, path, name, read)?
+        .into_iter()
+        .enumerate()
+        .map(|(row, value)| {
+            value.ok_or_else(|| corrupt(path, format!("column `{name}`: null in row {row}")))
+        })
+        .collect()
+}
+
+fn strs(c: &Column) -> PolarsResult<Vec<Option<String>>> {
+    Ok(c.str()?.iter().map(|v| v.map(str::to_string)).collect())
+}
+fn u32s(c: &Column) -> PolarsResult<Vec<Option<u32>>> {
+    Ok(c.u32()?.iter().collect())
+}
+fn u64s(c: &Column) -> PolarsResult<Vec<Option<u64>>> {
+    Ok(c.u64()?.iter().collect())
+}
+fn f64s(c: &Column) -> PolarsResult<Vec<Option<f64>>> {
+    Ok(c.f64()?.iter().collect())
+}
+fn bools(c: &Column) -> PolarsResult<Vec<Option<bool>>> {
+    Ok(c.bool()?.iter().collect())
+}
+fn lists(c: &Column) -> PolarsResult<Vec<Option<Series>>> {
+    let lists = c.list()?;
+    Ok((0..lists.len())
+        .map(|row| lists.get_as_series(row))
         .collect())
 }
 
 /// A list of cell indices, each checked to be on the map.
-fn states(series: Option<Series>, path: &Path, n_cells: usize) -> Result<Vec<usize>, ShardError> {
-    let indices = u32s(series, path)?;
+fn states(series: &Series, path: &Path, n_cells: usize) -> Result<Vec<usize>, ShardError> {
+    let indices: Vec<u32> = series
+        .u32()
+        .map_err(|e| corrupt(path, e))?
+        .into_no_null_iter()
+        .collect();
     match indices.iter().find(|&&i| i as usize >= n_cells) {
         Some(i) => Err(corrupt(
             path,
@@ -499,112 +617,168 @@ fn states(series: Option<Series>, path: &Path, n_cells: usize) -> Result<Vec<usi
     }
 }
 
-/// The run a row belongs to.
-fn owner(
-    index: &BTreeMap<Key, usize>,
-    path: &Path,
-    label: Option<&str>,
-    seed_index: Option<u32>,
-) -> Result<usize, ShardError> {
-    let key = (
-        label.unwrap_or_default().to_string(),
-        seed_index.unwrap_or_default(),
-    );
-    index
-        .get(&key)
-        .copied()
-        .ok_or_else(|| corrupt(path, format!("row of unknown run {key:?}")))
+fn read_shard(spec: &Spec, folder: &Path) -> Result<Vec<RunResult>, ShardError> {
+    let grid = spec.mdp.grid();
+    let (path, table) = read_table(folder, 0)?;
+    let path = path.as_path();
+    let algorithm = values(&table, path, "algorithm", strs)?;
+    let seed_index = values(&table, path, "seed_index", u32s)?;
+    let seed = values(&table, path, "seed", u64s)?;
+    let final_length = optional(&table, path, "final_length", f64s)?;
+    let converged = optional(&table, path, "converged_episode", u32s)?;
+    let env_steps = values(&table, path, "env_steps", u64s)?;
+    let wall_s = values(&table, path, "wall_s", f64s)?;
+    let final_path = values(&table, path, "final_path", lists)?;
+    let drive_reached = optional(&table, path, "drive_reached", bools)?;
+    let drive_collisions = optional(&table, path, "drive_collisions", u32s)?;
+    let drive_waits = optional(&table, path, "drive_waits", u32s)?;
+    let drive_length = optional(&table, path, "drive_length", f64s)?;
+    let drive_cells = values(&table, path, "drive_cells", lists)?;
+    let mut runs = Vec::with_capacity(table.height());
+    let mut index: BTreeMap<Key, usize> = BTreeMap::new();
+    for row in 0..table.height() {
+        let label = algorithm[row].clone();
+        let algorithm_index = spec
+            .learners
+            .iter()
+            .position(|l| l.label == label)
+            .ok_or_else(|| corrupt(path, format!("algorithm {label:?} is not in the spec")))?;
+        let drive = match (
+            drive_reached[row],
+            drive_collisions[row],
+            drive_waits[row],
+            drive_length[row],
+        ) {
+            (None, None, None, None) => None,
+            (Some(reached), Some(collisions), Some(waits), Some(length)) => Some(Execution {
+                cells: states(&drive_cells[row], path, grid.n_cells())?
+                    .into_iter()
+                    .map(|i| grid.cell(i))
+                    .collect(),
+                reached,
+                collisions: collisions as usize,
+                waits: waits as usize,
+                length,
+            }),
+            _ => {
+                return Err(corrupt(
+                    path,
+                    format!("row {row}: the drive_* columns are null in some but not all"),
+                ));
+            }
+        };
+        index.insert((label.clone(), seed_index[row]), runs.len());
+        runs.push(RunResult {
+            algorithm_index,
+            label,
+            seed_index: seed_index[row] as usize,
+            seed: seed[row],
+            episodes: Vec::new(),
+            evaluations: Vec::new(),
+            final_path: states(&final_path[row], path, grid.n_cells())?,
+            final_length: final_length[row],
+            converged_episode: converged[row].map(|e| e as usize),
+            env_steps: env_steps[row],
+            wall_s: wall_s[row],
+            snapshots: Vec::new(),
+            drive,
+        });
+    }
+    read_episodes(folder, &index, &mut runs)?;
+    read_evaluations(folder, &index, &mut runs)?;
+    read_snapshots(folder, &index, &mut runs, grid.n_cells())?;
+    Ok(runs)
 }
 
-/// Calls `each(row, run)` for every row of a shard table, `run` being the index in `runs` of
-/// the run the row belongs to (by its algorithm and seed index columns).
-fn per_row(
+/// For every row of a shard table, the index in `runs` of the run it belongs to (by its
+/// algorithm and seed index columns).
+fn owners(
     table: &DataFrame,
     path: &Path,
     index: &BTreeMap<Key, usize>,
-    mut each: impl FnMut(usize, usize) -> Result<(), ShardError>,
+) -> Result<Vec<usize>, ShardError> {
+    let algorithm = values(table, path, "algorithm", strs)?;
+    let seed_index = values(table, path, "seed_index", u32s)?;
+    algorithm
+        .into_iter()
+        .zip(seed_index)
+        .map(|key| {
+            index
+                .get(&key)
+                .copied()
+                .ok_or_else(|| corrupt(path, format!("row of unknown run {key:?}")))
+        })
+        .collect()
+}
+
+fn read_episodes(
+    folder: &Path,
+    index: &BTreeMap<Key, usize>,
+    runs: &mut [RunResult],
 ) -> Result<(), ShardError> {
-    let bad = |e: PolarsError| corrupt(path, e);
-    let algorithm = table.column("algorithm").map_err(bad)?.str().map_err(bad)?;
-    let seed_index = table
-        .column("seed_index")
-        .map_err(bad)?
-        .u32()
-        .map_err(bad)?;
-    for row in 0..table.height() {
-        each(
-            row,
-            owner(index, path, algorithm.get(row), seed_index.get(row))?,
-        )?;
+    let (path, table) = read_table(folder, 1)?;
+    let path = path.as_path();
+    let steps = values(&table, path, "steps", u32s)?;
+    let total_reward = values(&table, path, "total_reward", f64s)?;
+    let discounted = values(&table, path, "discounted_return", f64s)?;
+    let reached = values(&table, path, "reached_goal", bools)?;
+    let collisions = values(&table, path, "collisions", u32s)?;
+    let truncated = values(&table, path, "truncated", bools)?;
+    for (row, run) in owners(&table, path, index)?.into_iter().enumerate() {
+        runs[run].episodes.push(EpisodeStats {
+            steps: steps[row] as usize,
+            total_reward: total_reward[row],
+            discounted_return: discounted[row],
+            reached_goal: reached[row],
+            collisions: collisions[row] as usize,
+            truncated: truncated[row],
+        });
     }
     Ok(())
 }
 
-fn read_episodes(
-    path: &Path,
-    index: &BTreeMap<Key, usize>,
-    runs: &mut [RunResult],
-) -> Result<(), ShardError> {
-    let table = read_table(path)?;
-    let bad = |e: PolarsError| corrupt(path, e);
-    let column = |name: &str| table.column(name).map_err(bad);
-    let steps = column("steps")?.u32().map_err(bad)?;
-    let total_reward = column("total_reward")?.f64().map_err(bad)?;
-    let discounted = column("discounted_return")?.f64().map_err(bad)?;
-    let reached = column("reached_goal")?.bool().map_err(bad)?;
-    let collisions = column("collisions")?.u32().map_err(bad)?;
-    let truncated = column("truncated")?.bool().map_err(bad)?;
-    per_row(&table, path, index, |row, run| {
-        runs[run].episodes.push(EpisodeStats {
-            steps: steps.get(row).unwrap_or_default() as usize,
-            total_reward: total_reward.get(row).unwrap_or_default(),
-            discounted_return: discounted.get(row).unwrap_or_default(),
-            reached_goal: reached.get(row).unwrap_or_default(),
-            collisions: collisions.get(row).unwrap_or_default() as usize,
-            truncated: truncated.get(row).unwrap_or_default(),
-        });
-        Ok(())
-    })
-}
-
 fn read_evaluations(
-    path: &Path,
+    folder: &Path,
     index: &BTreeMap<Key, usize>,
     runs: &mut [RunResult],
 ) -> Result<(), ShardError> {
-    let table = read_table(path)?;
-    let bad = |e: PolarsError| corrupt(path, e);
-    let column = |name: &str| table.column(name).map_err(bad);
-    let episode = column("episode")?.u32().map_err(bad)?;
-    let length = column("greedy_length")?.f64().map_err(bad)?;
-    per_row(&table, path, index, |row, run| {
-        runs[run].evaluations.push((
-            episode.get(row).unwrap_or_default() as usize,
-            length.get(row),
-        ));
-        Ok(())
-    })
+    let (path, table) = read_table(folder, 2)?;
+    let path = path.as_path();
+    let episode = values(&table, path, "episode", u32s)?;
+    let length = optional(&table, path, "greedy_length", f64s)?;
+    for (row, run) in owners(&table, path, index)?.into_iter().enumerate() {
+        runs[run]
+            .evaluations
+            .push((episode[row] as usize, length[row]));
+    }
+    Ok(())
 }
 
 fn read_snapshots(
-    path: &Path,
+    folder: &Path,
     index: &BTreeMap<Key, usize>,
     runs: &mut [RunResult],
     n_cells: usize,
 ) -> Result<(), ShardError> {
-    let table = read_table(path)?;
-    let bad = |e: PolarsError| corrupt(path, e);
-    let column = |name: &str| table.column(name).map_err(bad);
-    let episode = column("episode")?.u64().map_err(bad)?;
-    let values = column("values")?.list().map_err(bad)?;
-    let visits = column("visits")?.list().map_err(bad)?;
-    let trajectory = column("trajectory")?.list().map_err(bad)?;
-    per_row(&table, path, index, |row, run| {
-        let values = values
-            .get_as_series(row)
-            .ok_or_else(|| corrupt(path, "a list cell is null"))?;
-        let values: Vec<f32> = values.f32().map_err(bad)?.into_no_null_iter().collect();
-        let visits = u32s(visits.get_as_series(row), path)?;
+    let (path, table) = read_table(folder, 3)?;
+    let path = path.as_path();
+    let episode = values(&table, path, "episode", u32s)?;
+    let values_column = values(&table, path, "values", lists)?;
+    let visits = values(&table, path, "visits", lists)?;
+    let trajectory = values(&table, path, "trajectory", lists)?;
+    for (row, run) in owners(&table, path, index)?.into_iter().enumerate() {
+        let bad = |e: PolarsError| corrupt(path, e);
+        // Blocked cells hold NaN, not null: a null here is a defect of the file.
+        let values: Vec<f32> = values_column[row]
+            .f32()
+            .map_err(bad)?
+            .into_no_null_iter()
+            .collect();
+        let visits: Vec<u32> = visits[row]
+            .u32()
+            .map_err(bad)?
+            .into_no_null_iter()
+            .collect();
         if values.len() != n_cells || visits.len() != n_cells {
             return Err(corrupt(
                 path,
@@ -612,11 +786,106 @@ fn read_snapshots(
             ));
         }
         runs[run].snapshots.push(Snapshot {
-            episode: episode.get(row).unwrap_or_default() as usize,
+            episode: episode[row] as usize,
             values,
             visits,
-            trajectory: states(trajectory.get_as_series(row), path, n_cells)?,
+            trajectory: states(&trajectory[row], path, n_cells)?,
         });
-        Ok(())
-    })
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame_of(schema: Schema) -> DataFrame {
+        // One row with every column set, of the schema's types.
+        let columns: Vec<Column> = schema
+            .iter()
+            .map(|&(name, kind, _)| {
+                let series = match kind {
+                    Kind::Str => Series::new(name.into(), ["a"]),
+                    Kind::U32 => Series::new(name.into(), [1u32]),
+                    Kind::U64 => Series::new(name.into(), [1u64]),
+                    Kind::F64 => Series::new(name.into(), [1.0f64]),
+                    Kind::Bool => Series::new(name.into(), [true]),
+                    Kind::ListU32 => Series::new(name.into(), [Series::new("".into(), [1u32])]),
+                    Kind::ListF32 => Series::new(name.into(), [Series::new("".into(), [1.0f32])]),
+                };
+                series.into_column()
+            })
+            .collect();
+        DataFrame::new(1, columns).unwrap()
+    }
+
+    #[test]
+    fn the_writers_frames_follow_the_readers_schema() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("room.map"), ".....\n.###.\n.....\n").unwrap();
+        let text = r#"
+            name = "t"
+            title = "t"
+            seeds = 2
+            episodes = 30
+            eval_every = 10
+            [environment]
+            map = "room.map"
+            start = [0, 0]
+            goal = [4, 2]
+            step_cap = 100
+            [[environment.movers]]
+            name = "walker"
+            random_walk = [4, 0]
+            speed = 1.0
+            [dynamic]
+            budget = 20
+            [[algorithms]]
+            name = "q-learning"
+            params = { alpha = 0.5 }
+            [[algorithms]]
+            name = "sarsa"
+            online = true
+            [outputs]
+            recording = true
+            record_every = 10
+        "#;
+        let spec = &crate::spec::parse_specs(&dir.path().join("t.toml"), text, false).unwrap()[0];
+        let runs = crate::runner::run_spec(spec, Shard::ALL, true);
+        assert!(runs.iter().all(|r| r.drive.is_some()));
+        assert!(runs.iter().any(|r| !r.snapshots.is_empty()));
+        for (frame, (name, schema)) in shard_frames(spec, &runs).unwrap().iter().zip(TABLES) {
+            assert_eq!(check_schema(frame, schema), Ok(()), "{name}");
+            assert!(frame.height() > 0, "{name}");
+        }
+    }
+
+    #[test]
+    fn the_schema_names_the_column_that_is_null_or_of_the_wrong_type() {
+        let (_, schema) = TABLES[1];
+        let good = frame_of(schema);
+        assert_eq!(check_schema(&good, schema), Ok(()));
+        let mut null_steps = good.clone();
+        null_steps
+            .with_column(Series::new("steps".into(), [None::<u32>]).into_column())
+            .unwrap();
+        assert_eq!(
+            check_schema(&null_steps, schema),
+            Err("column `steps` has 1 null values; it may have none".to_string())
+        );
+        let mut wide_steps = good.clone();
+        wide_steps
+            .with_column(Series::new("steps".into(), [1u64]).into_column())
+            .unwrap();
+        assert_eq!(
+            check_schema(&wide_steps, schema),
+            Err("column `steps` is u64, expected u32".to_string())
+        );
+        let renamed = good.drop("truncated").unwrap();
+        assert!(
+            check_schema(&renamed, schema)
+                .unwrap_err()
+                .starts_with("columns [")
+        );
+    }
 }

@@ -4,145 +4,10 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use qpath_algorithms::Execution;
-
-use crate::OutputError;
-use crate::runner::{PlannerDrive, RunResult};
-use crate::spec::Spec;
-use crate::stats::{Summary, settled_index, smoothing_window, summarize, tail_mean};
-
-/// The per-algorithm summary over seeds of one metric.
-#[derive(Debug, Clone)]
-pub struct MetricSummary {
-    /// Algorithm label.
-    pub label: String,
-    /// Metric name.
-    pub metric: &'static str,
-    /// The summary, `None` when no run has a value (e.g. none converged).
-    pub summary: Option<Summary>,
-}
-
-/// Summaries of the headline metrics for each algorithm, in spec order.
-pub fn summarize_runs(labels: &[String], runs: &[RunResult]) -> Vec<MetricSummary> {
-    let mut rows = Vec::new();
-    for label in labels {
-        let mine: Vec<&RunResult> = runs.iter().filter(|r| &r.label == label).collect();
-        let metric = |metric: &'static str, values: Vec<f64>| MetricSummary {
-            label: label.clone(),
-            metric,
-            summary: summarize(&values),
-        };
-        rows.push(metric(
-            "final_path_length",
-            mine.iter().filter_map(|r| r.final_length).collect(),
-        ));
-        rows.push(metric(
-            "final_success",
-            mine.iter()
-                .map(|r| f64::from(u8::from(r.final_length.is_some())))
-                .collect(),
-        ));
-        rows.push(metric(
-            "converged_episode",
-            mine.iter()
-                .filter_map(|r| r.converged_episode.map(|e| e as f64))
-                .collect(),
-        ));
-        rows.push(metric(
-            "env_steps_to_convergence",
-            mine.iter()
-                .filter_map(|r| r.env_steps_to_convergence())
-                .collect(),
-        ));
-        rows.push(metric(
-            "converged",
-            mine.iter()
-                .map(|r| f64::from(u8::from(r.converged_episode.is_some())))
-                .collect(),
-        ));
-        rows.push(metric(
-            "training_success_rate",
-            mine.iter()
-                .map(|r| {
-                    r.episodes.iter().filter(|e| e.reached_goal).count() as f64
-                        / r.episodes.len() as f64
-                })
-                .collect(),
-        ));
-        rows.push(metric(
-            "collisions_per_episode",
-            mine.iter()
-                .map(|r| {
-                    r.episodes.iter().map(|e| e.collisions).sum::<usize>() as f64
-                        / r.episodes.len() as f64
-                })
-                .collect(),
-        ));
-        let costs = || {
-            mine.iter().map(|r| {
-                r.episodes
-                    .iter()
-                    .map(|e| e.discounted_return)
-                    .collect::<Vec<f64>>()
-            })
-        };
-        rows.push(metric(
-            "cost_settled_episode",
-            costs()
-                .map(|c| settled_index(&c, smoothing_window(c.len())) as f64)
-                .collect(),
-        ));
-        rows.push(metric(
-            "final_cost",
-            costs().map(|c| tail_mean(&c)).collect(),
-        ));
-        rows.push(metric(
-            "env_steps",
-            mine.iter().map(|r| r.env_steps as f64).collect(),
-        ));
-    }
-    rows
-}
-
-/// One drive among the movers, of a learner's greedy policy or of a planner baseline.
-#[derive(Debug, Clone, Copy)]
-pub struct DriveRow<'a> {
-    /// The learner's label, or the planner's name.
-    pub method: &'a str,
-    /// `static` (trained on the static map), `online` (trained among the movers) or `planner`.
-    pub trained: &'static str,
-    /// 0-based seed index (which traffic it met).
-    pub seed_index: usize,
-    /// What happened.
-    pub drive: &'a Execution,
-}
-
-/// Every drive of a dynamic spec, learners in spec order then planners; empty when static.
-pub fn drive_rows<'a>(
-    spec: &Spec,
-    runs: &'a [RunResult],
-    planners: &'a [PlannerDrive],
-) -> Vec<DriveRow<'a>> {
-    let learned = runs.iter().filter_map(|r| {
-        r.drive.as_ref().map(|drive| DriveRow {
-            method: &r.label,
-            trained: if spec.online(r.algorithm_index) {
-                "online"
-            } else {
-                "static"
-            },
-            seed_index: r.seed_index,
-            drive,
-        })
-    });
-    let planned = planners.iter().map(|p| DriveRow {
-        method: p.planner.name(),
-        trained: "planner",
-        seed_index: p.seed_index,
-        drive: &p.drive,
-    });
-    learned.chain(planned).collect()
-}
+use crate::analysis::{Drive, DriveSummary, LearnerSummary};
+use crate::output::OutputError;
+use crate::runner::RunResult;
+use crate::stats::Summary;
 
 /// The distinct names of `names`, in the order they first appear.
 pub fn first_seen<'a>(names: impl IntoIterator<Item = &'a str>) -> Vec<&'a str> {
@@ -155,56 +20,19 @@ pub fn first_seen<'a>(names: impl IntoIterator<Item = &'a str>) -> Vec<&'a str> 
     seen
 }
 
-/// Per-method summaries of the drives: success (goal reached with no collision), goal reached
-/// within the budget, collisions, waits, and time and distance to the goal (drives that got there).
-pub fn summarize_drives(rows: &[DriveRow<'_>]) -> Vec<MetricSummary> {
-    let mut summaries = Vec::new();
-    for method in first_seen(rows.iter().map(|r| r.method)) {
-        let mine: Vec<&Execution> = rows
-            .iter()
-            .filter(|r| r.method == method)
-            .map(|r| r.drive)
-            .collect();
-        let metric = |metric: &'static str, values: Vec<f64>| MetricSummary {
-            label: method.to_string(),
-            metric,
-            summary: summarize(&values),
-        };
-        let flag =
-            |f: fn(&Execution) -> bool| mine.iter().map(|d| f64::from(u8::from(f(d)))).collect();
-        let count = |f: fn(&Execution) -> usize| mine.iter().map(|d| f(d) as f64).collect();
-        let reached =
-            |f: fn(&Execution) -> f64| mine.iter().filter(|d| d.reached).map(|d| f(d)).collect();
-        summaries.push(metric("drive_success", flag(Execution::succeeded)));
-        summaries.push(metric("drive_reached", flag(|d| d.reached)));
-        summaries.push(metric("drive_collisions", count(|d| d.collisions)));
-        summaries.push(metric("drive_waits", count(|d| d.waits)));
-        summaries.push(metric("drive_steps", reached(|d| d.steps() as f64)));
-        summaries.push(metric("drive_length", reached(|d| d.length)));
-    }
-    summaries
-}
-
 /// One row per drive.
-pub fn drives_frame(rows: &[DriveRow<'_>]) -> PolarsResult<DataFrame> {
+pub fn drives_frame(drives: &[Drive]) -> PolarsResult<DataFrame> {
     df!(
-        "method" => rows.iter().map(|r| r.method.to_string()).collect::<Vec<_>>(),
-        "trained" => rows.iter().map(|r| r.trained.to_string()).collect::<Vec<_>>(),
-        "seed_index" => rows.iter().map(|r| r.seed_index as u32).collect::<Vec<_>>(),
-        "success" => rows.iter().map(|r| r.drive.succeeded()).collect::<Vec<_>>(),
-        "reached" => rows.iter().map(|r| r.drive.reached).collect::<Vec<_>>(),
-        "collisions" => rows.iter().map(|r| r.drive.collisions as u32).collect::<Vec<_>>(),
-        "waits" => rows.iter().map(|r| r.drive.waits as u32).collect::<Vec<_>>(),
-        "steps" => rows.iter().map(|r| r.drive.steps() as u32).collect::<Vec<_>>(),
-        "length" => rows.iter().map(|r| r.drive.length).collect::<Vec<_>>(),
+        "method" => drives.iter().map(|d| d.method.clone()).collect::<Vec<_>>(),
+        "trained" => drives.iter().map(|d| d.trained.name().to_string()).collect::<Vec<_>>(),
+        "seed_index" => drives.iter().map(|d| d.seed_index as u32).collect::<Vec<_>>(),
+        "success" => drives.iter().map(|d| d.execution.succeeded()).collect::<Vec<_>>(),
+        "reached" => drives.iter().map(|d| d.execution.reached).collect::<Vec<_>>(),
+        "collisions" => drives.iter().map(|d| d.execution.collisions as u32).collect::<Vec<_>>(),
+        "waits" => drives.iter().map(|d| d.execution.waits as u32).collect::<Vec<_>>(),
+        "steps" => drives.iter().map(|d| d.execution.steps() as u32).collect::<Vec<_>>(),
+        "length" => drives.iter().map(|d| d.execution.length).collect::<Vec<_>>(),
     )
-}
-
-/// The value of one metric's summary, for the report.
-pub fn find<'a>(rows: &'a [MetricSummary], label: &str, metric: &str) -> Option<&'a Summary> {
-    rows.iter()
-        .find(|r| r.label == label && r.metric == metric)
-        .and_then(|r| r.summary.as_ref())
 }
 
 /// One row per (run, episode).
@@ -274,17 +102,39 @@ pub fn objectives_frame(labels: &[String], lengths: &[Option<f64>]) -> PolarsRes
     )
 }
 
+/// One summarised metric of one method: `(method, metric name, summary)`.
+pub type SummaryRow<'a> = (&'a str, &'static str, Option<&'a Summary>);
+
+/// The learners' summaries as rows, learner-major in spec order.
+pub fn learner_rows<'a>(
+    labels: &'a [String],
+    learners: &'a [LearnerSummary],
+) -> Vec<SummaryRow<'a>> {
+    labels
+        .iter()
+        .zip(learners)
+        .flat_map(|(label, s)| s.metrics().map(|(metric, v)| (label.as_str(), metric, v)))
+        .collect()
+}
+
+/// The drives' summaries as rows, method-major.
+pub fn drive_rows(summaries: &[DriveSummary]) -> Vec<SummaryRow<'_>> {
+    summaries
+        .iter()
+        .flat_map(|s| {
+            s.metrics()
+                .map(|(metric, v)| (s.method.as_str(), metric, v))
+        })
+        .collect()
+}
+
 /// The summaries as a table.
-pub fn summary_frame(rows: &[MetricSummary]) -> PolarsResult<DataFrame> {
-    let get = |f: fn(&Summary) -> f64| {
-        rows.iter()
-            .map(|r| r.summary.as_ref().map(f))
-            .collect::<Vec<_>>()
-    };
+pub fn summary_frame(rows: &[SummaryRow<'_>]) -> PolarsResult<DataFrame> {
+    let get = |f: fn(&Summary) -> f64| rows.iter().map(|r| r.2.map(f)).collect::<Vec<_>>();
     df!(
-        "algorithm" => rows.iter().map(|r| r.label.clone()).collect::<Vec<_>>(),
-        "metric" => rows.iter().map(|r| r.metric.to_string()).collect::<Vec<_>>(),
-        "n" => rows.iter().map(|r| r.summary.map_or(0, |s| s.n as u32)).collect::<Vec<_>>(),
+        "algorithm" => rows.iter().map(|r| r.0.to_string()).collect::<Vec<_>>(),
+        "metric" => rows.iter().map(|r| r.1.to_string()).collect::<Vec<_>>(),
+        "n" => rows.iter().map(|r| r.2.map_or(0, |s| s.n as u32)).collect::<Vec<_>>(),
         "mean" => get(|s| s.mean),
         "std" => get(|s| s.std),
         "median" => get(|s| s.median),

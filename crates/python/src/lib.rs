@@ -319,6 +319,10 @@ fn train<'py>(
     // Training holds no Python object, so other Python threads run meanwhile.
     let (trained, converged, wall_s) = py.detach(|| {
         let mut evaluations = GreedyEvaluations::new(&mdp, eval_every);
+        #[expect(
+            clippy::disallowed_methods,
+            reason = "wall_s of `train`, reported as timing"
+        )]
         let started = Instant::now();
         let trained = qpath_algorithms::train(&mdp, &algorithm, episodes, seed, &mut evaluations);
         let wall_s = started.elapsed().as_secs_f64();

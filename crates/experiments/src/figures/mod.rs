@@ -8,9 +8,16 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use qpath_environments::{Cell, Grid};
 
-use crate::OutputError;
+use crate::output::OutputError;
 
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+mod builders;
+
+pub use builders::{
+    ablation_figure, cost_figure, drive_figure, path_figure, scaling_figure, steps_figure,
+    weights_figure,
+};
+
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
 fn register_font() {

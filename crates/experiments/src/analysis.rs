@@ -1,0 +1,405 @@
+//! The analysis stage: everything a spec's outputs need, computed once from its runs.
+//!
+//! [`analyze`] is pure apart from one timing: it summarises every learner's runs into named
+//! statistics, solves each learner's objective exactly, plans the reference path, drives the
+//! planner baselines among the movers and rebuilds seed 0's traffic. Tables, figures, the
+//! recording and the report read an [`Analysis`]; none of them runs a planner or rebuilds
+//! traffic.
+
+use std::time::Instant;
+
+use qpath_algorithms::{
+    Avoidance, Execution, HeuristicUse, PlannedPath, Planner, Variant, dstar_moves, execute,
+    path_moves, plan, solve,
+};
+use qpath_environments::Traffic;
+use rayon::prelude::*;
+
+use crate::runner::RunResult;
+use crate::spec::{DrivePlanner, Spec};
+use crate::stats::{Summary, settled_index, smoothing_window, summarize, tail_mean};
+
+/// One learner's runs summarised over seeds. `None` where no run has a value (e.g. none
+/// converged).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearnerSummary {
+    /// Greedy path length after training, over the seeds whose greedy path reaches the goal.
+    pub final_path_length: Option<Summary>,
+    /// Share of seeds whose greedy path reaches the goal after training.
+    pub final_success: Option<Summary>,
+    /// Episodes until the greedy path became and stayed optimal, over the converged seeds.
+    pub converged_episode: Option<Summary>,
+    /// Env steps before convergence, over the converged seeds.
+    pub env_steps_to_convergence: Option<Summary>,
+    /// Share of seeds that converged.
+    pub converged: Option<Summary>,
+    /// Share of training episodes that reached the goal.
+    pub training_success_rate: Option<Summary>,
+    /// Collisions per training episode.
+    pub collisions_per_episode: Option<Summary>,
+    /// Episode from which the moving average of the training cost stays near its final level.
+    pub cost_settled_episode: Option<Summary>,
+    /// Mean training cost over the last tenth of the episodes.
+    pub final_cost: Option<Summary>,
+    /// Env steps of the whole run.
+    pub env_steps: Option<Summary>,
+}
+
+impl LearnerSummary {
+    /// Summarises the runs of one learner.
+    pub fn of(runs: &[&RunResult]) -> LearnerSummary {
+        let over = |f: &dyn Fn(&RunResult) -> Option<f64>| {
+            summarize(&runs.iter().filter_map(|r| f(r)).collect::<Vec<_>>())
+        };
+        let flag = |b: bool| f64::from(u8::from(b));
+        let costs = |r: &RunResult| -> Vec<f64> {
+            r.episodes.iter().map(|e| e.discounted_return).collect()
+        };
+        LearnerSummary {
+            final_path_length: over(&|r| r.final_length),
+            final_success: over(&|r| Some(flag(r.final_length.is_some()))),
+            converged_episode: over(&|r| r.converged_episode.map(|e| e as f64)),
+            env_steps_to_convergence: over(&RunResult::env_steps_to_convergence),
+            converged: over(&|r| Some(flag(r.converged_episode.is_some()))),
+            training_success_rate: over(&|r| {
+                Some(
+                    r.episodes.iter().filter(|e| e.reached_goal).count() as f64
+                        / r.episodes.len() as f64,
+                )
+            }),
+            collisions_per_episode: over(&|r| {
+                Some(
+                    r.episodes.iter().map(|e| e.collisions).sum::<usize>() as f64
+                        / r.episodes.len() as f64,
+                )
+            }),
+            cost_settled_episode: over(&|r| {
+                let c = costs(r);
+                Some(settled_index(&c, smoothing_window(c.len())) as f64)
+            }),
+            final_cost: over(&|r| Some(tail_mean(&costs(r)))),
+            env_steps: over(&|r| Some(r.env_steps as f64)),
+        }
+    }
+
+    /// `(metric name, summary)` in table order: the names are the `metric` column of
+    /// `*_summary.csv` and appear nowhere else.
+    pub fn metrics(&self) -> [(&'static str, Option<&Summary>); 10] {
+        [
+            ("final_path_length", self.final_path_length.as_ref()),
+            ("final_success", self.final_success.as_ref()),
+            ("converged_episode", self.converged_episode.as_ref()),
+            (
+                "env_steps_to_convergence",
+                self.env_steps_to_convergence.as_ref(),
+            ),
+            ("converged", self.converged.as_ref()),
+            ("training_success_rate", self.training_success_rate.as_ref()),
+            (
+                "collisions_per_episode",
+                self.collisions_per_episode.as_ref(),
+            ),
+            ("cost_settled_episode", self.cost_settled_episode.as_ref()),
+            ("final_cost", self.final_cost.as_ref()),
+            ("env_steps", self.env_steps.as_ref()),
+        ]
+    }
+
+    /// The mean of a share-valued summary, 0 when there is none.
+    pub fn share(summary: Option<&Summary>) -> f64 {
+        summary.map_or(0.0, |s| s.mean)
+    }
+}
+
+/// How the policy of a drive came about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Trained {
+    /// A learner trained on the static map.
+    Static,
+    /// A learner trained among the movers.
+    Online,
+    /// A planner baseline.
+    Planner,
+}
+
+impl Trained {
+    /// Its name in the drives table.
+    pub fn name(self) -> &'static str {
+        match self {
+            Trained::Static => "static",
+            Trained::Online => "online",
+            Trained::Planner => "planner",
+        }
+    }
+}
+
+/// One drive among the movers, of a learner's greedy policy or of a planner baseline.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drive {
+    /// The learner's label, or the planner's name.
+    pub method: String,
+    /// What drove.
+    pub trained: Trained,
+    /// 0-based seed index: which traffic it met.
+    pub seed_index: usize,
+    /// What happened.
+    pub execution: Execution,
+}
+
+/// One method's drives summarised over the traffic seeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriveSummary {
+    /// The learner's label, or the planner's name.
+    pub method: String,
+    /// Share of drives that reached the goal with no collision.
+    pub success: Option<Summary>,
+    /// Share that reached the goal within the budget.
+    pub reached: Option<Summary>,
+    /// Collisions per drive.
+    pub collisions: Option<Summary>,
+    /// Steps standing still per drive.
+    pub waits: Option<Summary>,
+    /// Time steps to the goal, over the drives that got there.
+    pub steps: Option<Summary>,
+    /// Distance driven to the goal, over the drives that got there.
+    pub length: Option<Summary>,
+}
+
+impl DriveSummary {
+    fn of(method: &str, drives: &[&Execution]) -> DriveSummary {
+        let all = |f: &dyn Fn(&Execution) -> f64| {
+            summarize(&drives.iter().map(|d| f(d)).collect::<Vec<_>>())
+        };
+        let reached = |f: &dyn Fn(&Execution) -> f64| {
+            summarize(
+                &drives
+                    .iter()
+                    .filter(|d| d.reached)
+                    .map(|d| f(d))
+                    .collect::<Vec<_>>(),
+            )
+        };
+        DriveSummary {
+            method: method.to_string(),
+            success: all(&|d| f64::from(u8::from(d.succeeded()))),
+            reached: all(&|d| f64::from(u8::from(d.reached))),
+            collisions: all(&|d| d.collisions as f64),
+            waits: all(&|d| d.waits as f64),
+            steps: reached(&|d| d.steps() as f64),
+            length: reached(&|d| d.length),
+        }
+    }
+
+    /// `(metric name, summary)` in table order (the `metric` column of `*_drive_summary.csv`).
+    pub fn metrics(&self) -> [(&'static str, Option<&Summary>); 6] {
+        [
+            ("drive_success", self.success.as_ref()),
+            ("drive_reached", self.reached.as_ref()),
+            ("drive_collisions", self.collisions.as_ref()),
+            ("drive_waits", self.waits.as_ref()),
+            ("drive_steps", self.steps.as_ref()),
+            ("drive_length", self.length.as_ref()),
+        ]
+    }
+}
+
+/// Everything a spec's outputs need from its runs.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// Per learner in spec order.
+    pub learners: Vec<LearnerSummary>,
+    /// Per learner in spec order: the greedy path length at the exact optimum of its objective
+    /// on the static map ([`solve`]); `None` when that optimum does not reach the goal.
+    pub objectives: Vec<Option<f64>>,
+    /// Per learner, per seed: env steps to convergence, `None` for a seed that did not
+    /// converge (the scaling fit needs the censored ones too).
+    pub convergence_steps: Vec<Vec<Option<f64>>>,
+    /// Per learner: mean wall time of a run (not deterministic).
+    pub wall_seconds: Vec<f64>,
+    /// Env steps per second per core over the runs (throughput, not compared).
+    pub steps_per_second: f64,
+    /// The optimal path on the static map (A*).
+    pub reference: PlannedPath,
+    /// Wall time of planning it (not deterministic): the planner's cost beside the learners'.
+    pub reference_seconds: f64,
+    /// Every drive among the movers: learners in spec order, then planners; empty when static.
+    pub drives: Vec<Drive>,
+    /// Per method (learners, then planners) over its drives.
+    pub drive_summaries: Vec<DriveSummary>,
+    /// The traffic of seed 0, which the figures and the recording show.
+    pub traffic: Option<Traffic>,
+}
+
+/// The runs of learner `index`, in seed order.
+pub fn runs_of(runs: &[RunResult], index: usize) -> impl Iterator<Item = &RunResult> {
+    runs.iter().filter(move |r| r.algorithm_index == index)
+}
+
+/// Analyses `runs` (in job order, as [`crate::runner::run_spec`] returns them) of `spec`.
+pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
+    let n = spec.learners.len();
+    let grid = spec.mdp.grid();
+    #[expect(
+        clippy::disallowed_methods,
+        reason = "the A* reference time of the *_timing table"
+    )]
+    let started = Instant::now();
+    let reference = plan(
+        grid,
+        grid.cell(spec.mdp.start()),
+        grid.cell(spec.mdp.goal()),
+        spec.mdp.config().connectivity,
+        Planner::AStar,
+    )
+    .expect("the spec checked that the goal is reachable");
+    let reference_seconds = started.elapsed().as_secs_f64();
+    let mut drives: Vec<Drive> = runs
+        .iter()
+        .filter_map(|r| {
+            r.drive.as_ref().map(|execution| Drive {
+                method: r.label.clone(),
+                trained: if spec.learners[r.algorithm_index].online {
+                    Trained::Online
+                } else {
+                    Trained::Static
+                },
+                seed_index: r.seed_index,
+                execution: execution.clone(),
+            })
+        })
+        .collect();
+    drives.extend(planner_drives(spec, &reference));
+    let mut methods: Vec<&str> = Vec::new();
+    for drive in &drives {
+        if !methods.contains(&drive.method.as_str()) {
+            methods.push(&drive.method);
+        }
+    }
+    let drive_summaries = methods
+        .iter()
+        .map(|method| {
+            let mine: Vec<&Execution> = drives
+                .iter()
+                .filter(|d| d.method == *method)
+                .map(|d| &d.execution)
+                .collect();
+            DriveSummary::of(method, &mine)
+        })
+        .collect();
+    let total_steps: f64 = runs.iter().map(|r| r.env_steps as f64).sum();
+    let total_seconds: f64 = runs.iter().map(|r| r.wall_s).sum();
+    Analysis {
+        learners: (0..n)
+            .map(|a| LearnerSummary::of(&runs_of(runs, a).collect::<Vec<_>>()))
+            .collect(),
+        objectives: spec
+            .learners
+            .iter()
+            .map(|l| solve(&spec.mdp, &l.algorithm).path.length)
+            .collect(),
+        convergence_steps: (0..n)
+            .map(|a| {
+                runs_of(runs, a)
+                    .map(RunResult::env_steps_to_convergence)
+                    .collect()
+            })
+            .collect(),
+        wall_seconds: (0..n)
+            .map(|a| {
+                let times: Vec<f64> = runs_of(runs, a).map(|r| r.wall_s).collect();
+                times.iter().sum::<f64>() / times.len().max(1) as f64
+            })
+            .collect(),
+        steps_per_second: total_steps / total_seconds.max(1e-12),
+        reference,
+        reference_seconds,
+        drives,
+        drive_summaries,
+        traffic: spec.traffic(0),
+    }
+}
+
+/// Every planner baseline of a dynamic spec on every seed's traffic, in (planner, seed) order;
+/// empty for a static spec. `path` is the static optimal path the A* baselines drive.
+fn planner_drives(spec: &Spec, path: &PlannedPath) -> Vec<Drive> {
+    let Some(dynamic) = &spec.dynamic else {
+        return Vec::new();
+    };
+    let grid = spec.mdp.grid();
+    let (start, goal) = (grid.cell(spec.mdp.start()), grid.cell(spec.mdp.goal()));
+    let connectivity = spec.mdp.config().connectivity;
+    let jobs: Vec<(DrivePlanner, usize)> = dynamic
+        .planners
+        .iter()
+        .flat_map(|&p| (0..spec.seeds.get()).map(move |s| (p, s)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(planner, seed_index)| {
+            let traffic = spec.traffic(seed_index).expect("dynamic spec");
+            let budget = dynamic.budget;
+            let execution = match planner {
+                DrivePlanner::DStarLite => execute(
+                    &traffic,
+                    start,
+                    goal,
+                    budget,
+                    dynamic.avoidance,
+                    dstar_moves(grid, goal, connectivity, &traffic, dynamic.sense_radius),
+                ),
+                DrivePlanner::AStar | DrivePlanner::AStarWait => {
+                    let avoidance = if planner == DrivePlanner::AStar {
+                        Avoidance::Blind
+                    } else {
+                        Avoidance::Wait
+                    };
+                    execute(
+                        &traffic,
+                        start,
+                        goal,
+                        budget,
+                        avoidance,
+                        path_moves(path.cells.clone()),
+                    )
+                }
+            };
+            Drive {
+                method: planner.name().to_string(),
+                trained: Trained::Planner,
+                seed_index,
+                execution,
+            }
+        })
+        .collect()
+}
+
+/// The `improved-ql` learners of a weight sweep, grouped by reading (in spec order), each with its
+/// `(weight, learner index)` points sorted by weight. Shared by the figure and the report.
+pub fn weight_sweep(spec: &Spec) -> Vec<(HeuristicUse, Vec<(f64, usize)>)> {
+    let mut sweep: Vec<(HeuristicUse, Vec<(f64, usize)>)> = Vec::new();
+    for (index, learner) in spec.learners.iter().enumerate() {
+        if let Variant::Improved(c) = learner.algorithm.variant {
+            match sweep
+                .iter_mut()
+                .find(|(reading, _)| *reading == c.heuristic_use)
+            {
+                Some((_, points)) => points.push((c.weight, index)),
+                None => sweep.push((c.heuristic_use, vec![(c.weight, index)])),
+            }
+        }
+    }
+    for (_, points) in &mut sweep {
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    sweep
+}
+
+/// What one spec's run left for the report: the spec, its analysis and the files written.
+#[derive(Debug, Clone)]
+pub struct SpecOutcome {
+    /// The validated spec.
+    pub spec: Spec,
+    /// Its analysis.
+    pub analysis: Analysis,
+    /// Output files written, relative to the output folder.
+    pub files: Vec<String>,
+}

@@ -1,0 +1,429 @@
+//! The figures of a spec, built from its analysis (and, for curves, its runs): what each
+//! panel shows is decided here, how it is drawn in the parent module.
+
+use qpath_environments::Cell;
+
+use super::{BarFigure, Curve, DriveFigure, DrivePanel, Panel, PanelFigure, PathFigure};
+use crate::analysis::{Analysis, LearnerSummary, runs_of, weight_sweep};
+use crate::runner::RunResult;
+use crate::scaling::ScalingRow;
+use crate::spec::Spec;
+use crate::stats::{Summary, moving_average, smoothing_window};
+use crate::tables::first_seen;
+
+/// The weight sweep: per reading of `improved-ql`, the share of seeds converged and whether the
+/// objective's exact optimum reaches the goal, against log10 of the weight.
+pub fn weights_figure(spec: &Spec, runs: &[RunResult], analysis: &Analysis) -> PanelFigure {
+    let objectives = &analysis.objectives;
+    let sweep = weight_sweep(spec);
+    let converged: Vec<Curve> = sweep
+        .iter()
+        .map(|(reading, points)| {
+            let xs = points.iter().map(|(w, _)| w.log10()).collect();
+            let samples: Vec<Vec<f64>> = (0..spec.seeds.get())
+                .map(|seed| {
+                    points
+                        .iter()
+                        .map(|&(_, index)| {
+                            runs.iter()
+                                .find(|r| r.algorithm_index == index && r.seed_index == seed)
+                                .map_or(f64::NAN, |r| {
+                                    if r.converged_episode.is_some() {
+                                        100.0
+                                    } else {
+                                        0.0
+                                    }
+                                })
+                        })
+                        .collect()
+                })
+                .collect();
+            Curve::from_samples(reading.name(), xs, &samples)
+        })
+        .collect();
+    let objective: Vec<Curve> = sweep
+        .iter()
+        .map(|(reading, points)| {
+            let xs = points.iter().map(|(w, _)| w.log10()).collect();
+            let reaches = points
+                .iter()
+                .map(|&(_, index)| {
+                    if objectives[index].is_some() {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            Curve::from_samples(reading.name(), xs, &[reaches])
+        })
+        .collect();
+    let x_range = {
+        let all: Vec<f64> = converged.iter().flat_map(|c| c.xs.clone()).collect();
+        let low = all.iter().copied().fold(f64::INFINITY, f64::min);
+        let high = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (low.is_finite() && high > low).then_some((low, high))
+    };
+    PanelFigure {
+        title: format!("{} ({} seeds, mean and 95% CI)", spec.title, spec.seeds),
+        panels: vec![
+            Panel {
+                title: "greedy path became and stayed optimal".into(),
+                x_label: "log10 of the heuristic weight w".into(),
+                y_label: "% of seeds".into(),
+                curves: converged,
+                // Also keeps the axis from collapsing when every reading fails.
+                reference: Some((100.0, "every seed".into())),
+                x_range,
+            },
+            Panel {
+                title: "the exact optimum of the objective reaches the goal (1 = yes)".into(),
+                x_label: "log10 of the heuristic weight w".into(),
+                y_label: "objective reaches the goal".into(),
+                curves: objective,
+                reference: Some((0.0, "never reaches the goal".into())),
+                x_range,
+            },
+        ],
+        columns: 1,
+        color_per_panel: false,
+    }
+}
+
+/// Fig. 1: steps per episode, greedy path length and greedy success, per learner.
+pub fn steps_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
+    let episodes = spec.episodes.get();
+    let window = smoothing_window(episodes);
+    let xs: Vec<f64> = (1..=episodes).map(|e| e as f64).collect();
+    let steps: Vec<Curve> = spec
+        .learners
+        .iter()
+        .enumerate()
+        .map(|(index, learner)| {
+            let samples: Vec<Vec<f64>> = runs_of(runs, index)
+                .map(|r| {
+                    moving_average(
+                        &r.episodes
+                            .iter()
+                            .map(|e| e.steps as f64)
+                            .collect::<Vec<_>>(),
+                        window,
+                    )
+                })
+                .collect();
+            Curve::from_samples(&learner.label, xs.clone(), &samples)
+        })
+        .collect();
+    let eval_xs: Vec<f64> = runs
+        .first()
+        .map(|r| r.evaluations.iter().map(|e| e.0 as f64).collect())
+        .unwrap_or_default();
+    let lengths: Vec<Curve> = spec
+        .learners
+        .iter()
+        .enumerate()
+        .map(|(index, learner)| {
+            let samples: Vec<Vec<f64>> = runs_of(runs, index)
+                .map(|r| {
+                    r.evaluations
+                        .iter()
+                        .map(|e| e.1.unwrap_or(f64::NAN))
+                        .collect()
+                })
+                .collect();
+            Curve::from_samples(&learner.label, eval_xs.clone(), &samples)
+        })
+        .collect();
+    let success: Vec<Curve> = spec
+        .learners
+        .iter()
+        .enumerate()
+        .map(|(index, learner)| {
+            let samples: Vec<Vec<f64>> = runs_of(runs, index)
+                .map(|r| {
+                    r.evaluations
+                        .iter()
+                        .map(|e| if e.1.is_some() { 100.0 } else { 0.0 })
+                        .collect()
+                })
+                .collect();
+            Curve::from_samples(&learner.label, eval_xs.clone(), &samples)
+        })
+        .collect();
+    let seeds = spec.seeds;
+    PanelFigure {
+        title: format!("{} ({} seeds, mean and 95% CI)", spec.title, seeds),
+        panels: vec![
+            Panel {
+                title: format!("steps per training episode ({window}-episode moving average)"),
+                x_label: "episode".into(),
+                y_label: "steps".into(),
+                curves: steps,
+                reference: None,
+                x_range: None,
+            },
+            Panel {
+                title: format!(
+                    "greedy path length every {} episodes (runs that reach the goal)",
+                    spec.eval_every
+                ),
+                x_label: "episode".into(),
+                y_label: "path length".into(),
+                curves: lengths,
+                reference: Some((spec.mdp.optimal_length(), "optimal (oracle)".into())),
+                x_range: None,
+            },
+            Panel {
+                title: "greedy policy reaches the goal".into(),
+                x_label: "episode".into(),
+                y_label: "% of seeds".into(),
+                curves: success,
+                reference: None,
+                x_range: None,
+            },
+        ],
+        columns: 1,
+        color_per_panel: false,
+    }
+}
+
+/// Fig. 2: the training-episode cost, one panel per learner.
+pub fn cost_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
+    let episodes = spec.episodes.get();
+    let window = smoothing_window(episodes);
+    let xs: Vec<f64> = (1..=episodes).map(|e| e as f64).collect();
+    let panels = spec
+        .learners
+        .iter()
+        .enumerate()
+        .map(|(index, learner)| {
+            let label = &learner.label;
+            let samples: Vec<Vec<f64>> = runs_of(runs, index)
+                .map(|r| {
+                    moving_average(
+                        &r.episodes
+                            .iter()
+                            .map(|e| e.discounted_return)
+                            .collect::<Vec<_>>(),
+                        window,
+                    )
+                })
+                .collect();
+            Panel {
+                title: label.clone(),
+                x_label: "episode".into(),
+                y_label: format!("cost Σγ^t r ({window}-ep. avg)"),
+                curves: vec![Curve::from_samples(label, xs.clone(), &samples)],
+                reference: None,
+                x_range: None,
+            }
+        })
+        .collect::<Vec<_>>();
+    let columns = if panels.len() > 3 { 2 } else { 1 };
+    PanelFigure {
+        title: format!("{} ({} seeds, mean and 95% CI)", spec.title, spec.seeds),
+        panels,
+        columns,
+        color_per_panel: true,
+    }
+}
+
+/// Seed 0's greedy path of every learner over the map, with the optimal (A*) path.
+pub fn path_figure(spec: &Spec, runs: &[RunResult], analysis: &Analysis) -> PathFigure {
+    let grid = spec.mdp.grid();
+    let (start, goal) = (grid.cell(spec.mdp.start()), grid.cell(spec.mdp.goal()));
+    let mut paths: Vec<(String, Vec<Cell>)> = runs
+        .iter()
+        .filter(|r| r.seed_index == 0)
+        .map(|r| {
+            let cells = if r.final_length.is_some() {
+                r.final_path.iter().map(|&s| grid.cell(s)).collect()
+            } else {
+                Vec::new()
+            };
+            let label = match r.final_length {
+                Some(l) => format!("{} ({l:.0})", r.label),
+                None => r.label.clone(),
+            };
+            (label, cells)
+        })
+        .collect();
+    let best = &analysis.reference;
+    paths.push((
+        format!("A* optimal ({:.0})", best.length),
+        best.cells.clone(),
+    ));
+    PathFigure {
+        title: format!("{}: greedy paths after training (seed 0)", spec.title),
+        grid: grid.clone(),
+        start,
+        goal,
+        paths,
+    }
+}
+
+/// Fig. 3 among the movers: one panel per method, its seed-0 drive over the movers' tracks.
+pub fn drive_figure(spec: &Spec, analysis: &Analysis) -> DriveFigure {
+    let grid = spec.mdp.grid();
+    let traffic = analysis.traffic.as_ref();
+    let budget = spec.dynamic.as_ref().map_or(0, |d| d.budget);
+    let tracks = traffic
+        .map(|t| {
+            let mut cells: Vec<Vec<Cell>> = (0..t.at(0).len())
+                .map(|m| (0..=budget).map(|step| t.at(step)[m]).collect())
+                .collect();
+            for track in &mut cells {
+                track.sort_by_key(|c| (c.y, c.x));
+                track.dedup();
+            }
+            cells
+        })
+        .unwrap_or_default();
+    let panels = analysis
+        .drives
+        .iter()
+        .filter(|d| d.seed_index == 0)
+        .map(|d| {
+            let drive = &d.execution;
+            let outcome = if drive.succeeded() {
+                format!("goal in {} steps", drive.steps())
+            } else if drive.reached {
+                format!(
+                    "goal in {} steps, {} collisions",
+                    drive.steps(),
+                    drive.collisions
+                )
+            } else {
+                format!("trapped ({} collisions)", drive.collisions)
+            };
+            DrivePanel {
+                title: format!("{}: {outcome}, {} waits", d.method, drive.waits),
+                cells: drive.cells.clone(),
+                collision_steps: drive
+                    .cells
+                    .windows(2)
+                    .enumerate()
+                    .filter(|(t, pair)| traffic.is_some_and(|tr| tr.collides(pair[0], pair[1], *t)))
+                    .map(|(t, _)| t)
+                    .collect(),
+            }
+        })
+        .collect();
+    DriveFigure {
+        title: format!(
+            "{}: drives among {} movers (seed 0; orange = cells the movers crossed, x = collision)",
+            spec.title,
+            spec.dynamic.as_ref().map_or(0, |d| d.movers.len())
+        ),
+        grid: grid.clone(),
+        start: grid.cell(spec.mdp.start()),
+        goal: grid.cell(spec.mdp.goal()),
+        tracks,
+        movers_at: traffic
+            .map(|t| (0..=budget).map(|step| t.at(step).to_vec()).collect())
+            .unwrap_or_default(),
+        panels,
+    }
+}
+
+/// Bars per learner: greedy success, final length and episodes to convergence.
+pub fn ablation_figure(spec: &Spec, analysis: &Analysis) -> BarFigure {
+    let bars = |metric: fn(&LearnerSummary) -> Option<&Summary>, scale: f64| {
+        spec.learners
+            .iter()
+            .zip(&analysis.learners)
+            .map(|(learner, summary)| match metric(summary) {
+                Some(s) => (
+                    learner.label.clone(),
+                    s.mean * scale,
+                    s.ci_low * scale,
+                    s.ci_high * scale,
+                ),
+                None => (learner.label.clone(), f64::NAN, f64::NAN, f64::NAN),
+            })
+            .collect::<Vec<_>>()
+    };
+    BarFigure {
+        title: format!(
+            "{} ({} seeds, mean and 95% bootstrap CI)",
+            spec.title, spec.seeds
+        ),
+        panels: vec![
+            (
+                "final greedy policy reaches goal (% of seeds)".into(),
+                bars(|s| s.final_success.as_ref(), 100.0),
+            ),
+            (
+                "final greedy path length (successful seeds)".into(),
+                bars(|s| s.final_path_length.as_ref(), 1.0),
+            ),
+            (
+                "episodes to convergence (converged seeds)".into(),
+                bars(|s| s.converged_episode.as_ref(), 1.0),
+            ),
+        ],
+    }
+}
+
+/// Log-log panels against free cells, one curve per learner over the maps where at least half
+/// the seeds converged: the median env steps to convergence (the fitted quantity), and the
+/// episodes to convergence of the converged seeds with their bootstrap CI.
+pub fn scaling_figure(title: &str, rows: &[ScalingRow]) -> PanelFigure {
+    let labels = first_seen(rows.iter().map(|r| r.label.as_str()));
+    let x_range = rows
+        .iter()
+        .map(|r| (r.free_cells as f64).log10())
+        .fold(None, |range: Option<(f64, f64)>, x| {
+            Some(range.map_or((x, x), |(lo, hi)| (lo.min(x), hi.max(x))))
+        })
+        .map(|(lo, hi)| (lo - 0.1, hi + 0.1));
+    // (centre, low, high) of a row, on a log10 scale.
+    type Band = fn(&ScalingRow) -> Option<(f64, f64, f64)>;
+    fn log(v: f64) -> f64 {
+        v.max(1.0).log10()
+    }
+    let panel = |band: Band, title: &str, y_label: &str| Panel {
+        title: title.into(),
+        x_label: "log10 free cells".into(),
+        y_label: y_label.into(),
+        curves: labels
+            .iter()
+            .map(|label| {
+                let points: Vec<(f64, (f64, f64, f64))> = rows
+                    .iter()
+                    .filter(|r| r.label == *label && r.converged >= 0.5)
+                    .filter_map(|r| band(r).map(|b| ((r.free_cells as f64).log10(), b)))
+                    .collect();
+                Curve {
+                    label: label.to_string(),
+                    xs: points.iter().map(|p| p.0).collect(),
+                    mean: points.iter().map(|p| p.1.0).collect(),
+                    low: points.iter().map(|p| p.1.1).collect(),
+                    high: points.iter().map(|p| p.1.2).collect(),
+                }
+            })
+            .collect(),
+        reference: None,
+        x_range,
+    };
+    PanelFigure {
+        title: format!("{title} (maps where at least half the seeds converged)"),
+        panels: vec![
+            panel(
+                |r| r.env_steps_median.map(|m| (log(m), log(m), log(m))),
+                "median env steps to convergence, all seeds (the fitted quantity)",
+                "log10 env steps",
+            ),
+            panel(
+                |r| {
+                    r.episodes
+                        .map(|s| (log(s.mean), log(s.ci_low), log(s.ci_high)))
+                },
+                "episodes to convergence, converged seeds (mean, 95% CI)",
+                "log10 episodes",
+            ),
+        ],
+        columns: 2,
+        color_per_panel: false,
+    }
+}

@@ -1,0 +1,182 @@
+//! Writing a spec's outputs: its analysis turned into tables, figures and a recording, each
+//! staged under its final relative path.
+
+use std::path::PathBuf;
+
+use crate::analysis::{SpecOutcome, analyze};
+use crate::figures::{self, animate_drives, render};
+use crate::output::{OutputError, Staging};
+use crate::recording;
+use crate::runner::RunResult;
+use crate::scaling::{self, SetOutcome};
+use crate::spec::{FigureKind, Spec};
+use crate::tables;
+
+/// Options for [`produce`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ProduceOptions {
+    /// Also stream the recording to a viewer.
+    pub live: Option<LiveViewer>,
+}
+
+/// A live viewer to stream to besides the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LiveViewer {
+    /// One already running.
+    Connect,
+    /// Start one.
+    Spawn,
+}
+
+/// Stages files and remembers their relative paths, in the order written.
+struct Files<'a> {
+    staging: &'a mut Staging,
+    written: Vec<String>,
+}
+
+impl Files<'_> {
+    fn stage(&mut self, relative: String) -> Result<PathBuf, OutputError> {
+        let path = self.staging.file(&relative)?;
+        self.written.push(relative);
+        Ok(path)
+    }
+}
+
+/// Analyses `runs` of `spec` and writes its tables, figures and recording into `staging`.
+pub fn produce(
+    spec: &Spec,
+    runs: &[RunResult],
+    staging: &mut Staging,
+    options: ProduceOptions,
+) -> Result<SpecOutcome, OutputError> {
+    let analysis = analyze(spec, runs);
+    let name = &spec.name;
+    let labels = spec.labels();
+    let optimal = spec.mdp.optimal_length();
+    let mut files = Files {
+        staging,
+        written: Vec::new(),
+    };
+    tables::write_parquet(
+        &mut tables::episodes_frame(runs)?,
+        &files.stage(format!("tables/{name}_episodes.parquet"))?,
+    )?;
+    tables::write_parquet(
+        &mut tables::evaluations_frame(runs, optimal)?,
+        &files.stage(format!("tables/{name}_evaluations.parquet"))?,
+    )?;
+    tables::write_csv(
+        &mut tables::runs_frame(runs, optimal)?,
+        &files.stage(format!("tables/{name}_runs.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut tables::objectives_frame(&labels, &analysis.objectives)?,
+        &files.stage(format!("tables/{name}_objectives.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut tables::timing_frame(runs)?,
+        &files.stage(format!("tables/{name}_timing.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut tables::summary_frame(&tables::learner_rows(&labels, &analysis.learners))?,
+        &files.stage(format!("tables/{name}_summary.csv"))?,
+    )?;
+    if !analysis.drives.is_empty() {
+        tables::write_csv(
+            &mut tables::drives_frame(&analysis.drives)?,
+            &files.stage(format!("tables/{name}_drives.csv"))?,
+        )?;
+        tables::write_csv(
+            &mut tables::summary_frame(&tables::drive_rows(&analysis.drive_summaries))?,
+            &files.stage(format!("tables/{name}_drive_summary.csv"))?,
+        )?;
+    }
+    // A map set's own figures are drawn once for the whole set, by `produce_set`.
+    for &kind in spec.figures.iter().filter(|k| !k.per_set()) {
+        let figure = kind.name();
+        let base = files.stage(format!("figures/{name}_{figure}.png"))?;
+        files.stage(format!("figures/{name}_{figure}.svg"))?;
+        match kind {
+            FigureKind::Steps => render(&figures::steps_figure(spec, runs), &base)?,
+            FigureKind::Weights => render(&figures::weights_figure(spec, runs, &analysis), &base)?,
+            FigureKind::Cost => render(&figures::cost_figure(spec, runs), &base)?,
+            FigureKind::Path => render(&figures::path_figure(spec, runs, &analysis), &base)?,
+            FigureKind::Ablation => render(&figures::ablation_figure(spec, &analysis), &base)?,
+            FigureKind::Dynamic => {
+                let figure = figures::drive_figure(spec, &analysis);
+                render(&figure, &base)?;
+                // The same drives, step by step, as a GIF to share (README, slides).
+                animate_drives(&figure, &files.stage(format!("figures/{name}_drive.gif"))?)?;
+            }
+            FigureKind::Scaling => unreachable!("filtered out above: drawn per set"),
+        }
+    }
+    if spec.recording {
+        let path = files.stage(format!("recordings/{name}.rrd"))?;
+        recording::record(spec, runs, &analysis, recording::Sink::File(&path))?;
+        match options.live {
+            Some(LiveViewer::Connect) => {
+                recording::record(spec, runs, &analysis, recording::Sink::Connect)?
+            }
+            Some(LiveViewer::Spawn) => {
+                recording::record(spec, runs, &analysis, recording::Sink::Spawn)?
+            }
+            None => {}
+        }
+    }
+    Ok(SpecOutcome {
+        spec: spec.clone(),
+        analysis,
+        files: files.written,
+    })
+}
+
+/// Writes a map set's own outputs from its members' outcomes: the scaling table, the growth
+/// exponents, their timing, and the `scaling` figure when asked for.
+pub fn produce_set(
+    members: &[SpecOutcome],
+    staging: &mut Staging,
+) -> Result<SetOutcome, OutputError> {
+    let first = &members[0].spec;
+    let name = first.file_name().to_string();
+    let rows = scaling::scaling_rows(members);
+    let exponents = scaling::growth_exponents(&rows);
+    let mut files = Files {
+        staging,
+        written: Vec::new(),
+    };
+    tables::write_csv(
+        &mut scaling::scaling_frame(&rows)?,
+        &files.stage(format!("tables/{name}_scaling.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut scaling::exponents_frame(&exponents)?,
+        &files.stage(format!("tables/{name}_exponents.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut scaling::scaling_timing_frame(&rows, members)?,
+        &files.stage(format!("tables/{name}_scaling_timing.csv"))?,
+    )?;
+    if first.draws(FigureKind::Scaling) {
+        let base = files.stage(format!("figures/{name}_scaling.png"))?;
+        files.stage(format!("figures/{name}_scaling.svg"))?;
+        render(&figures::scaling_figure(&first.title, &rows), &base)?;
+    }
+    let weights: f64 = members
+        .iter()
+        .map(|m| m.analysis.wall_seconds.iter().sum::<f64>())
+        .sum();
+    let steps_per_second = members
+        .iter()
+        .map(|m| m.analysis.steps_per_second * m.analysis.wall_seconds.iter().sum::<f64>())
+        .sum::<f64>()
+        / weights.max(1e-12);
+    Ok(SetOutcome {
+        name,
+        title: first.title.clone(),
+        rows,
+        exponents,
+        files: files.written,
+        steps_per_second,
+    })
+}

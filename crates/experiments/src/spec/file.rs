@@ -1,0 +1,150 @@
+//! The spec file as written: the serde view of the TOML, read nowhere but in validation.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use serde::Deserialize;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct SpecFile {
+    pub(super) name: String,
+    pub(super) title: String,
+    #[serde(default)]
+    pub(super) seed: u64,
+    pub(super) seeds: usize,
+    pub(super) episodes: usize,
+    pub(super) eval_every: usize,
+    #[serde(default)]
+    pub(super) convergence_tolerance: f64,
+    pub(super) environment: EnvironmentFile,
+    pub(super) algorithms: Vec<AlgorithmFile>,
+    #[serde(default)]
+    pub(super) outputs: OutputFile,
+    #[serde(default)]
+    pub(super) report: ReportFile,
+    #[serde(default)]
+    pub(super) quick: QuickFile,
+    pub(super) dynamic: Option<DynamicFile>,
+    #[serde(default)]
+    pub(super) maps: Vec<MapSetFile>,
+}
+
+impl SpecFile {
+    /// Applies the `[quick]` overrides.
+    pub(super) fn quick(mut self) -> SpecFile {
+        self.episodes = self.quick.episodes.unwrap_or(self.episodes);
+        self.seeds = self.quick.seeds.unwrap_or(self.seeds);
+        self.eval_every = self.quick.eval_every.unwrap_or(self.eval_every);
+        self
+    }
+}
+
+/// One entry of `[[maps]]`: generated maps of a family, or a MovingAI map and its scenarios.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct MapSetFile {
+    pub(super) family: Option<String>,
+    pub(super) density: Option<f64>,
+    pub(super) sizes: Option<Vec<[usize; 2]>>,
+    pub(super) map_seeds: Option<Vec<u64>>,
+    pub(super) file: Option<PathBuf>,
+    pub(super) scen: Option<PathBuf>,
+    pub(super) buckets: Option<Vec<u32>>,
+    pub(super) per_bucket: Option<usize>,
+    /// Skip the entry when its map file is absent (benchmark maps kept outside the repository).
+    #[serde(default)]
+    pub(super) optional: bool,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct EnvironmentFile {
+    pub(super) map: Option<PathBuf>,
+    pub(super) start: Option<[usize; 2]>,
+    pub(super) goal: Option<[usize; 2]>,
+    #[serde(default = "default_connectivity")]
+    pub(super) connectivity: u8,
+    #[serde(default = "default_collision")]
+    pub(super) collision: String,
+    pub(super) step_cap: usize,
+    #[serde(default)]
+    pub(super) movers: Vec<MoverFile>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct MoverFile {
+    pub(super) name: String,
+    pub(super) route: Option<Vec<[usize; 2]>>,
+    pub(super) random_walk: Option<[usize; 2]>,
+    pub(super) speed: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct DynamicFile {
+    #[serde(default = "default_avoidance")]
+    pub(super) avoidance: String,
+    pub(super) budget: usize,
+    #[serde(default = "default_sense_radius")]
+    pub(super) sense_radius: usize,
+    pub(super) planners: Option<Vec<String>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct AlgorithmFile {
+    pub(super) name: String,
+    pub(super) label: Option<String>,
+    #[serde(default)]
+    pub(super) params: BTreeMap<String, toml::Value>,
+    #[serde(default)]
+    pub(super) online: bool,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct OutputFile {
+    #[serde(default)]
+    pub(super) figures: Vec<String>,
+    #[serde(default)]
+    pub(super) recording: bool,
+    pub(super) record_every: Option<usize>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct ReportFile {
+    #[serde(default)]
+    pub(super) sections: Vec<String>,
+    #[serde(default)]
+    pub(super) compare: Vec<[String; 2]>,
+    pub(super) method: Option<String>,
+    #[serde(default)]
+    pub(super) order: i32,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct QuickFile {
+    pub(super) episodes: Option<usize>,
+    pub(super) seeds: Option<usize>,
+    pub(super) eval_every: Option<usize>,
+}
+
+fn default_connectivity() -> u8 {
+    4
+}
+
+fn default_collision() -> String {
+    "stay".to_string()
+}
+
+fn default_avoidance() -> String {
+    "next-best".to_string()
+}
+
+fn default_sense_radius() -> usize {
+    3
+}

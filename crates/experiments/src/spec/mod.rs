@@ -1,0 +1,619 @@
+//! Experiment specs: TOML files that say what to run and what to produce, validated into a
+//! typed [`Spec`].
+//!
+//! [`file`] is the TOML as written (serde); this module checks it field by field and builds the
+//! MDP and the learners; [`sets`] expands a `[[maps]]` set into one spec per map; [`dynamic`]
+//! checks the movers and how methods are driven among them. Nothing outside this module sees
+//! the raw file.
+
+mod dynamic;
+mod file;
+mod sets;
+
+use std::num::NonZeroUsize;
+use std::path::{Path, PathBuf};
+
+use qpath_algorithms::Algorithm;
+use qpath_environments::{
+    Cell, CollisionMode, Connectivity, Grid, Mdp, MdpConfig, Traffic, load_map,
+};
+
+pub use dynamic::{DrivePlanner, DynamicConfig};
+pub use sets::SetMember;
+
+use file::SpecFile;
+
+/// A spec that cannot be used; every variant names the spec file.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    /// The spec file could not be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The spec.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, a field is unknown, or a value has the wrong type.
+    #[error("{}: {message}", path.display())]
+    Parse {
+        /// The spec.
+        path: PathBuf,
+        /// The TOML parser's message (it names the field and line).
+        message: String,
+    },
+    /// A field's value is out of range or refers to something that does not exist.
+    #[error("{}: field `{field}`: {message}", path.display())]
+    Field {
+        /// The spec.
+        path: PathBuf,
+        /// The field, dotted (`algorithms[2].params`).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// A figure a spec may ask for (`outputs.figures`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FigureKind {
+    /// Fig. 1: steps per episode, greedy length and success against episodes.
+    Steps,
+    /// Fig. 2: the training-episode cost per learner.
+    Cost,
+    /// Seed 0's greedy paths over the map, with A*'s.
+    Path,
+    /// Bars of success, length and episodes to convergence per learner.
+    Ablation,
+    /// Fig. 3: the drives among the movers (and their GIF).
+    Dynamic,
+    /// A map set's log-log plot of learning cost against map size.
+    Scaling,
+    /// Converged share and the objective's reach against the heuristic weight.
+    Weights,
+}
+
+impl FigureKind {
+    /// Every figure kind.
+    pub const ALL: [FigureKind; 7] = [
+        FigureKind::Steps,
+        FigureKind::Cost,
+        FigureKind::Path,
+        FigureKind::Ablation,
+        FigureKind::Dynamic,
+        FigureKind::Scaling,
+        FigureKind::Weights,
+    ];
+
+    /// Its name in specs and in output file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            FigureKind::Steps => "steps",
+            FigureKind::Cost => "cost",
+            FigureKind::Path => "path",
+            FigureKind::Ablation => "ablation",
+            FigureKind::Dynamic => "dynamic",
+            FigureKind::Scaling => "scaling",
+            FigureKind::Weights => "weights",
+        }
+    }
+
+    /// Whether it is drawn once for a whole map set rather than per map.
+    pub fn per_set(self) -> bool {
+        self == FigureKind::Scaling
+    }
+}
+
+/// A section of `REPORT.md` a spec feeds (`report.sections`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReportSection {
+    /// The Fig. 1 claim: the learners against each other at the paper's settings.
+    Claims,
+    /// The Fig. 2 claim: the training cost and the greedy policy's cost.
+    Cost,
+    /// The collision-semantics comparison: one column per spec that feeds it.
+    Collision,
+    /// What each reading of the paper did.
+    Ablation,
+    /// The heuristic-weight sweep.
+    Weights,
+    /// The Fig. 3 claim: drives among the movers.
+    Dynamic,
+}
+
+impl ReportSection {
+    /// Every section.
+    pub const ALL: [ReportSection; 6] = [
+        ReportSection::Claims,
+        ReportSection::Cost,
+        ReportSection::Collision,
+        ReportSection::Ablation,
+        ReportSection::Weights,
+        ReportSection::Dynamic,
+    ];
+
+    /// Its name in specs.
+    pub fn name(self) -> &'static str {
+        match self {
+            ReportSection::Claims => "claims",
+            ReportSection::Cost => "cost",
+            ReportSection::Collision => "collision",
+            ReportSection::Ablation => "ablation",
+            ReportSection::Weights => "weights",
+            ReportSection::Dynamic => "dynamic",
+        }
+    }
+}
+
+/// What a spec gives the report (`[report]`), with learners as indices into [`Spec::learners`].
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ReportPlan {
+    /// The sections it feeds, besides its own section (every spec has one).
+    pub sections: Vec<ReportSection>,
+    /// Pairs `(a, b)` of learners the claims compare, "a against b".
+    pub compare: Vec<(usize, usize)>,
+    /// The learner that stands for the paper's method in the claims.
+    pub method: Option<usize>,
+    /// Where the spec goes among those that feed the same section: lowest first, then in
+    /// spec-file order.
+    pub order: i32,
+}
+
+/// One learner of a spec.
+#[derive(Debug, Clone)]
+pub struct Learner {
+    /// Its label in tables and figures (unique in the spec).
+    pub label: String,
+    /// The configured learner.
+    pub algorithm: Algorithm,
+    /// Whether it trains among the movers instead of on the static map.
+    pub online: bool,
+    /// Its parameters as written, `(key, value)` in key order (for the report).
+    pub params: Vec<(String, String)>,
+}
+
+/// A validated spec: the MDP built, the learners configured, every choice typed.
+#[derive(Debug, Clone)]
+pub struct Spec {
+    /// Where it was read from.
+    pub path: PathBuf,
+    /// Short name; output files are named after it (`SET-INSTANCE` for a map of a set).
+    pub name: String,
+    /// One line saying what the experiment shows.
+    pub title: String,
+    /// Master seed; run seeds derive from it ([`crate::seeds::run_seed`]).
+    pub seed: u64,
+    /// Independent runs per learner (after `--quick`).
+    pub seeds: NonZeroUsize,
+    /// Training episodes per run.
+    pub episodes: NonZeroUsize,
+    /// Greedy evaluation every this many episodes.
+    pub eval_every: NonZeroUsize,
+    /// Tolerance on the greedy length for "converged".
+    pub convergence_tolerance: f64,
+    /// The map file as the spec names it; `None` for a map of a set.
+    pub map_file: Option<PathBuf>,
+    /// The world.
+    pub mdp: Mdp,
+    /// The learners, in spec order.
+    pub learners: Vec<Learner>,
+    /// The figures to draw.
+    pub figures: Vec<FigureKind>,
+    /// Whether to write a Rerun recording.
+    pub recording: bool,
+    /// Heatmaps and trajectories every this many episodes in the recording.
+    pub record_every: NonZeroUsize,
+    /// What the spec gives the report.
+    pub report: ReportPlan,
+    /// The movers and how methods are driven among them; `None` for a static spec.
+    pub dynamic: Option<DynamicConfig>,
+    /// Which map of a map set this is; `None` for a one-map spec.
+    pub set: Option<SetMember>,
+}
+
+impl Spec {
+    /// The traffic every method meets on drive `seed_index`: the same for all of them, so
+    /// drives are paired across methods like training runs.
+    pub fn traffic(&self, seed_index: usize) -> Option<Traffic> {
+        self.dynamic.as_ref().map(|d| {
+            let seed = crate::seeds::run_seed(self.seed, seed_index);
+            Traffic::new(self.mdp.grid(), &d.movers, seed, d.budget)
+        })
+    }
+
+    /// The name a spec file's outputs go under: the spec's, or its map set's.
+    pub fn file_name(&self) -> &str {
+        self.set
+            .as_ref()
+            .map_or(self.name.as_str(), |s| s.set.as_str())
+    }
+
+    /// The labels of the learners, in spec order.
+    pub fn labels(&self) -> Vec<String> {
+        self.learners.iter().map(|l| l.label.clone()).collect()
+    }
+
+    /// Whether the spec feeds `section` of the report.
+    pub fn feeds(&self, section: ReportSection) -> bool {
+        self.report.sections.contains(&section)
+    }
+
+    /// Whether it asks for `figure`.
+    pub fn draws(&self, figure: FigureKind) -> bool {
+        self.figures.contains(&figure)
+    }
+}
+
+/// Reads and validates a spec; `quick` applies its `[quick]` overrides. A one-map spec gives
+/// one [`Spec`]; a map set gives one per map, in set order (none when every entry is
+/// `optional` and absent).
+pub fn load_specs(path: &Path, quick: bool) -> Result<Vec<Spec>, SpecError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SpecError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_specs(path, &text, quick)
+}
+
+/// [`load_specs`] of a spec's text; `path` names it in errors and anchors relative map paths.
+pub fn parse_specs(path: &Path, text: &str, quick: bool) -> Result<Vec<Spec>, SpecError> {
+    let mut file: SpecFile = toml::from_str(text).map_err(|e| SpecError::Parse {
+        path: path.to_path_buf(),
+        message: e.to_string().trim_end().replace('\n', " "),
+    })?;
+    if quick {
+        file = file.quick();
+    }
+    let field = |field: &str, message: String| SpecError::Field {
+        path: path.to_path_buf(),
+        field: field.to_string(),
+        message,
+    };
+    let env = &file.environment;
+    if file.maps.is_empty() {
+        let (Some(map), Some(start), Some(goal)) = (&env.map, env.start, env.goal) else {
+            return Err(field(
+                "environment",
+                "needs `map`, `start` and `goal` (or a [[maps]] set)".to_string(),
+            ));
+        };
+        let map_path = path.parent().unwrap_or(Path::new(".")).join(map);
+        let grid = load_map(&map_path).map_err(|e| field("environment.map", e.to_string()))?;
+        let endpoints = (Cell::new(start[0], start[1]), Cell::new(goal[0], goal[1]));
+        let name = file.name.clone();
+        return Ok(vec![validate(path, &file, name, grid, endpoints, None)?]);
+    }
+    if env.map.is_some() || env.start.is_some() || env.goal.is_some() {
+        return Err(field(
+            "environment",
+            "`map`, `start` and `goal` come from [[maps]] in a map set; remove them".to_string(),
+        ));
+    }
+    let mut specs: Vec<Spec> = Vec::new();
+    for (index, entry) in file.maps.iter().enumerate() {
+        let fail = |message| field(&format!("maps[{index}]"), message);
+        for member in sets::expand_maps(path, entry, &fail)? {
+            let name = format!("{}-{}", file.name, member.instance);
+            if specs.iter().any(|s| s.name == name) {
+                return Err(fail(format!("map {name} appears twice in the set")));
+            }
+            let set = SetMember {
+                set: file.name.clone(),
+                instance: member.instance,
+                family: member.family,
+            };
+            specs.push(validate(
+                path,
+                &file,
+                name,
+                member.grid,
+                member.endpoints,
+                Some(set),
+            )?);
+        }
+    }
+    Ok(specs)
+}
+
+fn validate(
+    path: &Path,
+    file: &SpecFile,
+    name: String,
+    grid: Grid,
+    (start, goal): (Cell, Cell),
+    set: Option<SetMember>,
+) -> Result<Spec, SpecError> {
+    let field = |field: &str, message: String| SpecError::Field {
+        path: path.to_path_buf(),
+        field: field.to_string(),
+        message,
+    };
+    let positive = |name: &str, value: usize| {
+        NonZeroUsize::new(value)
+            .ok_or_else(|| field(name, "must be a positive integer".to_string()))
+    };
+    // Per-episode rows are kept in memory for the tables: refuse sizes no machine here holds.
+    let at_most = |name: &str, value: usize, limit: usize| {
+        if value > limit {
+            Err(field(
+                name,
+                format!("must be at most {limit}, found {value}"),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    let seeds = positive("seeds", file.seeds)?;
+    let episodes = positive("episodes", file.episodes)?;
+    at_most("seeds", file.seeds, 10_000)?;
+    at_most("episodes", file.episodes, 10_000_000)?;
+    at_most(
+        "seeds × episodes",
+        file.seeds.saturating_mul(file.episodes),
+        100_000_000,
+    )?;
+    let eval_every = positive("eval_every", file.eval_every)?;
+    let env = &file.environment;
+    positive("environment.step_cap", env.step_cap)?;
+    at_most("environment.step_cap", env.step_cap, 10_000_000)?;
+    at_most("environment.movers", env.movers.len(), 1_000)?;
+    let record_every = match file.outputs.record_every {
+        Some(every) => positive("outputs.record_every", every)?,
+        None => eval_every,
+    };
+    if !(file.convergence_tolerance.is_finite() && file.convergence_tolerance >= 0.0) {
+        return Err(field(
+            "convergence_tolerance",
+            "must be a number >= 0".to_string(),
+        ));
+    }
+    if file.name.is_empty()
+        || !file
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        return Err(field(
+            "name",
+            "must be non-empty letters, digits, '-' or '_'".to_string(),
+        ));
+    }
+    let figures = file
+        .outputs
+        .figures
+        .iter()
+        .map(|name| {
+            FigureKind::ALL
+                .into_iter()
+                .find(|k| k.name() == name)
+                .ok_or_else(|| {
+                    field(
+                        "outputs.figures",
+                        format!(
+                            "unknown figure {name:?} (known: {})",
+                            FigureKind::ALL.map(FigureKind::name).join(", ")
+                        ),
+                    )
+                })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    if figures.contains(&FigureKind::Scaling) && set.is_none() {
+        return Err(field(
+            "outputs.figures",
+            "the `scaling` figure needs a [[maps]] set".to_string(),
+        ));
+    }
+    let connectivity = match env.connectivity {
+        4 => Connectivity::Four,
+        8 => Connectivity::Eight,
+        other => {
+            return Err(field(
+                "environment.connectivity",
+                format!("must be 4 or 8, found {other}"),
+            ));
+        }
+    };
+    let collision = match env.collision.as_str() {
+        "stay" => CollisionMode::Stay,
+        "terminate" => CollisionMode::Terminate,
+        other => {
+            return Err(field(
+                "environment.collision",
+                format!("must be \"stay\" or \"terminate\", found {other:?}"),
+            ));
+        }
+    };
+    let config = MdpConfig {
+        connectivity,
+        collision,
+        step_cap: env.step_cap,
+    };
+    let mdp =
+        Mdp::new(grid, start, goal, config).map_err(|e| field("environment", e.to_string()))?;
+    let learners = validate_learners(file, &field)?;
+    let dynamic = dynamic::validate_dynamic(
+        &env.movers,
+        file.dynamic.as_ref(),
+        env.step_cap,
+        &mdp,
+        &field,
+    )?;
+    if dynamic.is_none() && figures.contains(&FigureKind::Dynamic) {
+        return Err(field(
+            "outputs.figures",
+            "the `dynamic` figure needs [[environment.movers]] and [dynamic]".to_string(),
+        ));
+    }
+    if let Some(d) = &dynamic {
+        // Drives are grouped by method name: a learner may not take a planner's.
+        for learner in &learners {
+            if d.planners.iter().any(|p| p.name() == learner.label) {
+                return Err(field(
+                    "algorithms",
+                    format!(
+                        "label {:?} is the name of a planner baseline; pick another",
+                        learner.label
+                    ),
+                ));
+            }
+        }
+    }
+    for (index, learner) in learners.iter().enumerate() {
+        if learner.online && dynamic.is_none() {
+            return Err(field(
+                &format!("algorithms[{index}].online"),
+                "needs environment.movers to learn among".to_string(),
+            ));
+        }
+    }
+    let report = validate_report(file, &learners, dynamic.is_some(), &field)?;
+    Ok(Spec {
+        path: path.to_path_buf(),
+        name,
+        title: file.title.clone(),
+        seed: file.seed,
+        seeds,
+        episodes,
+        eval_every,
+        convergence_tolerance: file.convergence_tolerance,
+        map_file: env.map.clone(),
+        mdp,
+        learners,
+        figures,
+        recording: file.outputs.recording,
+        record_every,
+        report,
+        dynamic,
+        set,
+    })
+}
+
+fn validate_learners(
+    file: &SpecFile,
+    field: &impl Fn(&str, String) -> SpecError,
+) -> Result<Vec<Learner>, SpecError> {
+    if file.algorithms.is_empty() {
+        return Err(field(
+            "algorithms",
+            "at least one algorithm is needed".to_string(),
+        ));
+    }
+    let mut learners: Vec<Learner> = Vec::new();
+    for (index, spec) in file.algorithms.iter().enumerate() {
+        let name = format!("algorithms[{index}]");
+        let params: Vec<(String, String)> = spec
+            .params
+            .iter()
+            .map(|(k, v)| {
+                let text = match v {
+                    toml::Value::String(s) => s.clone(),
+                    other => other.to_string(),
+                };
+                (k.clone(), text)
+            })
+            .collect();
+        let pairs: Vec<(&str, &str)> = params
+            .iter()
+            .map(|(k, v)| (k.as_str(), v.as_str()))
+            .collect();
+        let algorithm =
+            Algorithm::from_params(&spec.name, &pairs).map_err(|e| field(&name, e.to_string()))?;
+        let label = spec.label.clone().unwrap_or_else(|| spec.name.clone());
+        if learners.iter().any(|l| l.label == label) {
+            return Err(field(
+                &format!("{name}.label"),
+                format!("duplicate label {label:?}"),
+            ));
+        }
+        learners.push(Learner {
+            label,
+            algorithm,
+            online: spec.online,
+            params,
+        });
+    }
+    Ok(learners)
+}
+
+fn validate_report(
+    file: &SpecFile,
+    learners: &[Learner],
+    dynamic: bool,
+    field: &impl Fn(&str, String) -> SpecError,
+) -> Result<ReportPlan, SpecError> {
+    let report = &file.report;
+    let mut sections = Vec::new();
+    for name in &report.sections {
+        let section = ReportSection::ALL
+            .into_iter()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| {
+                field(
+                    "report.sections",
+                    format!(
+                        "unknown report section {name:?} (known: {})",
+                        ReportSection::ALL.map(ReportSection::name).join(", ")
+                    ),
+                )
+            })?;
+        if section == ReportSection::Dynamic && !dynamic {
+            return Err(field(
+                "report.sections",
+                "the `dynamic` section needs [[environment.movers]] and [dynamic]".to_string(),
+            ));
+        }
+        if sections.contains(&section) {
+            return Err(field(
+                "report.sections",
+                format!("section {name:?} is listed twice"),
+            ));
+        }
+        sections.push(section);
+    }
+    let learner = |name: &str, label: &str| {
+        learners
+            .iter()
+            .position(|l| l.label == label)
+            .ok_or_else(|| {
+                field(
+                    name,
+                    format!(
+                        "no learner is labelled {label:?} (labels: {})",
+                        learners
+                            .iter()
+                            .map(|l| format!("{:?}", l.label))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })
+    };
+    let compare = report
+        .compare
+        .iter()
+        .enumerate()
+        .map(|(index, [a, b])| {
+            let name = format!("report.compare[{index}]");
+            let pair = (learner(&name, a)?, learner(&name, b)?);
+            if pair.0 == pair.1 {
+                return Err(field(&name, format!("compares {a:?} with itself")));
+            }
+            Ok(pair)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let method = report
+        .method
+        .as_deref()
+        .map(|label| learner("report.method", label))
+        .transpose()?;
+    Ok(ReportPlan {
+        sections,
+        compare,
+        method,
+        order: report.order,
+    })
+}
+
+#[cfg(test)]
+mod tests;
