@@ -461,7 +461,7 @@ fn algorithm(name: &str, params: &[(String, String)]) -> Result<Algorithm> {
 fn train_command(args: TrainArgs) -> Result<()> {
     let mdp = build_mdp(&args.environment)?;
     let algorithm = algorithm(&args.algo, &args.params)?;
-    let mut evaluations = GreedyEvaluations::new(&mdp, args.eval_every);
+    let mut evaluations = GreedyEvaluations::new(&mdp, args.eval_every, 0.0);
     #[expect(
         clippy::disallowed_methods,
         reason = "wall_s / ns_per_step: timings, not results"

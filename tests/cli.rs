@@ -713,8 +713,8 @@ fn spec_dynamic_shards_merged_equal_the_unsharded_run() {
     let compared = assert_shards_merge_to_the_full_run(dir.path(), &spec);
     assert_eq!(
         compared,
-        7 + 2 + 1,
-        "7 tables (drives and objectives included), the dynamic figure × 2 formats and its GIF"
+        8 + 2 + 1,
+        "8 tables (drives, objectives and convergence included), the dynamic figure × 2 formats and its GIF"
     );
 }
 
@@ -727,8 +727,8 @@ fn spec_shards_merged_equal_the_unsharded_run() {
     let compared = assert_shards_merge_to_the_full_run(d, &spec);
     assert_eq!(
         compared,
-        5 + 8,
-        "5 tables (objectives included) and 4 figures × 2 formats"
+        6 + 8,
+        "6 tables (objectives and convergence included) and 4 figures × 2 formats"
     );
     // Slice j of the 6 jobs (2 learners × 3 seeds) holds every job with index j mod 2.
     let mut parts = walk(&d.join("parts"));
@@ -1016,8 +1016,8 @@ fn spec_map_set_runs_every_map_and_fits_exponents() {
     let compared = assert_shards_merge_to_the_full_run(set_dir.path(), &spec);
     assert_eq!(
         compared,
-        5 * 4 + 2 + 2,
-        "5 tables per map (objectives included), 2 set tables, the figure (timing aside)"
+        6 * 4 + 5 + 2,
+        "6 tables per map (objectives and convergence included), 5 set tables (aggregates too), the figure (timing aside)"
     );
 }
 

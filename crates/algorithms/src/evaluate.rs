@@ -1,4 +1,4 @@
-//! Greedy rollouts of a learned policy, and when a run converged.
+//! Greedy rollouts of a learned policy, and the exact episode from which a run converged.
 
 use std::num::NonZeroUsize;
 
@@ -67,49 +67,63 @@ fn greedy_action(n_actions: usize, policy: &dyn Policy, state: usize) -> Option<
         .map(|(a, _)| a)
 }
 
-/// The first evaluation episode from which every later evaluation (it included) found a greedy
-/// path within `tolerance` of `optimal`; `None` if the last evaluation did not.
-/// `evaluations` are `(episode, greedy length)` in episode order.
-pub fn converged_episode(
-    evaluations: &[(usize, Option<f64>)],
-    optimal: f64,
-    tolerance: f64,
-) -> Option<usize> {
-    let within = |length: &Option<f64>| length.is_some_and(|l| l <= optimal + tolerance + 1e-9);
-    let first_bad_from_end = evaluations.iter().rposition(|(_, l)| !within(l));
-    match first_bad_from_end {
-        None => evaluations.first().map(|(e, _)| *e),
-        Some(i) => evaluations.get(i + 1).map(|(e, _)| *e),
+/// Whether the greedy path from the start reaches the goal with a length of at most `bound`.
+/// Cheap enough to run after every episode: it stops at the first step past the bound, and since
+/// every move costs at least 1 it needs no visited set (a loop runs past the bound).
+pub fn greedy_reaches_within(mdp: &Mdp, policy: &dyn Policy, bound: f64) -> bool {
+    let mut state = mdp.start();
+    let mut length = 0.0;
+    while state != mdp.goal() {
+        let Some(action) = greedy_action(mdp.n_actions(), policy, state) else {
+            return false;
+        };
+        let Some(next) = mdp.target(state, action) else {
+            return false;
+        };
+        length += mdp.action_cost(action);
+        if length > bound + 1e-9 {
+            return false;
+        }
+        state = next;
     }
+    true
 }
 
-/// An [`Observer`] that rolls out the greedy path every `every` episodes, for
-/// [`converged_episode`]: what `qpath train` and `qpath.train` (Python) report.
+/// An [`Observer`] that finds the exact episode from which a run's greedy path stayed optimal
+/// (within a tolerance), by a [`greedy_reaches_within`] check after every episode, and samples
+/// the greedy path length every `every` episodes for the learning curves. The convergence
+/// episode does not depend on `every`: the same run gives the same answer at any cadence.
 #[derive(Debug, Clone)]
 pub struct GreedyEvaluations<'a> {
     mdp: &'a Mdp,
     every: NonZeroUsize,
+    bound: f64,
     points: Vec<(usize, Option<f64>)>,
+    optimal_since: Option<usize>,
 }
 
 impl<'a> GreedyEvaluations<'a> {
-    /// Evaluates on `mdp` after every `every`-th episode.
-    pub fn new(mdp: &'a Mdp, every: NonZeroUsize) -> Self {
+    /// Samples the greedy path on `mdp` after every `every`-th episode; a greedy path counts as
+    /// optimal when it is at most `tolerance` longer than the optimum.
+    pub fn new(mdp: &'a Mdp, every: NonZeroUsize, tolerance: f64) -> Self {
         Self {
             mdp,
             every,
+            bound: mdp.optimal_length() + tolerance,
             points: Vec::new(),
+            optimal_since: None,
         }
     }
 
-    /// `(episodes done, greedy length)` at every evaluation so far.
+    /// `(episodes done, greedy length)` at every sample so far.
     pub fn points(&self) -> &[(usize, Option<f64>)] {
         &self.points
     }
 
-    /// The first evaluation from which the greedy path stayed optimal (see [`converged_episode`]).
+    /// The number of episodes after which the greedy path was optimal and stayed so through
+    /// every later episode seen; `None` if it is not optimal after the last one.
     pub fn converged_episode(&self) -> Option<usize> {
-        converged_episode(&self.points, self.mdp.optimal_length(), 0.0)
+        self.optimal_since
     }
 }
 
@@ -122,9 +136,15 @@ impl Observer for GreedyEvaluations<'_> {
         _: &[u32],
         policy: &dyn Policy,
     ) {
-        if (episode + 1).is_multiple_of(self.every.get()) {
+        let done = episode + 1;
+        if greedy_reaches_within(self.mdp, policy, self.bound) {
+            self.optimal_since.get_or_insert(done);
+        } else {
+            self.optimal_since = None;
+        }
+        if done.is_multiple_of(self.every.get()) {
             self.points
-                .push((episode + 1, greedy_path(self.mdp, policy).length));
+                .push((done, greedy_path(self.mdp, policy).length));
         }
     }
 }
@@ -132,21 +152,43 @@ impl Observer for GreedyEvaluations<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use qpath_environments::{Cell, CollisionMode, Connectivity, MdpConfig, parse_map};
+
+    /// A policy that prefers one action everywhere.
+    struct Prefer(usize);
+
+    impl Policy for Prefer {
+        fn q(&self, _: usize, action: usize) -> f64 {
+            f64::from(u8::from(action == self.0))
+        }
+    }
 
     #[test]
-    fn convergence_is_the_start_of_the_last_good_run() {
-        let evals = [
-            (0, None),
-            (10, Some(12.0)),
-            (20, Some(10.0)),
-            (30, Some(10.0)),
-        ];
-        assert_eq!(converged_episode(&evals, 10.0, 0.0), Some(20));
-        assert_eq!(converged_episode(&evals, 10.0, 2.0), Some(10));
-        assert_eq!(
-            converged_episode(&[(0, Some(10.0)), (5, None)], 10.0, 0.0),
-            None
-        );
-        assert_eq!(converged_episode(&[], 10.0, 0.0), None);
+    fn convergence_is_exact_whatever_the_sampling_cadence() {
+        // A corridor: start at the left end, goal at the right; action 3 moves right.
+        let grid = parse_map(".....\n", "corridor".as_ref()).unwrap();
+        let config = MdpConfig {
+            connectivity: Connectivity::Four,
+            collision: CollisionMode::Stay,
+            step_cap: 100,
+        };
+        let mdp = Mdp::new(grid, Cell::new(0, 0), Cell::new(4, 0), config).unwrap();
+        let right = Prefer(3);
+        let stuck = Prefer(2);
+        assert!(greedy_reaches_within(&mdp, &right, 4.0));
+        assert!(!greedy_reaches_within(&mdp, &right, 3.0));
+        assert!(!greedy_reaches_within(&mdp, &stuck, 10.0));
+        // Optimal after episodes 3, 5, 6, 7 (0-based 2, 4, 5, 6): converged from the 5th.
+        let optimal = [false, false, true, false, true, true, true];
+        for every in [1, 2, 3, 7] {
+            let mut evaluations =
+                GreedyEvaluations::new(&mdp, NonZeroUsize::new(every).unwrap(), 0.0);
+            for (episode, good) in optimal.iter().enumerate() {
+                let policy = if *good { &right } else { &stuck };
+                evaluations.on_episode(episode, &EpisodeStats::default(), &[], &[], policy);
+            }
+            assert_eq!(evaluations.converged_episode(), Some(5), "every {every}");
+            assert_eq!(evaluations.points().len(), optimal.len() / every);
+        }
     }
 }

@@ -42,7 +42,7 @@ mod solve;
 
 pub use dstar::DStarLite;
 pub use dynamic::{Avoidance, Execution, dstar_moves, execute, path_moves, policy_moves};
-pub use evaluate::{GreedyEvaluations, GreedyPath, converged_episode, greedy_path};
+pub use evaluate::{GreedyEvaluations, GreedyPath, greedy_path, greedy_reaches_within};
 pub use heuristic::Heuristic;
 pub use learners::{
     EpisodeStats, NoObserver, Observer, Policy, Trained, reduced_moves, train, train_in,

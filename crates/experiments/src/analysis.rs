@@ -17,7 +17,10 @@ use rayon::prelude::*;
 
 use crate::runner::RunResult;
 use crate::spec::{DrivePlanner, Spec};
-use crate::stats::{Summary, settled_index, smoothing_window, summarize, tail_mean};
+use crate::stats::{
+    CensoredSummary, Comparison, Summary, compare_censored, summarize, summarize_censored,
+    tail_mean,
+};
 
 /// One learner's runs summarised over seeds. `None` where no run has a value (e.g. none
 /// converged).
@@ -37,17 +40,21 @@ pub struct LearnerSummary {
     pub training_success_rate: Option<Summary>,
     /// Collisions per training episode.
     pub collisions_per_episode: Option<Summary>,
-    /// Episode from which the moving average of the training cost stays near its final level.
-    pub cost_settled_episode: Option<Summary>,
     /// Mean training cost over the last tenth of the episodes.
     pub final_cost: Option<Summary>,
     /// Env steps of the whole run.
     pub env_steps: Option<Summary>,
+    /// Value updates of the whole run: env steps plus, for Dyna-Q, its planning updates.
+    pub value_updates: Option<Summary>,
+    /// Episodes to convergence over every seed, a seed that did not converge censored at the
+    /// episode budget: converged share, Kaplan–Meier median and restricted mean, with CIs.
+    pub time_to_optimal: Option<CensoredSummary>,
 }
 
 impl LearnerSummary {
-    /// Summarises the runs of one learner.
-    pub fn of(runs: &[&RunResult]) -> LearnerSummary {
+    /// Summarises the runs of one learner; `budget` is the episodes of a run, `updates_per_step`
+    /// the value updates per env step (1, or 1 + planning steps for Dyna-Q).
+    pub fn of(runs: &[&RunResult], budget: usize, updates_per_step: u64) -> LearnerSummary {
         let over = |f: &dyn Fn(&RunResult) -> Option<f64>| {
             summarize(&runs.iter().filter_map(|r| f(r)).collect::<Vec<_>>())
         };
@@ -73,12 +80,16 @@ impl LearnerSummary {
                         / r.episodes.len() as f64,
                 )
             }),
-            cost_settled_episode: over(&|r| {
-                let c = costs(r);
-                Some(settled_index(&c, smoothing_window(c.len())) as f64)
-            }),
             final_cost: over(&|r| Some(tail_mean(&costs(r)))),
             env_steps: over(&|r| Some(r.env_steps as f64)),
+            value_updates: over(&|r| Some((r.env_steps * updates_per_step) as f64)),
+            time_to_optimal: summarize_censored(
+                &runs
+                    .iter()
+                    .map(|r| r.converged_episode.map(|e| e as f64))
+                    .collect::<Vec<_>>(),
+                budget as f64,
+            ),
         }
     }
 
@@ -99,9 +110,9 @@ impl LearnerSummary {
                 "collisions_per_episode",
                 self.collisions_per_episode.as_ref(),
             ),
-            ("cost_settled_episode", self.cost_settled_episode.as_ref()),
             ("final_cost", self.final_cost.as_ref()),
             ("env_steps", self.env_steps.as_ref()),
+            ("value_updates", self.value_updates.as_ref()),
         ]
     }
 
@@ -214,6 +225,12 @@ pub struct Analysis {
     /// Per learner, per seed: env steps to convergence, `None` for a seed that did not
     /// converge (the scaling fit needs the censored ones too).
     pub convergence_steps: Vec<Vec<Option<f64>>>,
+    /// The pairs the spec's report compares (`report.compare`), as `(x, y, comparison)` of
+    /// episodes to convergence censored at the budget.
+    pub comparisons: Vec<(usize, usize, Comparison)>,
+    /// Per learner, per seed: the normalised score of the final greedy path, optimal length /
+    /// its length, 0 when it does not reach the goal ([`crate::aggregate`]).
+    pub scores: Vec<Vec<f64>>,
     /// Per learner: mean wall time of a run (not deterministic).
     pub wall_seconds: Vec<f64>,
     /// Env steps per second per core over the runs (throughput, not compared).
@@ -228,6 +245,14 @@ pub struct Analysis {
     pub drive_summaries: Vec<DriveSummary>,
     /// The traffic of seed 0, which the figures and the recording show.
     pub traffic: Option<Traffic>,
+}
+
+/// Value updates per env step: Dyna-Q replays `planning_steps` model updates after each one.
+pub fn updates_per_step(algorithm: &qpath_algorithms::Algorithm) -> u64 {
+    match algorithm.variant {
+        Variant::DynaQ { planning_steps } => 1 + planning_steps as u64,
+        _ => 1,
+    }
 }
 
 /// The runs of learner `index`, in seed order.
@@ -288,9 +313,32 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
         .collect();
     let total_steps: f64 = runs.iter().map(|r| r.env_steps as f64).sum();
     let total_seconds: f64 = runs.iter().map(|r| r.wall_s).sum();
+    let budget = spec.episodes.get();
+    let converged = |a: usize| -> Vec<Option<f64>> {
+        runs_of(runs, a)
+            .map(|r| r.converged_episode.map(|e| e as f64))
+            .collect()
+    };
     Analysis {
-        learners: (0..n)
-            .map(|a| LearnerSummary::of(&runs_of(runs, a).collect::<Vec<_>>()))
+        learners: spec
+            .learners
+            .iter()
+            .enumerate()
+            .map(|(a, learner)| {
+                LearnerSummary::of(
+                    &runs_of(runs, a).collect::<Vec<_>>(),
+                    budget,
+                    updates_per_step(&learner.algorithm),
+                )
+            })
+            .collect(),
+        comparisons: spec
+            .report
+            .compare
+            .iter()
+            .filter_map(|&(x, y)| {
+                compare_censored(&converged(x), &converged(y), budget as f64).map(|c| (x, y, c))
+            })
             .collect(),
         objectives: spec
             .learners
@@ -301,6 +349,16 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
             .map(|a| {
                 runs_of(runs, a)
                     .map(RunResult::env_steps_to_convergence)
+                    .collect()
+            })
+            .collect(),
+        scores: (0..n)
+            .map(|a| {
+                runs_of(runs, a)
+                    .map(|r| {
+                        r.final_length
+                            .map_or(0.0, |l| spec.mdp.optimal_length() / l)
+                    })
                     .collect()
             })
             .collect(),

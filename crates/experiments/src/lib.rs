@@ -6,10 +6,11 @@
 //! parallel and returns plain [`RunResult`]s in job order ([`shards`] writes and reads them for
 //! sweeps split across machines); [`analysis`] computes once everything the outputs need;
 //! [`produce`] writes the [`tables`], [`figures`] and [`recording`] from it, staged and then
-//! moved into place ([`output`]); [`scaling`] adds a map set's own tables; [`report`] writes
+//! moved into place ([`output`]); [`scaling`] and [`aggregate`] add a map set's own tables; [`report`] writes
 //! `REPORT.md` from the outcomes of every spec; [`cli`] is the `run`, `merge` and `reproduce`
 //! commands. This is the only crate that knows serde, polars, plotters and rerun.
 
+pub mod aggregate;
 pub mod analysis;
 pub mod cli;
 pub mod figures;

@@ -3,7 +3,8 @@
 
 use std::path::PathBuf;
 
-use crate::analysis::{SpecOutcome, analyze};
+use crate::aggregate;
+use crate::analysis::{SpecOutcome, analyze, updates_per_step};
 use crate::figures::{self, animate_drives, render};
 use crate::output::{OutputError, Staging};
 use crate::recording;
@@ -73,10 +74,25 @@ pub fn produce(
         &mut tables::objectives_frame(&labels, &analysis.objectives)?,
         &files.stage(format!("tables/{name}_objectives.csv"))?,
     )?;
+    let updates: Vec<u64> = spec
+        .learners
+        .iter()
+        .map(|l| updates_per_step(&l.algorithm))
+        .collect();
     tables::write_csv(
-        &mut tables::timing_frame(runs)?,
+        &mut tables::timing_frame(runs, &updates)?,
         &files.stage(format!("tables/{name}_timing.csv"))?,
     )?;
+    tables::write_csv(
+        &mut tables::convergence_frame(&labels, &analysis.learners)?,
+        &files.stage(format!("tables/{name}_convergence.csv"))?,
+    )?;
+    if !analysis.comparisons.is_empty() {
+        tables::write_csv(
+            &mut tables::comparisons_frame(&labels, &analysis.comparisons)?,
+            &files.stage(format!("tables/{name}_comparisons.csv"))?,
+        )?;
+    }
     tables::write_csv(
         &mut tables::summary_frame(&tables::learner_rows(&labels, &analysis.learners))?,
         &files.stage(format!("tables/{name}_summary.csv"))?,
@@ -108,7 +124,9 @@ pub fn produce(
                 // The same drives, step by step, as a GIF to share (README, slides).
                 animate_drives(&figure, &files.stage(format!("figures/{name}_drive.gif"))?)?;
             }
-            FigureKind::Scaling => unreachable!("filtered out above: drawn per set"),
+            FigureKind::Scaling | FigureKind::Profiles => {
+                unreachable!("filtered out above: drawn per set")
+            }
         }
     }
     if spec.recording {
@@ -157,10 +175,38 @@ pub fn produce_set(
         &mut scaling::scaling_timing_frame(&rows, members)?,
         &files.stage(format!("tables/{name}_scaling_timing.csv"))?,
     )?;
+    let families: Vec<&str> = members
+        .iter()
+        .map(|m| m.spec.set.as_ref().map_or("", |s| s.family.as_str()))
+        .collect();
+    let aggregates = aggregate::set_aggregates(members, &families);
+    tables::write_csv(
+        &mut scaling::aggregates_frame(&aggregates.scores)?,
+        &files.stage(format!("tables/{name}_aggregates.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut scaling::profiles_frame(&aggregates.scores)?,
+        &files.stage(format!("tables/{name}_profiles.csv"))?,
+    )?;
+    tables::write_csv(
+        &mut scaling::improvements_frame(&first.labels(), &aggregates.improvements)?,
+        &files.stage(format!("tables/{name}_improvement.csv"))?,
+    )?;
     if first.draws(FigureKind::Scaling) {
         let base = files.stage(format!("figures/{name}_scaling.png"))?;
         files.stage(format!("figures/{name}_scaling.svg"))?;
-        render(&figures::scaling_figure(&first.title, &rows), &base)?;
+        render(
+            &figures::scaling_figure(&first.title, &first.labels(), &rows),
+            &base,
+        )?;
+    }
+    if first.draws(FigureKind::Profiles) {
+        let base = files.stage(format!("figures/{name}_profiles.png"))?;
+        files.stage(format!("figures/{name}_profiles.svg"))?;
+        render(
+            &figures::profiles_figure(&first.title, first.seeds.get(), &aggregates.scores),
+            &base,
+        )?;
     }
     let weights: f64 = members
         .iter()
@@ -178,5 +224,6 @@ pub fn produce_set(
         exponents,
         files: files.written,
         steps_per_second,
+        aggregates,
     })
 }

@@ -9,7 +9,7 @@ use qpath_environments::CollisionMode;
 use crate::analysis::{DriveSummary, LearnerSummary, SpecOutcome, weight_sweep};
 use crate::scaling::{ScalingRow, SetOutcome, censored_median};
 use crate::spec::{DrivePlanner, Learner, ReportSection};
-use crate::stats::{Summary, smoothing_window};
+use crate::stats::{CensoredSummary, Summary, smoothing_window};
 use crate::tables::first_seen;
 
 /// Where and how the report was made.
@@ -159,7 +159,8 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     let _ = writeln!(
         md,
         "Spec `{}`: {} maps, {} learners, {} seeds per map, at most {} episodes of at most {} steps; a run counts as \
-         converged when its greedy path is optimal (within {}) at an evaluation (every {} episodes) and stays so. \
+         converged from the first episode after which its greedy path is optimal (within {}) after every episode to \
+         the end (checked after every episode; curves sampled every {} episodes). \
          Throughput over the whole set: {:.1} M env steps/s per core.\n",
         spec.path.display(),
         members.len(),
@@ -175,6 +176,7 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         exponent_table(md, set, members);
     }
     family_table(md, set, members);
+    aggregate_table(md, set, members);
     predictor_table(md, set, members);
     scaling_table(md, set);
 }
@@ -203,13 +205,12 @@ fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
                 .map(|r| r.instance.as_str()),
         )
         .len();
-        let cells: Vec<String> = labels
-            .iter()
-            .map(|label| {
+        let cells: Vec<String> = (0..labels.len())
+            .map(|learner| {
                 let mine: Vec<&ScalingRow> = set
                     .rows
                     .iter()
-                    .filter(|r| r.family == family && r.label == *label)
+                    .filter(|r| r.family == family && r.learner == learner)
                     .collect();
                 let converged =
                     mine.iter().map(|r| r.converged).sum::<f64>() / mine.len().max(1) as f64;
@@ -220,6 +221,67 @@ fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
             })
             .collect();
         let _ = writeln!(md, "| {family} | {maps} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(md);
+}
+
+/// The rliable aggregates: IQM of the normalised score per group and learner, and the
+/// probability of improvement between learners over all maps (or the one group).
+fn aggregate_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let scores = &set.aggregates.scores;
+    let Some(first) = scores.first() else {
+        return;
+    };
+    let labels = members[0].spec.labels();
+    let groups = first_seen(scores.iter().map(|s| s.group.as_str()));
+    let _ = writeln!(
+        md,
+        "Aggregate score (Agarwal et al. 2021): the score of a run is optimal length / greedy path length after \
+         training, 0 when the greedy path does not reach the goal; IQM (interquartile mean) over every run of the \
+         group's maps, 95% stratified bootstrap CI (seeds resampled within each map, {} seeds per map; \
+         `tables/{}_aggregates.csv`, performance profiles in `tables/{1}_profiles.csv`):\n",
+        first.runs / first.maps.max(1),
+        set.name
+    );
+    let _ = writeln!(md, "| group | maps | {} |", labels.join(" | "));
+    let _ = writeln!(md, "|---|---|{}", "---|".repeat(labels.len()));
+    // Scores are group-major, learners in spec order within a group.
+    for row in scores.chunks(labels.len()) {
+        let cells: Vec<String> = row
+            .iter()
+            .map(|s| format!("{:.2} [{:.2}, {:.2}]", s.iqm.0, s.iqm.1, s.iqm.2))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} |",
+            row[0].group,
+            row[0].maps,
+            cells.join(" | ")
+        );
+    }
+    let overall = groups.last().copied().unwrap_or_default();
+    let _ = writeln!(
+        md,
+        "\nProbability of improvement over {overall}: P(row scores higher than column), per map the chance that a run \
+         of one beats a run of the other (ties half), averaged over the maps, 95% stratified bootstrap CI \
+         (`tables/{}_improvement.csv` has every group):\n",
+        set.name
+    );
+    let _ = writeln!(md, "| P(row > column) | {} |", labels.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---|".repeat(labels.len()));
+    for (x, label) in labels.iter().enumerate() {
+        let cells: Vec<String> = (0..labels.len())
+            .map(|y| {
+                set.aggregates
+                    .improvements
+                    .iter()
+                    .find(|i| i.group == overall && i.x == x && i.y == y)
+                    .map_or("—".to_string(), |i| {
+                        format!("{:.2} [{:.2}, {:.2}]", i.p.0, i.p.1, i.p.2)
+                    })
+            })
+            .collect();
+        let _ = writeln!(md, "| {label} | {} |", cells.join(" | "));
     }
     let _ = writeln!(md);
 }
@@ -247,12 +309,8 @@ fn predictor_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         "| learner | start descends | start does not | objective reaches the goal on |"
     );
     let _ = writeln!(md, "|---|---|---|---|");
-    for learner in &members[0].spec.learners {
-        let mine: Vec<&ScalingRow> = set
-            .rows
-            .iter()
-            .filter(|r| r.label == learner.label)
-            .collect();
+    for (index, learner) in members[0].spec.learners.iter().enumerate() {
+        let mine: Vec<&ScalingRow> = set.rows.iter().filter(|r| r.learner == index).collect();
         let share = |descends: bool| {
             let side: Vec<f64> = mine
                 .iter()
@@ -296,12 +354,12 @@ fn exponent_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     let _ = writeln!(md, "|---|---|---|---|---|---|");
     let families = first_seen(set.rows.iter().map(|r| r.family.as_str()));
     for family in families {
-        for learner in &members[0].spec.learners {
+        for (index, learner) in members[0].spec.learners.iter().enumerate() {
             let label = &learner.label;
             match set
                 .exponents
                 .iter()
-                .find(|e| e.family == family && &e.label == label)
+                .find(|e| e.family == family && e.learner == index)
             {
                 Some(e) => {
                     let _ = writeln!(
@@ -326,19 +384,19 @@ fn scaling_table(md: &mut String, set: &SetOutcome) {
     let _ = writeln!(
         md,
         "<details><summary>Every map and learner</summary>\n\n\
-         | map | free cells | optimal | learner | converged | episodes to convergence | env steps to convergence | Q table |"
+         | map | free cells | optimal | learner | converged seeds [95% CI] | episodes to convergence: KM median [95% CI] | env steps to convergence (converged seeds) | Q table |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     for row in &set.rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0} | {} | {:.0}% | {} | {} | {:.0} KiB |",
+            "| {} | {} | {:.0} | {} | {} | {} | {} | {:.0} KiB |",
             row.instance,
             row.free_cells,
             row.optimal_length,
             row.label,
-            100.0 * row.converged,
-            mean_ci(row.episodes.as_ref(), 0),
+            converged_share(row.time_to_optimal.as_ref()),
+            km_median(row.time_to_optimal.as_ref()),
             mean_ci(row.env_steps.as_ref(), 0),
             row.q_table_bytes as f64 / 1024.0,
         );
@@ -390,11 +448,42 @@ fn learning_cells(s: &LearnerSummary) -> String {
     [
         mean_ci(s.final_path_length.as_ref(), 1),
         percent(s.final_success.as_ref()),
-        mean_ci(s.converged_episode.as_ref(), 0),
-        percent(s.converged.as_ref()),
+        km_median(s.time_to_optimal.as_ref()),
+        converged_share(s.time_to_optimal.as_ref()),
         percent(s.training_success_rate.as_ref()),
     ]
     .join(" | ")
+}
+
+/// The column headers of [`learning_cells`].
+const LEARNING_HEADERS: &str = "final greedy length | greedy reaches goal | episodes to optimal: KM median [95% CI] | converged seeds [95% CI] | training episodes reaching goal";
+
+/// The Kaplan–Meier median of episodes to convergence with its CI: `> budget` where it, or an
+/// end of its CI, lies beyond the budget.
+fn km_median(t: Option<&CensoredSummary>) -> String {
+    let Some(t) = t else {
+        return "—".to_string();
+    };
+    let beyond = format!("> {:.0}", t.budget);
+    let end = |v: Option<f64>| v.map_or(beyond.clone(), |v| format!("{v:.0}"));
+    match t.median.0 {
+        Some(m) => format!("{m:.0} [{}, {}]", end(t.median.1), end(t.median.2)),
+        None => beyond.clone(),
+    }
+}
+
+/// The converged share with its CI and the count.
+fn converged_share(t: Option<&CensoredSummary>) -> String {
+    t.map_or("—".to_string(), |t| {
+        format!(
+            "{:.0}% [{:.0}, {:.0}] ({}/{})",
+            100.0 * t.share.0,
+            100.0 * t.share.1,
+            100.0 * t.share.2,
+            t.events,
+            t.n
+        )
+    })
 }
 
 /// A table row's method name, marked when it is oracle-guided.
@@ -470,7 +559,11 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
          heuristic term over the moves its reduction leaves, `qpath solve`): where it never reaches the goal, the \
          objective is wrong and no amount of learning helps; where it does and the learner fails, the learning is what \
          fails. Rows marked *oracle-guided* are told the exact distance to the goal, which already solves the problem \
-         (A* needs zero episodes): an upper bound, not the paper's method.\n"
+         (A* needs zero episodes): an upper bound, not the paper's method. Episodes to optimal count every seed, one \
+         that never converged censored at the budget (Kaplan–Meier median); each comparison below is paired by seed: \
+         P(X converges sooner than Y) is the probability of improvement of Agarwal et al. (2021) over the two \
+         learners' runs, the difference is the mean over seeds of the two times, each capped at the budget, both \
+         with 95% bootstrap CIs over seeds; a verdict needs the CI of P to exclude 0.5.\n"
     );
     for fig1 in &figures {
         let optimal = fig1.spec.mdp.optimal_length();
@@ -479,10 +572,7 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
             "**{}** (`{}`): optimal length {optimal:.0}, {} episodes, {} seeds.\n",
             fig1.spec.title, fig1.spec.name, fig1.spec.episodes, fig1.spec.seeds
         );
-        let _ = writeln!(
-            md,
-            "| method | final greedy length | greedy reaches goal | episodes to optimal | converged seeds | training episodes reaching goal | objective (exact DP) |"
-        );
+        let _ = writeln!(md, "| method | {LEARNING_HEADERS} | objective (exact DP) |");
         let _ = writeln!(md, "|---|---|---|---|---|---|---|");
         for index in 0..fig1.spec.learners.len() {
             let (learner, summary) = learner(fig1, index);
@@ -502,59 +592,45 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
 /// The pairs the spec declares (`report.compare`), and the best learner of the spec that is not
 /// oracle-guided.
 fn verdicts(md: &mut String, fig1: &SpecOutcome) {
-    let verdict = |a: usize, b: usize| -> String {
-        let ((la, sa), (lb, sb)) = (learner(fig1, a), learner(fig1, b));
-        let (a, b) = (&la.label, &lb.label);
-        let (fa, fb) = (
-            LearnerSummary::share(sa.converged.as_ref()),
-            LearnerSummary::share(sb.converged.as_ref()),
+    let budget = fig1.spec.episodes;
+    for &(x, y, c) in &fig1.analysis.comparisons {
+        let ((lx, sx), (ly, sy)) = (learner(fig1, x), learner(fig1, y));
+        let (a, b) = (&lx.label, &ly.label);
+        let events = |s: &LearnerSummary| s.time_to_optimal.map_or(0, |t| t.events);
+        let shares = format!(
+            "converged {} vs {}",
+            converged_share(sx.time_to_optimal.as_ref()),
+            converged_share(sy.time_to_optimal.as_ref())
         );
-        match (sa.converged_episode, sb.converged_episode) {
-            (Some(x), Some(y)) if fa >= fb && x.ci_high < y.ci_low => format!(
-                "**{a} learns the optimal path sooner than {b}**: {:.0} vs {:.0} episodes (95% CIs do not overlap; converged {:.0}% vs {:.0}% of seeds).",
-                x.mean,
-                y.mean,
-                100.0 * fa,
-                100.0 * fb
-            ),
-            (Some(x), Some(y)) if fa <= fb && y.ci_high < x.ci_low => format!(
-                "**{a} is slower than {b}**: {:.0} vs {:.0} episodes to the optimal path (converged {:.0}% vs {:.0}% of seeds).",
-                x.mean,
-                y.mean,
-                100.0 * fa,
-                100.0 * fb
-            ),
-            (Some(x), Some(y)) => format!(
-                "{a} vs {b}: {:.0} vs {:.0} episodes to the optimal path, converged {:.0}% vs {:.0}% of seeds — no clear winner at this sample size.",
-                x.mean,
-                y.mean,
-                100.0 * fa,
-                100.0 * fb
-            ),
-            (Some(x), None) => format!(
-                "**{a} converges ({:.0} episodes, {:.0}% of seeds); {b} never does** within the budget.",
-                x.mean,
-                100.0 * fa
-            ),
-            (None, Some(y)) => format!(
-                "**{a} never converges within the budget; {b} does** ({:.0} episodes, {:.0}% of seeds).",
-                y.mean,
-                100.0 * fb
-            ),
-            (None, None) => {
-                format!("Neither {a} nor {b} reaches the optimal greedy path within the budget.")
-            }
-        }
-    };
-    for &(a, b) in &fig1.spec.report.compare {
-        let _ = writeln!(md, "- {}", verdict(a, b));
+        let numbers = format!(
+            "P({a} converges sooner) = {:.2} [{:.2}, {:.2}], paired difference {:+.0} [{:+.0}, {:+.0}] episodes \
+             (a seed that did not converge counts as {budget}); {shares}",
+            c.improvement.0,
+            c.improvement.1,
+            c.improvement.2,
+            c.difference.0,
+            c.difference.1,
+            c.difference.2,
+        );
+        let line = if events(sx) == 0 && events(sy) == 0 {
+            format!("Neither {a} nor {b} converges within the budget ({shares}).")
+        } else if c.improvement.1 > 0.5 {
+            format!("**{a} converges sooner than {b}**: {numbers}.")
+        } else if c.improvement.2 < 0.5 {
+            format!("**{a} converges later than {b}**: {numbers}.")
+        } else {
+            format!("{a} vs {b}: no difference this sample can show; {numbers}.")
+        };
+        let _ = writeln!(md, "- {line}");
     }
     let best = (0..fig1.spec.learners.len())
         .map(|index| learner(fig1, index))
         .filter(|(l, _)| !oracle_guided(&l.algorithm))
         .map(|(l, s)| {
             let frac = LearnerSummary::share(s.converged.as_ref());
-            let episode = s.converged_episode.map_or(f64::INFINITY, |s| s.mean);
+            let episode = s
+                .time_to_optimal
+                .map_or(f64::INFINITY, |t| t.restricted_mean.0);
             (&l.label, frac, episode)
         })
         .max_by(|a, b| a.1.total_cmp(&b.1).then(b.2.total_cmp(&a.2)));
@@ -562,7 +638,7 @@ fn verdicts(md: &mut String, fig1: &SpecOutcome) {
         Some((label, frac, episode)) if frac > 0.0 => {
             let _ = writeln!(
                 md,
-                "- Best method in this spec that is not oracle-guided (most seeds converged, then fewest episodes): **{label}** ({:.0}% of seeds, {episode:.0} episodes).",
+                "- Best method in this spec that is not oracle-guided (most seeds converged, then the lowest restricted mean of episodes to convergence): **{label}** ({:.0}% of seeds, restricted mean {episode:.0} episodes).",
                 100.0 * frac
             );
         }
@@ -592,9 +668,8 @@ fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
          on a good route scores below one that wanders in the open, and a learner's curve can *fall* as it learns a \
          route along walls. The path is measured by the *greedy* policy's cost, γ^(L−1) for a collision-free greedy \
          path of length L (shown at the mean final length), or ≤ 0 when the greedy policy never arrives. Both are \
-         tabulated; {} episodes, {} seeds; settling = the first episode after which the {}-episode moving average \
-         stays within 10% of the curve's range of its final level; final cost = mean over the last tenth of the \
-         episodes.\n",
+         tabulated; {} episodes, {} seeds; final cost = mean over the last tenth of the episodes ({}-episode moving \
+         averages in the figures).\n",
         first.spec.mdp.optimal_length(),
         first.spec.mdp.optimal_length() - 1.0,
         gamma.powf(first.spec.mdp.optimal_length() - 1.0),
@@ -606,7 +681,7 @@ fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
         let _ = writeln!(md, "**{}** (`{}`):\n", fig2.spec.title, fig2.spec.name);
         let _ = writeln!(
             md,
-            "| method | training cost settles at episode | final training cost | collisions / episode | training episodes reaching goal | greedy reaches goal | greedy policy's cost |"
+            "| method | final training cost | collisions / episode | training episodes reaching goal | greedy reaches goal | greedy policy's cost |"
         );
         let _ = writeln!(md, "|---|---|---|---|---|---|---|");
         for index in 0..fig2.spec.learners.len() {
@@ -616,9 +691,8 @@ fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
             });
             let _ = writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {} | {greedy_cost} |",
+                "| {} | {} | {} | {} | {} | {greedy_cost} |",
                 row_name(learner),
-                mean_ci(s.cost_settled_episode.as_ref(), 0),
                 mean_ci(s.final_cost.as_ref(), 3),
                 mean_ci(s.collisions_per_episode.as_ref(), 2),
                 percent(s.training_success_rate.as_ref()),
@@ -629,18 +703,16 @@ fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
     }
     let _ = writeln!(
         md,
-        "What of Fig. 2 can be tested: the *shape* of each method's training-cost curve and when it settles (the \
-         figures below), and whether the method that settles later is the one with the better path (the greedy \
-         columns). Settling later is not better by itself: a curve that never leaves its band (a learner that never \
-         reaches the goal) \"settles\" early, and the settling episode of a run that keeps exploring at ε = 0.1 moves \
-         with the run's length (the statistics issue replaces it). The paper's reading of Fig. 2 as evidence for its \
-         method does not survive: the training cost ranks methods by how often they bump into walls early in an \
-         episode.\n"
+        "What of Fig. 2 can be tested: the *shape* of each method's training-cost curve (the figures below), and \
+         whether the method whose curve keeps moving longer is the one with the better path (the greedy columns). \
+         *When* a curve \"becomes stable\" cannot be tested as the paper states it: the paper gives no criterion, and \
+         every settling statistic measured against the curve's own final level (the earlier reports used one) moves \
+         when the run gets longer, because at a constant ε = 0.1 the cost keeps drifting with the learned route; so \
+         it is not reported. The paper's reading of Fig. 2 as evidence for its method does not survive: the training \
+         cost ranks methods by how often they bump into walls early in an episode.\n"
     );
 }
 
-/// One column per spec feeding the `collision` section (`stay` first), one row per learner
-/// that every one of them has (matched by label, in the order of the first).
 fn collision_choice(md: &mut String, outcomes: &[SpecOutcome]) {
     let mut columns = feeding(outcomes, ReportSection::Collision);
     columns.sort_by_key(|o| o.spec.mdp.config().collision != CollisionMode::Stay);
@@ -698,11 +770,11 @@ fn ablation_findings(md: &mut String, outcomes: &[SpecOutcome]) {
     let with_episodes: Vec<String> = good
         .iter()
         .map(|(l, s)| {
-            let episodes = s.converged_episode.map_or(f64::NAN, |s| s.mean);
             format!(
-                "{} ({:.0}% of seeds, {episodes:.0} episodes)",
+                "{} ({:.0}% of seeds, KM median {} episodes)",
                 l.label,
-                100.0 * LearnerSummary::share(s.converged.as_ref())
+                100.0 * LearnerSummary::share(s.converged.as_ref()),
+                km_median(s.time_to_optimal.as_ref())
             )
         })
         .collect();
@@ -948,7 +1020,7 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     );
     let _ = writeln!(
         md,
-        "| algorithm | parameters | final greedy length | greedy reaches goal | episodes to optimal | converged | training episodes reaching goal | collisions / episode | objective (exact DP) |"
+        "| algorithm | parameters | {LEARNING_HEADERS} | collisions / episode | objective (exact DP) |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     for index in 0..spec.learners.len() {
@@ -967,7 +1039,11 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     }
     let _ = writeln!(
         md,
-        "\nMeans over seeds with 95% bootstrap CIs; lengths and convergence over the seeds that have them. Tables: `tables/{}_*.csv|parquet`.\n",
+        "\nMeans over seeds with 95% bootstrap CIs; lengths over the seeds whose greedy path reaches the goal. Episodes to \
+         optimal: the first episode after which the greedy path was optimal after every episode to the end (checked \
+         after every episode, so it does not depend on the evaluation cadence), over every seed, a seed that never got \
+         there censored at the budget: Kaplan–Meier median with a bootstrap CI (`> budget` where fewer than half \
+         converged), the restricted mean in `tables/{0}_convergence.csv`. Tables: `tables/{0}_*.csv|parquet`.\n",
         spec.name
     );
     for figure in outcome

@@ -4,8 +4,8 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qpath_algorithms::{
-    EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, converged_episode, execute,
-    greedy_path, policy_moves, train_in,
+    EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, execute, greedy_path,
+    policy_moves, train_in,
 };
 use qpath_environments::{DynamicMdp, Mdp};
 use rayon::prelude::*;
@@ -45,7 +45,8 @@ pub struct RunResult {
     pub final_path: Vec<usize>,
     /// Its length, `None` if it fails.
     pub final_length: Option<f64>,
-    /// Episodes until the greedy path stayed within tolerance of optimal.
+    /// Episodes after which the greedy path was within tolerance of optimal and stayed so through
+    /// the last episode (checked after every episode, whatever `eval_every`).
     pub converged_episode: Option<usize>,
     /// Environment steps over the run.
     pub env_steps: u64,
@@ -181,7 +182,7 @@ fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bo
     let episodes = spec.episodes.get();
     let mut collector = Collector {
         mdp: &spec.mdp,
-        evaluations: GreedyEvaluations::new(&spec.mdp, spec.eval_every),
+        evaluations: GreedyEvaluations::new(&spec.mdp, spec.eval_every, spec.convergence_tolerance),
         record_every: recording.then(|| spec.record_every.get()),
         episodes: Vec::with_capacity(episodes),
         snapshots: Vec::new(),
@@ -219,11 +220,7 @@ fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bo
         });
     let greedy = greedy_path(&spec.mdp, trained.policy.as_ref());
     let evaluations = collector.evaluations.points().to_vec();
-    let converged = converged_episode(
-        &evaluations,
-        spec.mdp.optimal_length(),
-        spec.convergence_tolerance,
-    );
+    let converged = collector.evaluations.converged_episode();
     RunResult {
         algorithm_index,
         label: learner.label.clone(),
@@ -238,5 +235,57 @@ fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bo
         wall_s,
         snapshots: collector.snapshots,
         drive,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use super::*;
+    use crate::spec::load_specs;
+
+    /// The `QL` learner of a spec file in `experiments/`, alone.
+    fn plain_q_learning(file: &str) -> Spec {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../experiments")
+            .join(file);
+        let mut spec = load_specs(&path, false).unwrap().remove(0);
+        spec.learners.retain(|l| l.label == "QL");
+        assert_eq!(spec.learners.len(), 1, "{file} has one QL");
+        spec
+    }
+
+    #[test]
+    fn the_same_run_converges_at_the_same_episode_in_every_spec() {
+        // fig1, fig3 and ablation run the same Q-learning (map, seeds, episodes) and sample the
+        // greedy path every 200, 250 and 100 episodes.
+        let specs: Vec<Spec> = ["fig1.toml", "fig3.toml", "ablation.toml"]
+            .into_iter()
+            .map(plain_q_learning)
+            .collect();
+        let cadences: Vec<usize> = specs.iter().map(|s| s.eval_every.get()).collect();
+        assert_eq!(cadences, [200, 250, 100]);
+        let converged: Vec<Vec<Option<usize>>> = specs
+            .iter()
+            .map(|spec| {
+                run_spec(spec, Shard::ALL, false)
+                    .iter()
+                    .map(|r| r.converged_episode)
+                    .collect()
+            })
+            .collect();
+        assert_eq!(converged[0], converged[1]);
+        assert_eq!(converged[0], converged[2]);
+        // Exact episodes, not multiples of a cadence: some seed converges between samples.
+        assert!(
+            converged[0]
+                .iter()
+                .flatten()
+                .any(|e| !e.is_multiple_of(100) && !e.is_multiple_of(250)),
+            "{:?}",
+            converged[0]
+        );
+        assert!(converged[0].iter().any(Option::is_some));
     }
 }

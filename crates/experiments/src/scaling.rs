@@ -4,8 +4,9 @@
 use polars::prelude::*;
 use qpath_algorithms::Heuristic;
 
+use crate::aggregate::{Improvement, ScoreAggregate, SetAggregates, THRESHOLDS};
 use crate::analysis::{LearnerSummary, SpecOutcome};
-use crate::stats::Summary;
+use crate::stats::{CensoredSummary, Summary};
 use crate::tables::first_seen;
 
 /// What a map set left for the report, besides its members' outcomes.
@@ -23,6 +24,8 @@ pub struct SetOutcome {
     pub files: Vec<String>,
     /// Env steps per second per core over every run of the set.
     pub steps_per_second: f64,
+    /// Scores aggregated over its maps: IQM, performance profiles, probability of improvement.
+    pub aggregates: SetAggregates,
 }
 
 /// One learner on one map of a set.
@@ -45,6 +48,8 @@ pub struct ScalingRow {
     pub start_descends: bool,
     /// Whether the exact optimum of this learner's objective reaches the goal (`solve`).
     pub objective_reaches_goal: bool,
+    /// Learner index in the spec.
+    pub learner: usize,
     /// Learner label.
     pub label: String,
     /// Share of seeds whose greedy path became and stayed optimal.
@@ -53,6 +58,8 @@ pub struct ScalingRow {
     pub episodes: Option<Summary>,
     /// Environment steps to convergence over the converged seeds.
     pub env_steps: Option<Summary>,
+    /// Episodes to convergence over every seed, censored at the budget.
+    pub time_to_optimal: Option<CensoredSummary>,
     /// The median over all seeds of env steps to convergence, a seed that did not converge
     /// counting as infinitely many (the ⌈n/2⌉-th smallest): finite when at least half converged,
     /// and not biased toward the lucky seeds the way the mean over converged seeds is.
@@ -86,10 +93,12 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
                 descends_share,
                 start_descends: descends[spec.mdp.start()],
                 objective_reaches_goal: analysis.objectives[index].is_some(),
+                learner: index,
                 label: learner.label.clone(),
                 converged: LearnerSummary::share(summary.converged.as_ref()),
                 episodes: summary.converged_episode,
                 env_steps: summary.env_steps_to_convergence,
+                time_to_optimal: summary.time_to_optimal,
                 env_steps_median: censored_median(&analysis.convergence_steps[index]),
                 q_table_bytes: spec.mdp.n_states() * spec.mdp.n_actions() * 8,
                 wall_s: analysis.wall_seconds[index],
@@ -112,6 +121,8 @@ pub fn censored_median(values: &[Option<f64>]) -> Option<f64> {
 pub struct Exponent {
     /// Map family.
     pub family: String,
+    /// Learner index in the spec.
+    pub learner: usize,
     /// Learner label.
     pub label: String,
     /// Maps in the fit.
@@ -131,10 +142,16 @@ pub struct Exponent {
 pub fn growth_exponents(rows: &[ScalingRow]) -> Vec<Exponent> {
     let mut exponents = Vec::new();
     for family in first_seen(rows.iter().map(|r| r.family.as_str())) {
-        for label in first_seen(rows.iter().map(|r| r.label.as_str())) {
-            let points: Vec<(f64, f64)> = rows
-                .iter()
-                .filter(|r| r.family == family && r.label == label)
+        let learners = rows.iter().map(|r| r.learner + 1).max().unwrap_or(0);
+        for learner in 0..learners {
+            let mine = || {
+                rows.iter()
+                    .filter(move |r| r.family == family && r.learner == learner)
+            };
+            let Some(label) = mine().next().map(|r| r.label.clone()) else {
+                continue;
+            };
+            let points: Vec<(f64, f64)> = mine()
                 .filter_map(|r| {
                     let steps = r.env_steps_median?;
                     (steps > 0.0).then(|| ((r.free_cells as f64).ln(), steps.ln()))
@@ -151,7 +168,8 @@ pub fn growth_exponents(rows: &[ScalingRow]) -> Vec<Exponent> {
             if let Some((slope, ci, r2)) = fit(&points) {
                 exponents.push(Exponent {
                     family: family.to_string(),
-                    label: label.to_string(),
+                    learner,
+                    label,
                     points: points.len(),
                     slope,
                     ci,
@@ -237,6 +255,9 @@ pub fn scaling_frame(rows: &[ScalingRow]) -> PolarsResult<DataFrame> {
         "env_steps_ci95_low" => get(|r| r.env_steps.map(|s| s.ci_low)),
         "env_steps_ci95_high" => get(|r| r.env_steps.map(|s| s.ci_high)),
         "env_steps_median_all_seeds" => get(|r| r.env_steps_median),
+        "episodes_km_median" => get(|r| r.time_to_optimal.and_then(|t| t.median.0)),
+        "episodes_km_median_ci95_low" => get(|r| r.time_to_optimal.and_then(|t| t.median.1)),
+        "episodes_km_median_ci95_high" => get(|r| r.time_to_optimal.and_then(|t| t.median.2)),
         "q_table_bytes" => rows.iter().map(|r| r.q_table_bytes as u64).collect::<Vec<_>>(),
     )
 }
@@ -261,6 +282,58 @@ pub fn scaling_timing_frame(
             .iter()
             .map(|r| astar_s.iter().find(|(i, _)| *i == r.instance).map(|(_, s)| *s))
             .collect::<Vec<_>>(),
+    )
+}
+
+/// The aggregate scores per group and learner.
+pub fn aggregates_frame(scores: &[ScoreAggregate]) -> PolarsResult<DataFrame> {
+    let get = |f: fn(&ScoreAggregate) -> f64| scores.iter().map(f).collect::<Vec<_>>();
+    df!(
+        "group" => scores.iter().map(|s| s.group.clone()).collect::<Vec<_>>(),
+        "algorithm" => scores.iter().map(|s| s.label.clone()).collect::<Vec<_>>(),
+        "maps" => scores.iter().map(|s| s.maps as u32).collect::<Vec<_>>(),
+        "runs" => scores.iter().map(|s| s.runs as u32).collect::<Vec<_>>(),
+        "score_iqm" => get(|s| s.iqm.0),
+        "score_iqm_ci95_low" => get(|s| s.iqm.1),
+        "score_iqm_ci95_high" => get(|s| s.iqm.2),
+        "score_mean" => get(|s| s.mean.0),
+        "score_mean_ci95_low" => get(|s| s.mean.1),
+        "score_mean_ci95_high" => get(|s| s.mean.2),
+    )
+}
+
+/// The performance profiles: per group, learner and threshold τ, the share of runs scoring above τ.
+pub fn profiles_frame(scores: &[ScoreAggregate]) -> PolarsResult<DataFrame> {
+    let rows = || {
+        scores.iter().flat_map(|s| {
+            s.profile
+                .iter()
+                .zip(THRESHOLDS)
+                .map(move |(p, t)| (s, t, *p))
+        })
+    };
+    df!(
+        "group" => rows().map(|(s, _, _)| s.group.clone()).collect::<Vec<_>>(),
+        "algorithm" => rows().map(|(s, _, _)| s.label.clone()).collect::<Vec<_>>(),
+        "tau" => rows().map(|(_, t, _)| t).collect::<Vec<_>>(),
+        "share_above" => rows().map(|(_, _, p)| p.0).collect::<Vec<_>>(),
+        "ci95_low" => rows().map(|(_, _, p)| p.1).collect::<Vec<_>>(),
+        "ci95_high" => rows().map(|(_, _, p)| p.2).collect::<Vec<_>>(),
+    )
+}
+
+/// The probability of improvement for every ordered pair of learners, per group.
+pub fn improvements_frame(
+    labels: &[String],
+    improvements: &[Improvement],
+) -> PolarsResult<DataFrame> {
+    df!(
+        "group" => improvements.iter().map(|i| i.group.clone()).collect::<Vec<_>>(),
+        "x" => improvements.iter().map(|i| labels[i.x].clone()).collect::<Vec<_>>(),
+        "y" => improvements.iter().map(|i| labels[i.y].clone()).collect::<Vec<_>>(),
+        "p_x_scores_higher" => improvements.iter().map(|i| i.p.0).collect::<Vec<_>>(),
+        "ci95_low" => improvements.iter().map(|i| i.p.1).collect::<Vec<_>>(),
+        "ci95_high" => improvements.iter().map(|i| i.p.2).collect::<Vec<_>>(),
     )
 }
 

@@ -1,4 +1,6 @@
-//! Summaries over seeds: mean, std, median, IQM and a percentile-bootstrap 95% CI of the mean.
+//! Summaries over seeds: mean, std, median, IQM and a percentile-bootstrap 95% CI of the mean;
+//! times censored at a budget (Kaplan–Meier median, restricted mean); paired comparisons
+//! (mean difference, probability of improvement).
 //!
 //! Hand-written: the bootstrap is a dozen lines, and polars has no seeded resampling, so the CI
 //! would not be reproducible through it.
@@ -86,22 +88,159 @@ pub fn smoothing_window(episodes: usize) -> usize {
     (episodes / 100).max(1)
 }
 
-/// The episode from which a learning curve has settled: the first index after which its
-/// `window`-point moving average stays within 10% of the curve's range of its final level (the
-/// mean of the last tenth). A curve that never leaves that band settled at 0.
-pub fn settled_index(values: &[f64], window: usize) -> usize {
-    let smooth = moving_average(values, window);
-    let level = tail_mean(&smooth);
-    let (low, high) = smooth
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
-            (l.min(*v), h.max(*v))
-        });
-    let band = 0.1 * (high - low);
-    smooth
-        .iter()
-        .rposition(|v| (v - level).abs() > band)
-        .map_or(0, |i| i + 1)
+/// A time to an event (e.g. episodes to convergence) over seeds, where a run in which the event
+/// did not happen within the budget is censored at the budget, never dropped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CensoredSummary {
+    /// Runs.
+    pub n: usize,
+    /// Runs in which the event happened.
+    pub events: usize,
+    /// The budget every censored run was censored at.
+    pub budget: f64,
+    /// Share of runs with the event, and its 95% bootstrap CI.
+    pub share: (f64, f64, f64),
+    /// The Kaplan–Meier median and its 95% bootstrap CI; `None` where the estimate lies beyond
+    /// the budget (fewer than half the runs, or of a resample, had the event).
+    pub median: (Option<f64>, Option<f64>, Option<f64>),
+    /// The restricted mean up to the budget, E[min(T, budget)], and its 95% bootstrap CI.
+    pub restricted_mean: (f64, f64, f64),
+}
+
+/// Summarises times censored at `budget` (`None` = no event within it). Every censored run is
+/// censored at the same budget, so the Kaplan–Meier estimate of the survival function is the
+/// empirical one up to the budget and its median is the ⌈n/2⌉-th smallest time, a censored run
+/// counting as longer than any. CIs resample the runs (seeded percentile bootstrap, as
+/// [`summarize`]). `None` when there are no runs.
+pub fn summarize_censored(times: &[Option<f64>], budget: f64) -> Option<CensoredSummary> {
+    let n = times.len();
+    if n == 0 {
+        return None;
+    }
+    let share = |sample: &[Option<f64>]| {
+        sample.iter().filter(|t| t.is_some()).count() as f64 / sample.len() as f64
+    };
+    let restricted = |sample: &[Option<f64>]| {
+        sample
+            .iter()
+            .map(|t| t.unwrap_or(budget).min(budget))
+            .sum::<f64>()
+            / sample.len() as f64
+    };
+    let median = |sample: &[Option<f64>]| {
+        let mut sorted: Vec<f64> = sample.iter().map(|t| t.unwrap_or(f64::INFINITY)).collect();
+        sorted.sort_by(f64::total_cmp);
+        sorted[sample.len().div_ceil(2) - 1]
+    };
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED);
+    let mut shares = Vec::with_capacity(RESAMPLES);
+    let mut means = Vec::with_capacity(RESAMPLES);
+    let mut medians = Vec::with_capacity(RESAMPLES);
+    let mut resample = vec![None; n];
+    for _ in 0..RESAMPLES {
+        for slot in resample.iter_mut() {
+            *slot = times[rng.random_range(0..n)];
+        }
+        shares.push(share(&resample));
+        means.push(restricted(&resample));
+        medians.push(median(&resample));
+    }
+    for values in [&mut shares, &mut means, &mut medians] {
+        values.sort_by(f64::total_cmp);
+    }
+    let finite = |v: f64| v.is_finite().then_some(v);
+    // The quantile of values that may be +∞: an order statistic, so ∞ stays ∞ (not NaN).
+    let order = |sorted: &[f64], q: f64| sorted[((q * (sorted.len() - 1) as f64).round()) as usize];
+    Some(CensoredSummary {
+        n,
+        events: times.iter().filter(|t| t.is_some()).count(),
+        budget,
+        share: (
+            share(times),
+            quantile(&shares, 0.025),
+            quantile(&shares, 0.975),
+        ),
+        median: (
+            finite(median(times)),
+            finite(order(&medians, 0.025)),
+            finite(order(&medians, 0.975)),
+        ),
+        restricted_mean: (
+            restricted(times),
+            quantile(&means, 0.025),
+            quantile(&means, 0.975),
+        ),
+    })
+}
+
+/// How learner X compares with learner Y on the same seeds (paired runs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Comparison {
+    /// Seeds compared.
+    pub n: usize,
+    /// Mean over seeds of X's time minus Y's, each censored at the budget (min(T, budget)),
+    /// with its 95% bootstrap CI over seeds: negative means X is sooner.
+    pub difference: (f64, f64, f64),
+    /// P(X is sooner than Y): the chance that a run of X beats a run of Y, ties counting half
+    /// (the Mann–Whitney statistic; rliable's probability of improvement), with its 95% CI from
+    /// resampling the seeds, both learners' runs of a seed together.
+    pub improvement: (f64, f64, f64),
+}
+
+/// Compares paired censored times: `x[i]` and `y[i]` are the two learners' times on seed `i`
+/// (`None` = not within `budget`). `None` when there are no pairs or the lengths differ.
+pub fn compare_censored(x: &[Option<f64>], y: &[Option<f64>], budget: f64) -> Option<Comparison> {
+    let n = x.len();
+    if n == 0 || y.len() != n {
+        return None;
+    }
+    let capped = |t: &Option<f64>| t.unwrap_or(budget).min(budget);
+    let (xs, ys): (Vec<f64>, Vec<f64>) = (
+        x.iter().map(capped).collect(),
+        y.iter().map(capped).collect(),
+    );
+    let difference =
+        |seeds: &[usize]| seeds.iter().map(|&i| xs[i] - ys[i]).sum::<f64>() / seeds.len() as f64;
+    let improvement = |seeds: &[usize]| {
+        let mut wins = 0.0;
+        for &i in seeds {
+            for &j in seeds {
+                wins += match xs[i].total_cmp(&ys[j]) {
+                    std::cmp::Ordering::Less => 1.0,
+                    std::cmp::Ordering::Equal => 0.5,
+                    std::cmp::Ordering::Greater => 0.0,
+                };
+            }
+        }
+        wins / (seeds.len() * seeds.len()) as f64
+    };
+    let all: Vec<usize> = (0..n).collect();
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED);
+    let mut differences = Vec::with_capacity(RESAMPLES);
+    let mut improvements = Vec::with_capacity(RESAMPLES);
+    let mut seeds = vec![0; n];
+    for _ in 0..RESAMPLES {
+        for slot in seeds.iter_mut() {
+            *slot = rng.random_range(0..n);
+        }
+        differences.push(difference(&seeds));
+        improvements.push(improvement(&seeds));
+    }
+    differences.sort_by(f64::total_cmp);
+    improvements.sort_by(f64::total_cmp);
+    Some(Comparison {
+        n,
+        difference: (
+            difference(&all),
+            quantile(&differences, 0.025),
+            quantile(&differences, 0.975),
+        ),
+        improvement: (
+            improvement(&all),
+            quantile(&improvements, 0.025),
+            quantile(&improvements, 0.975),
+        ),
+    })
 }
 
 /// Linear-interpolation quantile of sorted data.
@@ -128,14 +267,77 @@ mod tests {
     }
 
     #[test]
-    fn moving_average_and_settling() {
+    fn censored_times_are_summarised_without_dropping_the_censored() {
+        // 3 of 5 converged, at 10, 20 and 40 episodes; two censored at the budget of 100.
+        let times = [Some(20.0), None, Some(10.0), Some(40.0), None];
+        let s = summarize_censored(&times, 100.0).unwrap();
+        assert_eq!((s.n, s.events), (5, 3));
+        assert_eq!(s.share.0, 0.6);
+        // Kaplan–Meier median: the 3rd smallest of 10, 20, 40, ∞, ∞.
+        assert_eq!(s.median.0, Some(40.0));
+        // Restricted mean: (20 + 100 + 10 + 40 + 100) / 5.
+        assert_eq!(s.restricted_mean.0, 54.0);
+        let (low, high) = (s.restricted_mean.1, s.restricted_mean.2);
+        assert!(
+            (10.0..54.0).contains(&low) && (54.0..=100.0).contains(&high) && high > 54.0,
+            "{low} {high}"
+        );
+        // The median's upper end is beyond the budget in many resamples: no finite bound.
+        assert_eq!(s.median.2, None);
+        assert!(s.median.1.is_some_and(|l| l >= 10.0));
+        // Fewer than half converged: the median lies beyond the budget.
+        let few = summarize_censored(&[Some(5.0), None, None], 100.0).unwrap();
+        assert_eq!(few.median.0, None);
+        assert_eq!(few.restricted_mean.0, 205.0 / 3.0);
+        // All converged at one time: every statistic is that time, CIs of zero width.
+        let same = summarize_censored(&[Some(7.0); 4], 100.0).unwrap();
+        assert_eq!(same.median, (Some(7.0), Some(7.0), Some(7.0)));
+        assert_eq!(same.share, (1.0, 1.0, 1.0));
+        assert!(summarize_censored(&[], 1.0).is_none());
+    }
+
+    #[test]
+    fn paired_comparisons_count_censored_runs_at_the_budget() {
+        // X converges on every seed, Y on none: X is sooner in every pair.
+        let x = [Some(10.0), Some(30.0), Some(20.0)];
+        let y = [None, None, None];
+        let c = compare_censored(&x, &y, 100.0).unwrap();
+        assert_eq!(c.n, 3);
+        assert_eq!(c.difference.0, -80.0);
+        assert_eq!(c.improvement, (1.0, 1.0, 1.0));
+        // Reversed, and against itself (every pair a tie or mirrored): 0 and 0.5.
+        assert_eq!(compare_censored(&y, &x, 100.0).unwrap().improvement.0, 0.0);
+        let own = compare_censored(&x, &x, 100.0).unwrap();
+        assert_eq!((own.difference.0, own.improvement.0), (0.0, 0.5));
+        // Pairs i, j over all seeds: X = [1, 3], Y = [2, 2] wins (1<2, 1<2) and loses twice.
+        let mixed =
+            compare_censored(&[Some(1.0), Some(3.0)], &[Some(2.0), Some(2.0)], 10.0).unwrap();
+        assert_eq!(mixed.improvement.0, 0.5);
+        assert!(compare_censored(&x, &y[..2], 100.0).is_none());
+    }
+
+    #[test]
+    fn the_percentile_bootstrap_of_a_fixed_sample() {
+        // Two values: a resample's mean is 0, 0.5 or 1 with probabilities 1/4, 1/2, 1/4, so the
+        // 2.5% and 97.5% quantiles of 2000 resampled means are the extremes.
+        let s = summarize(&[0.0, 1.0]).unwrap();
+        assert_eq!((s.ci_low, s.ci_high), (0.0, 1.0));
+        // IQM of 8 values drops the lowest and the highest 2.
+        let iqm = summarize(&[100.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, -50.0])
+            .unwrap()
+            .iqm;
+        assert_eq!(iqm, 3.5);
+    }
+
+    #[test]
+    fn moving_average_and_tail_mean() {
         assert_eq!(
             moving_average(&[2.0, 4.0, 6.0, 8.0], 2),
             vec![2.0, 3.0, 5.0, 7.0]
         );
-        // Falls from 10 to 0 at index 5 and stays: settled once the 1-point average is 0.
-        let curve: Vec<f64> = (0..20).map(|i| if i < 5 { 10.0 } else { 0.0 }).collect();
-        assert_eq!(settled_index(&curve, 1), 5);
-        assert_eq!(settled_index(&[1.0; 10], 3), 0);
+        assert_eq!(
+            tail_mean(&[5.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]),
+            10.0
+        );
     }
 }

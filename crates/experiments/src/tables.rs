@@ -7,7 +7,7 @@ use polars::prelude::*;
 use crate::analysis::{Drive, DriveSummary, LearnerSummary};
 use crate::output::OutputError;
 use crate::runner::RunResult;
-use crate::stats::Summary;
+use crate::stats::{CensoredSummary, Comparison, Summary};
 
 /// The distinct names of `names`, in the order they first appear.
 pub fn first_seen<'a>(names: impl IntoIterator<Item = &'a str>) -> Vec<&'a str> {
@@ -82,13 +82,68 @@ pub fn runs_frame(runs: &[RunResult], optimal: f64) -> PolarsResult<DataFrame> {
     )
 }
 
-/// Wall time per run: kept apart because it differs from run to run.
-pub fn timing_frame(runs: &[RunResult]) -> PolarsResult<DataFrame> {
+/// The compute of every run: env steps and value updates (deterministic) beside the wall time
+/// (kept in this table because it differs from run to run). `updates_per_step` is per learner.
+pub fn timing_frame(runs: &[RunResult], updates_per_step: &[u64]) -> PolarsResult<DataFrame> {
     df!(
         "algorithm" => runs.iter().map(|r| r.label.clone()).collect::<Vec<_>>(),
         "seed_index" => runs.iter().map(|r| r.seed_index as u32).collect::<Vec<_>>(),
+        "env_steps" => runs.iter().map(|r| r.env_steps).collect::<Vec<_>>(),
+        "value_updates" => runs.iter().map(|r| r.env_steps * updates_per_step[r.algorithm_index]).collect::<Vec<_>>(),
         "wall_s" => runs.iter().map(|r| r.wall_s).collect::<Vec<_>>(),
         "env_steps_per_s" => runs.iter().map(|r| r.env_steps as f64 / r.wall_s.max(1e-12)).collect::<Vec<_>>(),
+    )
+}
+
+/// Per learner: episodes to convergence over every seed, the ones that did not converge
+/// censored at the budget (converged share, Kaplan–Meier median, restricted mean; 95% CIs).
+pub fn convergence_frame(
+    labels: &[String],
+    learners: &[LearnerSummary],
+) -> PolarsResult<DataFrame> {
+    let rows: Vec<(&String, &CensoredSummary)> = labels
+        .iter()
+        .zip(learners)
+        .filter_map(|(l, s)| s.time_to_optimal.as_ref().map(|t| (l, t)))
+        .collect();
+    let get = |f: fn(&CensoredSummary) -> f64| rows.iter().map(|r| f(r.1)).collect::<Vec<_>>();
+    let median =
+        |f: fn(&CensoredSummary) -> Option<f64>| rows.iter().map(|r| f(r.1)).collect::<Vec<_>>();
+    df!(
+        "algorithm" => rows.iter().map(|r| r.0.clone()).collect::<Vec<_>>(),
+        "seeds" => rows.iter().map(|r| r.1.n as u32).collect::<Vec<_>>(),
+        "converged_seeds" => rows.iter().map(|r| r.1.events as u32).collect::<Vec<_>>(),
+        "budget_episodes" => get(|c| c.budget),
+        "converged_share" => get(|c| c.share.0),
+        "converged_share_ci95_low" => get(|c| c.share.1),
+        "converged_share_ci95_high" => get(|c| c.share.2),
+        "km_median_episodes" => median(|c| c.median.0),
+        "km_median_ci95_low" => median(|c| c.median.1),
+        "km_median_ci95_high" => median(|c| c.median.2),
+        "restricted_mean_episodes" => get(|c| c.restricted_mean.0),
+        "restricted_mean_ci95_low" => get(|c| c.restricted_mean.1),
+        "restricted_mean_ci95_high" => get(|c| c.restricted_mean.2),
+    )
+}
+
+/// The paired comparisons the report makes: per declared pair (x, y), the mean over seeds of
+/// x's episodes to convergence minus y's (each censored at the budget) and P(x converges
+/// sooner than y), with 95% bootstrap CIs over seeds.
+pub fn comparisons_frame(
+    labels: &[String],
+    comparisons: &[(usize, usize, Comparison)],
+) -> PolarsResult<DataFrame> {
+    let get = |f: fn(&Comparison) -> f64| comparisons.iter().map(|c| f(&c.2)).collect::<Vec<_>>();
+    df!(
+        "x" => comparisons.iter().map(|c| labels[c.0].clone()).collect::<Vec<_>>(),
+        "y" => comparisons.iter().map(|c| labels[c.1].clone()).collect::<Vec<_>>(),
+        "seeds" => comparisons.iter().map(|c| c.2.n as u32).collect::<Vec<_>>(),
+        "mean_difference_episodes" => get(|c| c.difference.0),
+        "difference_ci95_low" => get(|c| c.difference.1),
+        "difference_ci95_high" => get(|c| c.difference.2),
+        "p_x_sooner" => get(|c| c.improvement.0),
+        "p_x_sooner_ci95_low" => get(|c| c.improvement.1),
+        "p_x_sooner_ci95_high" => get(|c| c.improvement.2),
     )
 }
 

@@ -318,7 +318,7 @@ fn train<'py>(
     let eval_every = positive("eval_every", eval_every)?;
     // Training holds no Python object, so other Python threads run meanwhile.
     let (trained, converged, wall_s) = py.detach(|| {
-        let mut evaluations = GreedyEvaluations::new(&mdp, eval_every);
+        let mut evaluations = GreedyEvaluations::new(&mdp, eval_every, 0.0);
         #[expect(
             clippy::disallowed_methods,
             reason = "wall_s of `train`, reported as timing"

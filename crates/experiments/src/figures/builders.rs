@@ -4,6 +4,7 @@
 use qpath_environments::Cell;
 
 use super::{BarFigure, Curve, DriveFigure, DrivePanel, Panel, PanelFigure, PathFigure};
+use crate::aggregate::{ScoreAggregate, THRESHOLDS};
 use crate::analysis::{Analysis, LearnerSummary, runs_of, weight_sweep};
 use crate::runner::RunResult;
 use crate::scaling::ScalingRow;
@@ -65,7 +66,10 @@ pub fn weights_figure(spec: &Spec, runs: &[RunResult], analysis: &Analysis) -> P
         (low.is_finite() && high > low).then_some((low, high))
     };
     PanelFigure {
-        title: format!("{} ({} seeds, mean and 95% CI)", spec.title, spec.seeds),
+        title: format!(
+            "{} ({} seeds; mean, 95% normal band)",
+            spec.title, spec.seeds
+        ),
         panels: vec![
             Panel {
                 title: "greedy path became and stayed optimal".into(),
@@ -152,7 +156,7 @@ pub fn steps_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
         .collect();
     let seeds = spec.seeds;
     PanelFigure {
-        title: format!("{} ({} seeds, mean and 95% CI)", spec.title, seeds),
+        title: format!("{} ({} seeds; mean, 95% normal band)", spec.title, seeds),
         panels: vec![
             Panel {
                 title: format!("steps per training episode ({window}-episode moving average)"),
@@ -221,7 +225,10 @@ pub fn cost_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
         .collect::<Vec<_>>();
     let columns = if panels.len() > 3 { 2 } else { 1 };
     PanelFigure {
-        title: format!("{} ({} seeds, mean and 95% CI)", spec.title, spec.seeds),
+        title: format!(
+            "{} ({} seeds; mean, 95% normal band)",
+            spec.title, spec.seeds
+        ),
         panels,
         columns,
         color_per_panel: true,
@@ -368,8 +375,7 @@ pub fn ablation_figure(spec: &Spec, analysis: &Analysis) -> BarFigure {
 /// Log-log panels against free cells, one curve per learner over the maps where at least half
 /// the seeds converged: the median env steps to convergence (the fitted quantity), and the
 /// episodes to convergence of the converged seeds with their bootstrap CI.
-pub fn scaling_figure(title: &str, rows: &[ScalingRow]) -> PanelFigure {
-    let labels = first_seen(rows.iter().map(|r| r.label.as_str()));
+pub fn scaling_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> PanelFigure {
     let x_range = rows
         .iter()
         .map(|r| (r.free_cells as f64).log10())
@@ -388,14 +394,15 @@ pub fn scaling_figure(title: &str, rows: &[ScalingRow]) -> PanelFigure {
         y_label: y_label.into(),
         curves: labels
             .iter()
-            .map(|label| {
+            .enumerate()
+            .map(|(learner, label)| {
                 let points: Vec<(f64, (f64, f64, f64))> = rows
                     .iter()
-                    .filter(|r| r.label == *label && r.converged >= 0.5)
+                    .filter(|r| r.learner == learner && r.converged >= 0.5)
                     .filter_map(|r| band(r).map(|b| ((r.free_cells as f64).log10(), b)))
                     .collect();
                 Curve {
-                    label: label.to_string(),
+                    label: label.clone(),
                     xs: points.iter().map(|p| p.0).collect(),
                     mean: points.iter().map(|p| p.1.0).collect(),
                     low: points.iter().map(|p| p.1.1).collect(),
@@ -424,6 +431,48 @@ pub fn scaling_figure(title: &str, rows: &[ScalingRow]) -> PanelFigure {
             ),
         ],
         columns: 2,
+        color_per_panel: false,
+    }
+}
+
+/// Performance profiles (Agarwal et al. 2021): per group of maps, the share of runs whose score
+/// (optimal length / greedy length, 0 when the goal is not reached) exceeds each threshold τ,
+/// with stratified bootstrap CIs.
+pub fn profiles_figure(title: &str, seeds: usize, scores: &[ScoreAggregate]) -> PanelFigure {
+    let groups = first_seen(scores.iter().map(|s| s.group.as_str()));
+    let panels: Vec<Panel> = groups
+        .iter()
+        .map(|group| {
+            let mine: Vec<&ScoreAggregate> = scores.iter().filter(|s| s.group == *group).collect();
+            Panel {
+                title: format!(
+                    "{group} ({} maps × {seeds} seeds)",
+                    mine.first().map_or(0, |s| s.maps)
+                ),
+                x_label: "score threshold τ".into(),
+                y_label: "share of runs with score > τ".into(),
+                curves: mine
+                    .iter()
+                    .map(|s| Curve {
+                        label: s.label.clone(),
+                        xs: THRESHOLDS.to_vec(),
+                        mean: s.profile.iter().map(|p| p.0).collect(),
+                        low: s.profile.iter().map(|p| p.1).collect(),
+                        high: s.profile.iter().map(|p| p.2).collect(),
+                    })
+                    .collect(),
+                reference: Some((1.0, "every run".into())),
+                x_range: Some((0.0, 1.0)),
+            }
+        })
+        .collect();
+    let columns = if panels.len() > 2 { 2 } else { 1 };
+    PanelFigure {
+        title: format!(
+            "{title}: performance profiles (score = optimal / greedy length, 0 if the goal is not reached; 95% stratified bootstrap)"
+        ),
+        panels,
+        columns,
         color_per_panel: false,
     }
 }

@@ -13,8 +13,8 @@ use crate::output::OutputError;
 mod builders;
 
 pub use builders::{
-    ablation_figure, cost_figure, drive_figure, path_figure, scaling_figure, steps_figure,
-    weights_figure,
+    ablation_figure, cost_figure, drive_figure, path_figure, profiles_figure, scaling_figure,
+    steps_figure, weights_figure,
 };
 
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");

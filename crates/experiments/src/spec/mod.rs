@@ -72,11 +72,13 @@ pub enum FigureKind {
     Scaling,
     /// Converged share and the objective's reach against the heuristic weight.
     Weights,
+    /// A map set's performance profiles: the share of runs scoring above each threshold.
+    Profiles,
 }
 
 impl FigureKind {
     /// Every figure kind.
-    pub const ALL: [FigureKind; 7] = [
+    pub const ALL: [FigureKind; 8] = [
         FigureKind::Steps,
         FigureKind::Cost,
         FigureKind::Path,
@@ -84,6 +86,7 @@ impl FigureKind {
         FigureKind::Dynamic,
         FigureKind::Scaling,
         FigureKind::Weights,
+        FigureKind::Profiles,
     ];
 
     /// Its name in specs and in output file names.
@@ -96,12 +99,13 @@ impl FigureKind {
             FigureKind::Dynamic => "dynamic",
             FigureKind::Scaling => "scaling",
             FigureKind::Weights => "weights",
+            FigureKind::Profiles => "profiles",
         }
     }
 
     /// Whether it is drawn once for a whole map set rather than per map.
     pub fn per_set(self) -> bool {
-        self == FigureKind::Scaling
+        matches!(self, FigureKind::Scaling | FigureKind::Profiles)
     }
 }
 
@@ -398,10 +402,14 @@ fn validate(
                 })
         })
         .collect::<Result<Vec<_>, _>>()?;
-    if figures.contains(&FigureKind::Scaling) && set.is_none() {
+    if let Some(kind) = figures
+        .iter()
+        .find(|k| k.per_set())
+        .filter(|_| set.is_none())
+    {
         return Err(field(
             "outputs.figures",
-            "the `scaling` figure needs a [[maps]] set".to_string(),
+            format!("the `{}` figure needs a [[maps]] set", kind.name()),
         ));
     }
     let connectivity = match env.connectivity {

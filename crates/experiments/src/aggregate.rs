@@ -1,0 +1,262 @@
+//! Aggregates across the maps of a set, after Agarwal et al. (2021, the rliable toolkit): the
+//! interquartile mean of a normalised score over every (map, seed) run, performance profiles,
+//! and the probability of improvement between learners, each with a stratified bootstrap CI
+//! (seeds resampled within each map, the learners of a seed together, so the runs stay paired).
+//!
+//! The score of a run is optimal length / greedy path length after training, 0 when the greedy
+//! path does not reach the goal: 1 is optimal, and it is comparable across maps of any size.
+
+use rand::{RngExt, SeedableRng};
+
+use crate::analysis::SpecOutcome;
+
+/// Resamples of every bootstrap here; the seed is fixed so that CIs are reproducible.
+const RESAMPLES: usize = 2000;
+const BOOTSTRAP_SEED: u64 = 0x5eed_a99e;
+
+/// The thresholds τ of the performance profiles.
+pub const THRESHOLDS: [f64; 21] = [
+    0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8,
+    0.85, 0.9, 0.95, 1.0,
+];
+
+/// A statistic with its 95% CI.
+pub type Estimate = (f64, f64, f64);
+
+/// One learner over a group of maps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScoreAggregate {
+    /// The group: a family, or `all maps`.
+    pub group: String,
+    /// Learner index in the spec.
+    pub learner: usize,
+    /// Learner label.
+    pub label: String,
+    /// Maps in the group.
+    pub maps: usize,
+    /// Runs pooled (maps × seeds).
+    pub runs: usize,
+    /// IQM of the score.
+    pub iqm: Estimate,
+    /// Mean of the score.
+    pub mean: Estimate,
+    /// Share of runs with score > τ, per τ of [`THRESHOLDS`].
+    pub profile: Vec<Estimate>,
+}
+
+/// P(X scores higher than Y) over a group of maps: per map the chance that a run of X beats a
+/// run of Y (ties half), averaged over the maps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Improvement {
+    /// The group.
+    pub group: String,
+    /// Learner X, an index in the spec.
+    pub x: usize,
+    /// Learner Y.
+    pub y: usize,
+    /// The probability and its CI.
+    pub p: Estimate,
+}
+
+/// A set's aggregates: per group and learner, and per group and ordered pair of learners.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SetAggregates {
+    /// Scores, groups in first-seen order then `all maps`, learners in spec order.
+    pub scores: Vec<ScoreAggregate>,
+    /// Every ordered pair of distinct learners, per group.
+    pub improvements: Vec<Improvement>,
+}
+
+/// `scores[map][learner][seed]` of a group.
+type Group<'a> = Vec<&'a [Vec<f64>]>;
+
+/// The interquartile mean: the mean of the middle half, dropping ⌊n/4⌋ from each end (as
+/// `scipy.stats.trim_mean(x, 0.25)`, which rliable uses).
+pub fn iqm(values: &[f64]) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let cut = sorted.len() / 4;
+    let middle = &sorted[cut..sorted.len() - cut];
+    middle.iter().sum::<f64>() / middle.len().max(1) as f64
+}
+
+/// Mann–Whitney: the chance that a value of `x` beats one of `y`, ties counting half.
+fn beats(x: &[f64], y: &[f64]) -> f64 {
+    let mut wins = 0.0;
+    for a in x {
+        for b in y {
+            wins += match a.total_cmp(b) {
+                std::cmp::Ordering::Greater => 1.0,
+                std::cmp::Ordering::Equal => 0.5,
+                std::cmp::Ordering::Less => 0.0,
+            };
+        }
+    }
+    wins / (x.len() * y.len()).max(1) as f64
+}
+
+/// The statistics of one group for one resample (`picks[map]` = the seeds drawn on that map).
+fn statistics(group: &Group<'_>, picks: &[Vec<usize>], learners: usize) -> Vec<Vec<f64>> {
+    (0..learners)
+        .map(|l| {
+            let runs: Vec<f64> = group
+                .iter()
+                .zip(picks)
+                .flat_map(|(map, seeds)| seeds.iter().map(move |&s| map[l][s]))
+                .collect();
+            let mut out = vec![iqm(&runs), runs.iter().sum::<f64>() / runs.len() as f64];
+            out.extend(
+                THRESHOLDS
+                    .iter()
+                    .map(|&t| runs.iter().filter(|&&v| v > t).count() as f64 / runs.len() as f64),
+            );
+            // Then P(l beats m) for every other learner m.
+            for m in (0..learners).filter(|&m| m != l) {
+                let p = group
+                    .iter()
+                    .zip(picks)
+                    .map(|(map, seeds)| {
+                        let x: Vec<f64> = seeds.iter().map(|&s| map[l][s]).collect();
+                        let y: Vec<f64> = seeds.iter().map(|&s| map[m][s]).collect();
+                        beats(&x, &y)
+                    })
+                    .sum::<f64>()
+                    / group.len() as f64;
+                out.push(p);
+            }
+            out
+        })
+        .collect()
+}
+
+/// Linear-interpolation quantile of sorted data.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let position = q * (sorted.len() - 1) as f64;
+    let (below, above) = (position.floor() as usize, position.ceil() as usize);
+    sorted[below] + (sorted[above] - sorted[below]) * (position - below as f64)
+}
+
+/// Aggregates of the groups `(name, maps)` where every map holds `[learner][seed]` scores.
+pub fn aggregate(groups: &[(String, Group<'_>)], labels: &[String]) -> SetAggregates {
+    let learners = labels.len();
+    let mut result = SetAggregates::default();
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED);
+    for (name, group) in groups {
+        let all: Vec<Vec<usize>> = group.iter().map(|m| (0..m[0].len()).collect()).collect();
+        let point = statistics(group, &all, learners);
+        let mut draws: Vec<Vec<Vec<f64>>> = Vec::with_capacity(RESAMPLES);
+        for _ in 0..RESAMPLES {
+            let picks: Vec<Vec<usize>> = group
+                .iter()
+                .map(|m| {
+                    let n = m[0].len();
+                    (0..n).map(|_| rng.random_range(0..n)).collect()
+                })
+                .collect();
+            draws.push(statistics(group, &picks, learners));
+        }
+        let estimate = |l: usize, k: usize| -> Estimate {
+            let mut values: Vec<f64> = draws.iter().map(|d| d[l][k]).collect();
+            values.sort_by(f64::total_cmp);
+            (
+                point[l][k],
+                quantile(&values, 0.025),
+                quantile(&values, 0.975),
+            )
+        };
+        for (l, label) in labels.iter().enumerate() {
+            result.scores.push(ScoreAggregate {
+                group: name.clone(),
+                learner: l,
+                label: label.clone(),
+                maps: group.len(),
+                runs: group.iter().map(|m| m[l].len()).sum(),
+                iqm: estimate(l, 0),
+                mean: estimate(l, 1),
+                profile: (0..THRESHOLDS.len()).map(|k| estimate(l, 2 + k)).collect(),
+            });
+            for (k, m) in (0..learners).filter(|&m| m != l).enumerate() {
+                result.improvements.push(Improvement {
+                    group: name.clone(),
+                    x: l,
+                    y: m,
+                    p: estimate(l, 2 + THRESHOLDS.len() + k),
+                });
+            }
+        }
+    }
+    result
+}
+
+/// The aggregates of a map set's members: one group per family (in first-seen order) and one
+/// of all maps. `families[i]` is member `i`'s family.
+pub fn set_aggregates(members: &[SpecOutcome], families: &[&str]) -> SetAggregates {
+    let Some(first) = members.first() else {
+        return SetAggregates::default();
+    };
+    let labels = first.spec.labels();
+    let mut names: Vec<&str> = Vec::new();
+    for family in families {
+        if !names.contains(family) {
+            names.push(family);
+        }
+    }
+    let mut groups: Vec<(String, Group<'_>)> = names
+        .iter()
+        .map(|name| {
+            let maps = members
+                .iter()
+                .zip(families)
+                .filter(|(_, f)| *f == name)
+                .map(|(m, _)| m.analysis.scores.as_slice())
+                .collect();
+            (name.to_string(), maps)
+        })
+        .collect();
+    if names.len() > 1 {
+        let all = members
+            .iter()
+            .map(|m| m.analysis.scores.as_slice())
+            .collect();
+        groups.push(("all maps".to_string(), all));
+    }
+    aggregate(&groups, &labels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn iqm_and_improvement_of_known_samples() {
+        assert_eq!(iqm(&[0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 10.0]), 1.0);
+        assert_eq!(iqm(&[2.0, 4.0]), 3.0);
+        assert_eq!(beats(&[1.0, 0.0], &[0.5, 0.5]), 0.5);
+        assert_eq!(beats(&[1.0], &[1.0]), 0.5);
+    }
+
+    #[test]
+    fn aggregates_pool_maps_and_pair_the_learners() {
+        // Two maps, two learners, two seeds: A is optimal everywhere, B fails on map 2.
+        let map1 = vec![vec![1.0, 1.0], vec![1.0, 0.5]];
+        let map2 = vec![vec![1.0, 1.0], vec![0.0, 0.0]];
+        let group: Group<'_> = vec![map1.as_slice(), map2.as_slice()];
+        let labels = ["A".to_string(), "B".to_string()];
+        let result = aggregate(&[("g".to_string(), group)], &labels);
+        let (a, b) = (&result.scores[0], &result.scores[1]);
+        assert_eq!((a.maps, a.runs), (2, 4));
+        assert_eq!(a.iqm, (1.0, 1.0, 1.0));
+        // B's runs: 1, 0.5, 0, 0 -> middle half 0, 0.5 -> 0.25; mean 0.375.
+        assert_eq!(b.iqm.0, 0.25);
+        assert_eq!(b.mean.0, 0.375);
+        // Profiles: share of runs above τ = 0 and τ = 0.5 (strictly above).
+        assert_eq!((b.profile[0].0, b.profile[10].0), (0.5, 0.25));
+        assert_eq!(a.profile[20].0, 0.0);
+        // P(A > B): map 1: (1 vs 1 tie, 1 vs 0.5 win) twice -> 0.75; map 2: 1 -> mean 0.875.
+        let p = &result.improvements;
+        assert_eq!((p[0].x, p[0].y), (0, 1));
+        assert_eq!(p[0].p.0, 0.875);
+        assert_eq!(p[1].p.0, 0.125);
+        assert!(p[0].p.1 <= 0.875 && 0.875 <= p[0].p.2);
+    }
+}
