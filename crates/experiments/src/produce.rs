@@ -204,9 +204,12 @@ pub fn produce_set(
         let base = files.stage(format!("figures/{name}_profiles.png"))?;
         files.stage(format!("figures/{name}_profiles.svg"))?;
         render(
-            &figures::profiles_figure(&first.title, first.seeds.get(), &aggregates.scores),
+            &figures::profiles_figure(&name, first.seeds.get(), &aggregates.scores),
             &base,
         )?;
+        let base = files.stage(format!("figures/{name}_iqm.png"))?;
+        files.stage(format!("figures/{name}_iqm.svg"))?;
+        render(&figures::iqm_figure(&name, &aggregates.scores), &base)?;
     }
     let weights: f64 = members
         .iter()

@@ -1039,6 +1039,24 @@ fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     }
     let _ = writeln!(
         md,
+        "\n<details><summary>Compute per run (mean over seeds)</summary>\n\n\
+         | algorithm | env steps | value updates (env + planning) | wall time (s, this machine) |\n|---|---|---|---|"
+    );
+    for (index, learner) in spec.learners.iter().enumerate() {
+        let s = &outcome.analysis.learners[index];
+        let mean = |v: Option<&Summary>| v.map_or("—".to_string(), |v| format!("{:.0}", v.mean));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.3} |",
+            learner.label,
+            mean(s.env_steps.as_ref()),
+            mean(s.value_updates.as_ref()),
+            outcome.analysis.wall_seconds[index],
+        );
+    }
+    let _ = writeln!(md, "\n</details>");
+    let _ = writeln!(
+        md,
         "\nMeans over seeds with 95% bootstrap CIs; lengths over the seeds whose greedy path reaches the goal. Episodes to \
          optimal: the first episode after which the greedy path was optimal after every episode to the end (checked \
          after every episode, so it does not depend on the evaluation cadence), over every seed, a seed that never got \

@@ -1,6 +1,7 @@
 //! The figures of a spec, built from its analysis (and, for curves, its runs): what each
 //! panel shows is decided here, how it is drawn in the parent module.
 
+use plotters::prelude::SeriesLabelPosition;
 use qpath_environments::Cell;
 
 use super::{BarFigure, Curve, DriveFigure, DrivePanel, Panel, PanelFigure, PathFigure};
@@ -91,6 +92,7 @@ pub fn weights_figure(spec: &Spec, runs: &[RunResult], analysis: &Analysis) -> P
         ],
         columns: 1,
         color_per_panel: false,
+        legend: SeriesLabelPosition::UpperRight,
     }
 }
 
@@ -188,6 +190,7 @@ pub fn steps_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
         ],
         columns: 1,
         color_per_panel: false,
+        legend: SeriesLabelPosition::UpperRight,
     }
 }
 
@@ -232,6 +235,7 @@ pub fn cost_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
         panels,
         columns,
         color_per_panel: true,
+        legend: SeriesLabelPosition::UpperRight,
     }
 }
 
@@ -355,6 +359,7 @@ pub fn ablation_figure(spec: &Spec, analysis: &Analysis) -> BarFigure {
             "{} ({} seeds, mean and 95% bootstrap CI)",
             spec.title, spec.seeds
         ),
+        columns: 3,
         panels: vec![
             (
                 "final greedy policy reaches goal (% of seeds)".into(),
@@ -365,10 +370,52 @@ pub fn ablation_figure(spec: &Spec, analysis: &Analysis) -> BarFigure {
                 bars(|s| s.final_path_length.as_ref(), 1.0),
             ),
             (
-                "episodes to convergence (converged seeds)".into(),
-                bars(|s| s.converged_episode.as_ref(), 1.0),
+                format!(
+                    "episodes to convergence, restricted mean (all seeds, capped at {})",
+                    spec.episodes
+                ),
+                spec.learners
+                    .iter()
+                    .zip(&analysis.learners)
+                    .map(|(learner, summary)| match summary.time_to_optimal {
+                        Some(t) => (
+                            learner.label.clone(),
+                            t.restricted_mean.0,
+                            t.restricted_mean.1,
+                            t.restricted_mean.2,
+                        ),
+                        None => (learner.label.clone(), f64::NAN, f64::NAN, f64::NAN),
+                    })
+                    .collect(),
             ),
         ],
+    }
+}
+
+/// The IQM of the normalised score per group of maps and learner, with stratified bootstrap CIs.
+pub fn iqm_figure(name: &str, scores: &[ScoreAggregate]) -> BarFigure {
+    let groups = first_seen(scores.iter().map(|s| s.group.as_str()));
+    BarFigure {
+        title: format!(
+            "{name}: IQM of the score optimal / greedy length (0 if the goal is not reached), 95% stratified bootstrap"
+        ),
+        panels: groups
+            .iter()
+            .map(|group| {
+                let mine: Vec<&ScoreAggregate> =
+                    scores.iter().filter(|s| s.group == *group).collect();
+                (
+                    format!(
+                        "{group} ({} maps): IQM score",
+                        mine.first().map_or(0, |s| s.maps)
+                    ),
+                    mine.iter()
+                        .map(|s| (s.label.clone(), s.iqm.0, s.iqm.1, s.iqm.2))
+                        .collect(),
+                )
+            })
+            .collect(),
+        columns: 2,
     }
 }
 
@@ -432,13 +479,14 @@ pub fn scaling_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pa
         ],
         columns: 2,
         color_per_panel: false,
+        legend: SeriesLabelPosition::UpperRight,
     }
 }
 
 /// Performance profiles (Agarwal et al. 2021): per group of maps, the share of runs whose score
 /// (optimal length / greedy length, 0 when the goal is not reached) exceeds each threshold τ,
 /// with stratified bootstrap CIs.
-pub fn profiles_figure(title: &str, seeds: usize, scores: &[ScoreAggregate]) -> PanelFigure {
+pub fn profiles_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> PanelFigure {
     let groups = first_seen(scores.iter().map(|s| s.group.as_str()));
     let panels: Vec<Panel> = groups
         .iter()
@@ -461,7 +509,7 @@ pub fn profiles_figure(title: &str, seeds: usize, scores: &[ScoreAggregate]) -> 
                         high: s.profile.iter().map(|p| p.2).collect(),
                     })
                     .collect(),
-                reference: Some((1.0, "every run".into())),
+                reference: None,
                 x_range: Some((0.0, 1.0)),
             }
         })
@@ -469,10 +517,12 @@ pub fn profiles_figure(title: &str, seeds: usize, scores: &[ScoreAggregate]) -> 
     let columns = if panels.len() > 2 { 2 } else { 1 };
     PanelFigure {
         title: format!(
-            "{title}: performance profiles (score = optimal / greedy length, 0 if the goal is not reached; 95% stratified bootstrap)"
+            "{name}: performance profiles, score = optimal / greedy length (0 if the goal is not reached), 95% stratified bootstrap"
         ),
         panels,
         columns,
         color_per_panel: false,
+        // The profiles fall near τ = 1, at the right: the legend goes where they are flat.
+        legend: SeriesLabelPosition::MiddleLeft,
     }
 }

@@ -13,8 +13,8 @@ use crate::output::OutputError;
 mod builders;
 
 pub use builders::{
-    ablation_figure, cost_figure, drive_figure, path_figure, profiles_figure, scaling_figure,
-    steps_figure, weights_figure,
+    ablation_figure, cost_figure, drive_figure, iqm_figure, path_figure, profiles_figure,
+    scaling_figure, steps_figure, weights_figure,
 };
 
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
@@ -128,6 +128,7 @@ fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
     first_color: usize,
+    legend: SeriesLabelPosition,
 ) -> Result<(), OutputError>
 where
     DB::ErrorType: 'static,
@@ -203,7 +204,7 @@ where
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
+        .position(legend)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
@@ -251,6 +252,8 @@ pub struct PanelFigure {
     pub columns: usize,
     /// Whether each panel's curves use their own colour index (one method per panel).
     pub color_per_panel: bool,
+    /// Where each panel's legend goes: where its curves leave room.
+    pub legend: SeriesLabelPosition,
 }
 
 impl Figure for PanelFigure {
@@ -274,7 +277,8 @@ impl Figure for PanelFigure {
             .zip(area.split_evenly((rows, self.columns)))
             .enumerate()
         {
-            draw_panel(&cell, panel, if self.color_per_panel { i } else { 0 })?;
+            let first_color = if self.color_per_panel { i } else { 0 };
+            draw_panel(&cell, panel, first_color, self.legend.clone())?;
         }
         Ok(())
     }
@@ -600,12 +604,23 @@ pub struct BarFigure {
     pub title: String,
     /// One panel per metric: `(axis label, [(bar label, mean, ci low, ci high)])`.
     pub panels: Vec<(String, Vec<Bar>)>,
+    /// Panels per row.
+    pub columns: usize,
+}
+
+impl BarFigure {
+    fn grid(&self) -> (usize, usize) {
+        let columns = self.columns.clamp(1, self.panels.len().max(1));
+        (self.panels.len().div_ceil(columns).max(1), columns)
+    }
 }
 
 impl Figure for BarFigure {
     fn size(&self) -> (u32, u32) {
         let bars = self.panels.first().map_or(1, |p| p.1.len()) as u32;
-        (520 * self.panels.len() as u32, 120 + 34 * bars)
+        let (rows, columns) = self.grid();
+        let row_height = 34 * bars + if rows == 1 { 120 } else { 80 };
+        (520 * columns as u32, row_height * rows as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
@@ -615,7 +630,7 @@ impl Figure for BarFigure {
         let area = area
             .titled(&self.title, ("sans-serif", 22))
             .map_err(plot_error)?;
-        let cells = area.split_evenly((1, self.panels.len()));
+        let cells = area.split_evenly(self.grid());
         for ((axis, bars), cell) in self.panels.iter().zip(&cells) {
             let n = bars.len();
             let x_max = bars

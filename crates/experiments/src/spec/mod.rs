@@ -72,7 +72,8 @@ pub enum FigureKind {
     Scaling,
     /// Converged share and the objective's reach against the heuristic weight.
     Weights,
-    /// A map set's performance profiles: the share of runs scoring above each threshold.
+    /// A map set's performance profiles (the share of runs scoring above each threshold) and
+    /// the IQM of the score per family, two figures.
     Profiles,
 }
 
