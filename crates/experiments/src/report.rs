@@ -131,6 +131,7 @@ pub fn render(
         100.0 * busy_s / (info.elapsed_s * info.threads as f64).max(1e-9)
     );
     claims(&mut md, outcomes);
+    claims_across_maps(&mut md, sets);
     cost_claim(&mut md, outcomes);
     collision_choice(&mut md, outcomes);
     for outcome in feeding(outcomes, ReportSection::Dynamic) {
@@ -589,6 +590,85 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
     }
 }
 
+/// The claims on generated and benchmark maps: for every map set that feeds the `claims`
+/// section, the IQM score of its declared method beside the learners it is compared with, and
+/// the probability that the method scores higher, per family and over all maps.
+fn claims_across_maps(md: &mut String, sets: &[(SetOutcome, Vec<SpecOutcome>)]) {
+    let feeding: Vec<&(SetOutcome, Vec<SpecOutcome>)> = sets
+        .iter()
+        .filter(|(_, members)| {
+            members
+                .first()
+                .is_some_and(|m| m.spec.feeds(ReportSection::Claims))
+        })
+        .collect();
+    if feeding.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "**Beyond the workshop.** The same comparison on generated maps and MovingAI benchmark maps (start and goal far \
+         apart; MovingAI instances are scenarios of the map). Score of a run = optimal length / greedy path length after \
+         training, 0 when the goal is not reached; IQM over every (map, seed) run with a 95% stratified bootstrap CI; \
+         P = the probability that the method scores higher than the other on a map, averaged over the maps. The maps \
+         are fixed, so these CIs are over seeds only: a CI of zero width means every seed of that learner scored the \
+         same on each map. The trap condition (start reaches the goal \
+         by always-closer moves) is tabulated per set below.\n"
+    );
+    for (set, members) in feeding {
+        let spec = &members[0].spec;
+        let Some(method) = spec.report.method else {
+            continue;
+        };
+        let others: Vec<usize> = spec
+            .report
+            .compare
+            .iter()
+            .filter(|(x, _)| *x == method)
+            .map(|(_, y)| *y)
+            .collect();
+        let labels = spec.labels();
+        let _ = writeln!(
+            md,
+            "`{}` ({} maps, {} seeds each): IQM score, and P({} scores higher):\n",
+            set.name,
+            members.len(),
+            spec.seeds,
+            labels[method]
+        );
+        let mut header = vec![format!("{} (IQM)", labels[method])];
+        for &y in &others {
+            header.push(format!("{} (IQM)", labels[y]));
+            header.push(format!("P(> {})", labels[y]));
+        }
+        let _ = writeln!(md, "| group | maps | {} |", header.join(" | "));
+        let _ = writeln!(md, "|---|---|{}", "---|".repeat(header.len()));
+        let n = labels.len();
+        for row in set.aggregates.scores.chunks(n) {
+            let group = &row[0].group;
+            let iqm = |l: usize| {
+                let s = &row[l];
+                format!("{:.2} [{:.2}, {:.2}]", s.iqm.0, s.iqm.1, s.iqm.2)
+            };
+            let mut cells = vec![iqm(method)];
+            for &y in &others {
+                cells.push(iqm(y));
+                cells.push(
+                    set.aggregates
+                        .improvements
+                        .iter()
+                        .find(|i| &i.group == group && i.x == method && i.y == y)
+                        .map_or("—".to_string(), |i| {
+                            format!("{:.2} [{:.2}, {:.2}]", i.p.0, i.p.1, i.p.2)
+                        }),
+                );
+            }
+            let _ = writeln!(md, "| {group} | {} | {} |", row[0].maps, cells.join(" | "));
+        }
+        let _ = writeln!(md);
+    }
+}
+
 /// The pairs the spec declares (`report.compare`), and the best learner of the spec that is not
 /// oracle-guided.
 fn verdicts(md: &mut String, fig1: &SpecOutcome) {
@@ -683,7 +763,7 @@ fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
             md,
             "| method | final training cost | collisions / episode | training episodes reaching goal | greedy reaches goal | greedy policy's cost |"
         );
-        let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+        let _ = writeln!(md, "|---|---|---|---|---|---|");
         for index in 0..fig2.spec.learners.len() {
             let (learner, s) = learner(fig2, index);
             let greedy_cost = s.final_path_length.map_or("—".to_string(), |l| {
