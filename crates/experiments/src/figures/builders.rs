@@ -124,38 +124,21 @@ pub fn steps_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
         .first()
         .map(|r| r.evaluations.iter().map(|e| e.0 as f64).collect())
         .unwrap_or_default();
-    let lengths: Vec<Curve> = spec
-        .learners
-        .iter()
-        .enumerate()
-        .map(|(index, learner)| {
-            let samples: Vec<Vec<f64>> = runs_of(runs, index)
-                .map(|r| {
-                    r.evaluations
-                        .iter()
-                        .map(|e| e.1.unwrap_or(f64::NAN))
-                        .collect()
-                })
-                .collect();
-            Curve::from_samples(&learner.label, eval_xs.clone(), &samples)
-        })
-        .collect();
-    let success: Vec<Curve> = spec
-        .learners
-        .iter()
-        .enumerate()
-        .map(|(index, learner)| {
-            let samples: Vec<Vec<f64>> = runs_of(runs, index)
-                .map(|r| {
-                    r.evaluations
-                        .iter()
-                        .map(|e| if e.1.is_some() { 100.0 } else { 0.0 })
-                        .collect()
-                })
-                .collect();
-            Curve::from_samples(&learner.label, eval_xs.clone(), &samples)
-        })
-        .collect();
+    // One curve per learner of `value` at every sampled greedy length.
+    let sampled = |value: fn(Option<f64>) -> f64| -> Vec<Curve> {
+        spec.learners
+            .iter()
+            .enumerate()
+            .map(|(index, learner)| {
+                let samples: Vec<Vec<f64>> = runs_of(runs, index)
+                    .map(|r| r.evaluations.iter().map(|e| value(e.1)).collect())
+                    .collect();
+                Curve::from_samples(&learner.label, eval_xs.clone(), &samples)
+            })
+            .collect()
+    };
+    let lengths = sampled(|length| length.unwrap_or(f64::NAN));
+    let success = sampled(|length| if length.is_some() { 100.0 } else { 0.0 });
     let seeds = spec.seeds;
     PanelFigure {
         title: format!("{} ({} seeds; mean, 95% normal band)", spec.title, seeds),

@@ -133,18 +133,8 @@ pub(super) fn validate_dynamic(
         Some(names) => names
             .iter()
             .map(|name| {
-                DrivePlanner::ALL
-                    .into_iter()
-                    .find(|p| p.name() == name)
-                    .ok_or_else(|| {
-                        field(
-                            "dynamic.planners",
-                            format!(
-                                "unknown planner {name:?} (known: {})",
-                                DrivePlanner::ALL.map(DrivePlanner::name).join(", ")
-                            ),
-                        )
-                    })
+                super::by_name(&DrivePlanner::ALL, DrivePlanner::name, name, "planner")
+                    .map_err(|m| field("dynamic.planners", m))
             })
             .collect::<Result<_, _>>()?,
     };

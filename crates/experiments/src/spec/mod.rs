@@ -389,18 +389,8 @@ fn validate(
         .figures
         .iter()
         .map(|name| {
-            FigureKind::ALL
-                .into_iter()
-                .find(|k| k.name() == name)
-                .ok_or_else(|| {
-                    field(
-                        "outputs.figures",
-                        format!(
-                            "unknown figure {name:?} (known: {})",
-                            FigureKind::ALL.map(FigureKind::name).join(", ")
-                        ),
-                    )
-                })
+            by_name(&FigureKind::ALL, FigureKind::name, name, "figure")
+                .map_err(|m| field("outputs.figures", m))
         })
         .collect::<Result<Vec<_>, _>>()?;
     if let Some(kind) = figures
@@ -498,6 +488,22 @@ fn validate(
     })
 }
 
+/// The value of `all` named `name`, or a message listing the known names.
+pub(super) fn by_name<T: Copy>(
+    all: &[T],
+    name_of: fn(T) -> &'static str,
+    name: &str,
+    what: &str,
+) -> Result<T, String> {
+    all.iter()
+        .copied()
+        .find(|&v| name_of(v) == name)
+        .ok_or_else(|| {
+            let known: Vec<&str> = all.iter().map(|&v| name_of(v)).collect();
+            format!("unknown {what} {name:?} (known: {})", known.join(", "))
+        })
+}
+
 fn validate_learners(
     file: &SpecFile,
     field: &impl Fn(&str, String) -> SpecError,
@@ -554,18 +560,13 @@ fn validate_report(
     let report = &file.report;
     let mut sections = Vec::new();
     for name in &report.sections {
-        let section = ReportSection::ALL
-            .into_iter()
-            .find(|s| s.name() == name)
-            .ok_or_else(|| {
-                field(
-                    "report.sections",
-                    format!(
-                        "unknown report section {name:?} (known: {})",
-                        ReportSection::ALL.map(ReportSection::name).join(", ")
-                    ),
-                )
-            })?;
+        let section = by_name(
+            &ReportSection::ALL,
+            ReportSection::name,
+            name,
+            "report section",
+        )
+        .map_err(|m| field("report.sections", m))?;
         if section == ReportSection::Dynamic && !dynamic {
             return Err(field(
                 "report.sections",
