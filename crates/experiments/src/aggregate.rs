@@ -9,9 +9,9 @@
 use rand::{RngExt, SeedableRng};
 
 use crate::analysis::SpecOutcome;
+use crate::stats::{RESAMPLES, iqm, probability_greater, quantile};
 
-/// Resamples of every bootstrap here; the seed is fixed so that CIs are reproducible.
-const RESAMPLES: usize = 2000;
+/// The seed of the stratified bootstrap, fixed so that CIs are reproducible.
 const BOOTSTRAP_SEED: u64 = 0x5eed_a99e;
 
 /// The thresholds τ of the performance profiles.
@@ -70,31 +70,6 @@ pub struct SetAggregates {
 /// `scores[map][learner][seed]` of a group.
 type Group<'a> = Vec<&'a [Vec<f64>]>;
 
-/// The interquartile mean: the mean of the middle half, dropping ⌊n/4⌋ from each end (as
-/// `scipy.stats.trim_mean(x, 0.25)`, which rliable uses).
-pub fn iqm(values: &[f64]) -> f64 {
-    let mut sorted = values.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    let cut = sorted.len() / 4;
-    let middle = &sorted[cut..sorted.len() - cut];
-    middle.iter().sum::<f64>() / middle.len().max(1) as f64
-}
-
-/// Mann–Whitney: the chance that a value of `x` beats one of `y`, ties counting half.
-fn beats(x: &[f64], y: &[f64]) -> f64 {
-    let mut wins = 0.0;
-    for a in x {
-        for b in y {
-            wins += match a.total_cmp(b) {
-                std::cmp::Ordering::Greater => 1.0,
-                std::cmp::Ordering::Equal => 0.5,
-                std::cmp::Ordering::Less => 0.0,
-            };
-        }
-    }
-    wins / (x.len() * y.len()).max(1) as f64
-}
-
 /// The statistics of one group for one resample (`picks[map]` = the seeds drawn on that map).
 fn statistics(group: &Group<'_>, picks: &[Vec<usize>], learners: usize) -> Vec<Vec<f64>> {
     (0..learners)
@@ -118,7 +93,7 @@ fn statistics(group: &Group<'_>, picks: &[Vec<usize>], learners: usize) -> Vec<V
                     .map(|(map, seeds)| {
                         let x: Vec<f64> = seeds.iter().map(|&s| map[l][s]).collect();
                         let y: Vec<f64> = seeds.iter().map(|&s| map[m][s]).collect();
-                        beats(&x, &y)
+                        probability_greater(&x, &y)
                     })
                     .sum::<f64>()
                     / group.len() as f64;
@@ -127,13 +102,6 @@ fn statistics(group: &Group<'_>, picks: &[Vec<usize>], learners: usize) -> Vec<V
             out
         })
         .collect()
-}
-
-/// Linear-interpolation quantile of sorted data.
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    let position = q * (sorted.len() - 1) as f64;
-    let (below, above) = (position.floor() as usize, position.ceil() as usize);
-    sorted[below] + (sorted[above] - sorted[below]) * (position - below as f64)
 }
 
 /// Aggregates of the groups `(name, maps)` where every map holds `[learner][seed]` scores.
@@ -231,8 +199,8 @@ mod tests {
     fn iqm_and_improvement_of_known_samples() {
         assert_eq!(iqm(&[0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 10.0]), 1.0);
         assert_eq!(iqm(&[2.0, 4.0]), 3.0);
-        assert_eq!(beats(&[1.0, 0.0], &[0.5, 0.5]), 0.5);
-        assert_eq!(beats(&[1.0], &[1.0]), 0.5);
+        assert_eq!(probability_greater(&[1.0, 0.0], &[0.5, 0.5]), 0.5);
+        assert_eq!(probability_greater(&[1.0], &[1.0]), 0.5);
     }
 
     #[test]

@@ -7,9 +7,9 @@ use qpath_algorithms::{Algorithm, Heuristic, Variant};
 use qpath_environments::CollisionMode;
 
 use crate::analysis::{DriveSummary, LearnerSummary, SpecOutcome, weight_sweep};
-use crate::scaling::{ScalingRow, SetOutcome, censored_median};
+use crate::scaling::{ScalingRow, SetOutcome};
 use crate::spec::{DrivePlanner, Learner, ReportSection};
-use crate::stats::{CensoredSummary, Summary, smoothing_window};
+use crate::stats::{CensoredSummary, Summary, censored_median, smoothing_window};
 use crate::tables::first_seen;
 
 /// Where and how the report was made.

@@ -6,7 +6,7 @@ use qpath_algorithms::Heuristic;
 
 use crate::aggregate::{Improvement, ScoreAggregate, SetAggregates, THRESHOLDS};
 use crate::analysis::{LearnerSummary, SpecOutcome};
-use crate::stats::{CensoredSummary, Summary};
+use crate::stats::{CensoredSummary, Summary, censored_median};
 use crate::tables::first_seen;
 
 /// What a map set left for the report, besides its members' outcomes.
@@ -106,14 +106,6 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
         }
     }
     rows
-}
-
-/// The ⌈n/2⌉-th smallest value, `None` counting as +∞; `None` if that one is.
-pub fn censored_median(values: &[Option<f64>]) -> Option<f64> {
-    let mut sorted: Vec<f64> = values.iter().map(|v| v.unwrap_or(f64::INFINITY)).collect();
-    sorted.sort_by(f64::total_cmp);
-    let median = *sorted.get(sorted.len().div_ceil(2).checked_sub(1)?)?;
-    median.is_finite().then_some(median)
 }
 
 /// A power law `metric ≈ c · free_cells^slope`, fitted by least squares on logarithms.
@@ -357,14 +349,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_censored_median_needs_half_the_seeds() {
-        assert_eq!(
-            censored_median(&[Some(3.0), None, Some(1.0), None]),
-            Some(3.0)
-        );
-        assert_eq!(censored_median(&[Some(3.0), None, None]), None);
-        assert_eq!(censored_median(&[Some(2.0)]), Some(2.0));
-        assert_eq!(censored_median(&[]), None);
+    fn student_t_beyond_the_table() {
         assert!((student_t_975(31) - 2.040).abs() < 1e-3);
         assert!((student_t_975(120) - 1.980).abs() < 1e-3);
     }

@@ -26,7 +26,8 @@ pub struct Summary {
     pub ci_high: f64,
 }
 
-const RESAMPLES: usize = 2000;
+/// Resamples of every bootstrap.
+pub(crate) const RESAMPLES: usize = 2000;
 /// Fixed so that CIs are reproducible; the data vary, the resampling scheme does not.
 const BOOTSTRAP_SEED: u64 = 0x5eed_b007;
 
@@ -45,8 +46,7 @@ pub fn summarize(values: &[f64]) -> Option<Summary> {
     let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
     let median = quantile(&sorted, 0.5);
-    let (low, high) = (n / 4, n - n / 4);
-    let iqm = sorted[low..high].iter().sum::<f64>() / (high - low) as f64;
+    let iqm = iqm(&sorted);
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED);
     let mut means: Vec<f64> = (0..RESAMPLES)
         .map(|_| (0..n).map(|_| values[rng.random_range(0..n)]).sum::<f64>() / n as f64)
@@ -127,11 +127,8 @@ pub fn summarize_censored(times: &[Option<f64>], budget: f64) -> Option<Censored
             .sum::<f64>()
             / sample.len() as f64
     };
-    let median = |sample: &[Option<f64>]| {
-        let mut sorted: Vec<f64> = sample.iter().map(|t| t.unwrap_or(f64::INFINITY)).collect();
-        sorted.sort_by(f64::total_cmp);
-        sorted[sample.len().div_ceil(2) - 1]
-    };
+    // +∞ where the median lies beyond the budget, so resampled medians sort as order statistics.
+    let median = |sample: &[Option<f64>]| censored_median(sample).unwrap_or(f64::INFINITY);
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED);
     let mut shares = Vec::with_capacity(RESAMPLES);
     let mut means = Vec::with_capacity(RESAMPLES);
@@ -201,18 +198,10 @@ pub fn compare_censored(x: &[Option<f64>], y: &[Option<f64>], budget: f64) -> Op
     );
     let difference =
         |seeds: &[usize]| seeds.iter().map(|&i| xs[i] - ys[i]).sum::<f64>() / seeds.len() as f64;
+    // X is sooner when Y's time is greater.
     let improvement = |seeds: &[usize]| {
-        let mut wins = 0.0;
-        for &i in seeds {
-            for &j in seeds {
-                wins += match xs[i].total_cmp(&ys[j]) {
-                    std::cmp::Ordering::Less => 1.0,
-                    std::cmp::Ordering::Equal => 0.5,
-                    std::cmp::Ordering::Greater => 0.0,
-                };
-            }
-        }
-        wins / (seeds.len() * seeds.len()) as f64
+        let pick = |times: &[f64]| seeds.iter().map(|&i| times[i]).collect::<Vec<f64>>();
+        probability_greater(&pick(&ys), &pick(&xs))
     };
     let all: Vec<usize> = (0..n).collect();
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED);
@@ -243,8 +232,42 @@ pub fn compare_censored(x: &[Option<f64>], y: &[Option<f64>], budget: f64) -> Op
     })
 }
 
+/// The interquartile mean: the mean of the middle half, dropping ⌊n/4⌋ from each end (as
+/// `scipy.stats.trim_mean(x, 0.25)`, which rliable uses).
+pub fn iqm(values: &[f64]) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let cut = sorted.len() / 4;
+    let middle = &sorted[cut..sorted.len() - cut];
+    middle.iter().sum::<f64>() / middle.len().max(1) as f64
+}
+
+/// The ⌈n/2⌉-th smallest value, `None` counting as +∞; `None` if that one is (or there are
+/// none). With every censored run censored at one budget, this is the Kaplan–Meier median.
+pub fn censored_median(values: &[Option<f64>]) -> Option<f64> {
+    let mut sorted: Vec<f64> = values.iter().map(|v| v.unwrap_or(f64::INFINITY)).collect();
+    sorted.sort_by(f64::total_cmp);
+    let median = *sorted.get(sorted.len().div_ceil(2).checked_sub(1)?)?;
+    median.is_finite().then_some(median)
+}
+
+/// Mann–Whitney: the chance that a value of `x` is greater than one of `y`, ties counting half.
+pub fn probability_greater(x: &[f64], y: &[f64]) -> f64 {
+    let mut wins = 0.0;
+    for a in x {
+        for b in y {
+            wins += match a.total_cmp(b) {
+                std::cmp::Ordering::Greater => 1.0,
+                std::cmp::Ordering::Equal => 0.5,
+                std::cmp::Ordering::Less => 0.0,
+            };
+        }
+    }
+    wins / (x.len() * y.len()).max(1) as f64
+}
+
 /// Linear-interpolation quantile of sorted data.
-fn quantile(sorted: &[f64], q: f64) -> f64 {
+pub(crate) fn quantile(sorted: &[f64], q: f64) -> f64 {
     let position = q * (sorted.len() - 1) as f64;
     let (below, above) = (position.floor() as usize, position.ceil() as usize);
     sorted[below] + (sorted[above] - sorted[below]) * (position - below as f64)
@@ -294,6 +317,17 @@ mod tests {
         assert_eq!(same.median, (Some(7.0), Some(7.0), Some(7.0)));
         assert_eq!(same.share, (1.0, 1.0, 1.0));
         assert!(summarize_censored(&[], 1.0).is_none());
+    }
+
+    #[test]
+    fn the_censored_median_needs_half_the_seeds() {
+        assert_eq!(
+            censored_median(&[Some(3.0), None, Some(1.0), None]),
+            Some(3.0)
+        );
+        assert_eq!(censored_median(&[Some(3.0), None, None]), None);
+        assert_eq!(censored_median(&[Some(2.0)]), Some(2.0));
+        assert_eq!(censored_median(&[]), None);
     }
 
     #[test]
