@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use qpath_algorithms::{
     Algorithm, GreedyEvaluations, Heuristic, NoObserver, Planner, check_scenarios, greedy_path,
-    plan, solve, train, train_steps,
+    plan, solve, train, train_lanes_steps, train_steps, yardstick::bare_q_learning,
 };
 use qpath_environments::{
     Cell, CollisionMode, Connectivity, Family, Grid, Mdp, MdpConfig, far_endpoints, generate,
@@ -216,12 +216,19 @@ struct BenchArgs {
     /// Learner to time.
     #[arg(long)]
     algo: String,
-    /// Environment steps to run.
+    /// Environment steps to run, over all lanes.
     #[arg(long, default_value = "10000000")]
     steps: NonZeroU64,
-    /// Seed of the run.
+    /// Seed of the run (lane i runs seed + i).
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Runs stepped in turn on one core (seeds seed, seed + 1, ...), each for steps / lanes.
+    #[arg(long, default_value = "1")]
+    lanes: NonZeroU64,
+    /// Also time the bare hand-written Q-learning loop on the same MDP for the same steps,
+    /// right after, and print the ratio.
+    #[arg(long)]
+    bare: bool,
     /// Learner parameter as key=value (repeatable).
     #[arg(long = "set", value_parser = parse_key_value)]
     params: Vec<(String, String)>,
@@ -462,19 +469,15 @@ fn train_command(args: TrainArgs) -> Result<()> {
     let mdp = build_mdp(&args.environment)?;
     let algorithm = algorithm(&args.algo, &args.params)?;
     let mut evaluations = GreedyEvaluations::new(&mdp, args.eval_every, 0.0);
-    #[expect(
-        clippy::disallowed_methods,
-        reason = "wall_s / ns_per_step: timings, not results"
-    )]
-    let started = Instant::now();
-    let trained = train(
-        &mdp,
-        &algorithm,
-        args.episodes.get(),
-        args.seed,
-        &mut evaluations,
-    );
-    let wall_s = started.elapsed().as_secs_f64();
+    let (trained, wall_s) = timed(|| {
+        train(
+            &mdp,
+            &algorithm,
+            args.episodes.get(),
+            args.seed,
+            &mut evaluations,
+        )
+    });
     let greedy = greedy_path(&mdp, trained.policy.as_ref());
     let optimal = mdp.optimal_length();
     print(json!({
@@ -493,26 +496,47 @@ fn train_command(args: TrainArgs) -> Result<()> {
 fn bench_command(args: BenchArgs) -> Result<()> {
     let mdp = build_mdp(&args.environment)?;
     let algorithm = algorithm(&args.algo, &args.params)?;
+    let lanes = args.lanes.get();
+    let per_lane = args.steps.get().div_ceil(lanes);
+    let seeds: Vec<u64> = (0..lanes).map(|i| args.seed.wrapping_add(i)).collect();
+    let (env_steps, seconds) = timed(|| {
+        if lanes == 1 {
+            train_steps(&mdp, &algorithm, per_lane, args.seed, &mut NoObserver).env_steps
+        } else {
+            train_lanes_steps(&mdp, &algorithm, per_lane, &seeds)
+                .iter()
+                .map(|run| run.env_steps)
+                .sum()
+        }
+    });
+    let ns_per_step = seconds * 1e9 / env_steps as f64;
+    let mut report = json!({
+        "algo": algorithm.name,
+        "lanes": lanes,
+        "env_steps": env_steps,
+        "ns_per_step": ns_per_step,
+        "env_steps_per_sec": env_steps as f64 / seconds,
+    });
+    if args.bare {
+        let (checksum, bare_seconds) = timed(|| bare_q_learning(&mdp, env_steps, args.seed));
+        let bare_ns = bare_seconds * 1e9 / env_steps as f64;
+        report["bare_ns_per_step"] = json!(bare_ns);
+        report["ratio_to_bare"] = json!(ns_per_step / bare_ns);
+        report["bare_checksum"] = json!(checksum);
+    }
+    print(report);
+    Ok(())
+}
+
+/// Runs `work` and returns its result with the wall seconds it took.
+fn timed<T>(work: impl FnOnce() -> T) -> (T, f64) {
     #[expect(
         clippy::disallowed_methods,
         reason = "wall_s / ns_per_step: timings, not results"
     )]
     let started = Instant::now();
-    let trained = train_steps(
-        &mdp,
-        &algorithm,
-        args.steps.get(),
-        args.seed,
-        &mut NoObserver,
-    );
-    let seconds = started.elapsed().as_secs_f64();
-    print(json!({
-        "algo": algorithm.name,
-        "env_steps": trained.env_steps,
-        "ns_per_step": seconds * 1e9 / trained.env_steps as f64,
-        "env_steps_per_sec": trained.env_steps as f64 / seconds,
-    }));
-    Ok(())
+    let result = work();
+    (result, started.elapsed().as_secs_f64())
 }
 
 fn solve_command(args: SolveArgs) -> Result<()> {

@@ -1,15 +1,15 @@
 //! Criterion benches of every learner's training loop on the workshop, a bare hand-written
-//! Q-learning loop as the yardstick, the planners, and D* Lite replanning against fresh A*.
+//! Q-learning loop as the yardstick, K-lane training against one lane, the planners, and D* Lite replanning against fresh A*.
 //! Each bench also checks its answer.
 
 // criterion's macros expand to undocumented functions.
 #![allow(missing_docs)]
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use qpath_algorithms::{
-    ALGORITHM_NAMES, Algorithm, DStarLite, NoObserver, Planner, plan, train_steps,
+    ALGORITHM_NAMES, Algorithm, DStarLite, NoObserver, Planner, plan, train_lanes_steps,
+    train_steps, yardstick::bare_q_learning,
 };
 use qpath_environments::{Cell, CollisionMode, Connectivity, Mdp, MdpConfig, load_map};
-use rand::{Rng, SeedableRng};
 
 const STEPS: u64 = 200_000;
 
@@ -24,61 +24,13 @@ fn workshop() -> Mdp {
     Mdp::new(grid, Cell::new(23, 22), Cell::new(9, 3), config).expect("workshop MDP")
 }
 
-/// The yardstick: Q-learning written out by hand, same MDP, same work per step (one draw,
-/// ε-greedy with random ties, one update), nothing shared with the library's loop.
-fn bare_q_learning(mdp: &Mdp, steps: u64) -> f64 {
-    let n_actions = mdp.n_actions();
-    let mut q = vec![0.0f64; mdp.n_states() * n_actions];
-    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(1);
-    let (alpha, gamma, epsilon) = (0.01, 0.9, 0.1);
-    let mut state = mdp.start();
-    let mut in_episode = 0;
-    for _ in 0..steps {
-        let bits = rng.next_u64();
-        let row = &q[state * n_actions..(state + 1) * n_actions];
-        let action = if ((bits >> 11) as f64 / (1u64 << 53) as f64) < epsilon {
-            (bits & 3) as usize
-        } else {
-            let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let (mut ties, mut n_ties) = ([0usize; 4], 0);
-            for (a, &value) in row.iter().enumerate() {
-                if value == best {
-                    ties[n_ties] = a;
-                    n_ties += 1;
-                }
-            }
-            ties[((bits & 0x7FF) as usize * n_ties) >> 11]
-        };
-        let outcome = mdp.step(state, action);
-        let next_best = q[outcome.next * n_actions..(outcome.next + 1) * n_actions]
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max);
-        let target = if outcome.terminal {
-            outcome.reward
-        } else {
-            outcome.reward + gamma * next_best
-        };
-        let entry = &mut q[state * n_actions + action];
-        *entry += alpha * (target - *entry);
-        in_episode += 1;
-        state = if outcome.terminal || in_episode == 1000 {
-            in_episode = 0;
-            mdp.start()
-        } else {
-            outcome.next
-        };
-    }
-    q.iter().sum()
-}
-
 fn learners(c: &mut Criterion) {
     let mdp = workshop();
     let mut group = c.benchmark_group("train_200k_steps");
     group.throughput(Throughput::Elements(STEPS));
     group.sample_size(10);
     group.bench_function("bare-q-learning", |b| {
-        b.iter(|| bare_q_learning(&mdp, STEPS))
+        b.iter(|| bare_q_learning(&mdp, STEPS, 1))
     });
     for name in ALGORITHM_NAMES {
         let algorithm = Algorithm::from_params(name, &[]).expect("defaults are valid");
@@ -86,6 +38,28 @@ fn learners(c: &mut Criterion) {
             b.iter(|| {
                 let trained = train_steps(&mdp, &algorithm, STEPS, 1, &mut NoObserver);
                 assert_eq!(trained.env_steps, STEPS);
+                trained
+            })
+        });
+    }
+    group.finish();
+}
+
+/// Every env step of K seeds stepped in turn on one core; throughput is per env step over all
+/// lanes, so the bars compare directly with `train_200k_steps/q-learning`.
+fn lanes(c: &mut Criterion) {
+    let mdp = workshop();
+    let algorithm = Algorithm::from_params("q-learning", &[]).expect("defaults are valid");
+    let mut group = c.benchmark_group("train_lanes_200k_steps");
+    group.sample_size(10);
+    for k in [1u64, 2, 4, 8] {
+        let seeds: Vec<u64> = (1..=k).collect();
+        let per_lane = STEPS / k;
+        group.throughput(Throughput::Elements(per_lane * k));
+        group.bench_function(format!("q-learning x{k}"), |b| {
+            b.iter(|| {
+                let trained = train_lanes_steps(&mdp, &algorithm, per_lane, &seeds);
+                assert!(trained.iter().all(|run| run.env_steps == per_lane));
                 trained
             })
         });
@@ -113,6 +87,28 @@ fn planners(c: &mut Criterion) {
             })
         });
     }
+    // The generic search the flat A* replaced, on the same map: hashed cells, a Vec of
+    // successors per expansion.
+    group.bench_function("pathfinding-astar", |b| {
+        let goal = Cell::new(9, 3);
+        b.iter(|| {
+            let (cells, _) = pathfinding::directed::astar::astar(
+                &Cell::new(23, 22),
+                |cell| {
+                    grid.neighbours(*cell, Connectivity::Four)
+                        .map(|(next, cost)| (next, ordered_float::OrderedFloat(cost)))
+                        .collect::<Vec<_>>()
+                },
+                |cell| {
+                    ordered_float::OrderedFloat(Connectivity::Four.free_space_distance(*cell, goal))
+                },
+                |cell| *cell == goal,
+            )
+            .expect("reachable");
+            assert_eq!(cells.len(), 44);
+            cells
+        })
+    });
     group.finish();
 }
 
@@ -153,7 +149,7 @@ criterion_group! {
     name = benches;
     // plotters is built without system fonts (ab_glyph), so criterion's own plots are off.
     config = Criterion::default().without_plots();
-    targets = learners, planners, replanning
+    targets = learners, lanes, planners, replanning
 }
 criterion_main!(benches);
 

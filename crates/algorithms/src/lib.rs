@@ -39,6 +39,7 @@ mod params;
 mod planners;
 mod rng;
 mod solve;
+pub mod yardstick;
 
 pub use dstar::DStarLite;
 pub use dynamic::{Avoidance, Execution, dstar_moves, execute, path_moves, policy_moves};
@@ -46,7 +47,7 @@ pub use evaluate::{GreedyEvaluations, GreedyPath, greedy_path, greedy_reaches_wi
 pub use heuristic::Heuristic;
 pub use learners::{
     EpisodeStats, NoObserver, Observer, Policy, Trained, reduced_moves, train, train_in,
-    train_steps,
+    train_lanes, train_lanes_steps, train_steps,
 };
 pub use params::{
     ALGORITHM_NAMES, Algorithm, Common, EpsilonSchedule, HeuristicUse, ImprovedConfig, ParamError,

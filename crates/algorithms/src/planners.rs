@@ -1,6 +1,9 @@
-//! Grid planners — A*, Dijkstra, BFS — through the `pathfinding` crate, the optimality reference.
+//! Grid planners — A*, Dijkstra, BFS — the optimality reference: A* and Dijkstra over flat
+//! arrays, BFS through the `pathfinding` crate.
 
-use ordered_float::OrderedFloat;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
 use qpath_environments::{Cell, Connectivity, Grid};
 
 /// Which search to run.
@@ -51,27 +54,32 @@ pub fn plan(
     connectivity: Connectivity,
     planner: Planner,
 ) -> Option<PlannedPath> {
+    plan_with(
+        &MoveTable::new(grid, connectivity),
+        grid,
+        start,
+        goal,
+        planner,
+    )
+}
+
+/// [`plan`] with the legal moves of every cell worked out once, for many searches on one map.
+fn plan_with(
+    moves: &MoveTable,
+    grid: &Grid,
+    start: Cell,
+    goal: Cell,
+    planner: Planner,
+) -> Option<PlannedPath> {
     if !grid.is_free(start) || !grid.is_free(goal) {
         return None;
     }
-    let successors = |cell: &Cell| {
-        grid.neighbours(*cell, connectivity)
-            .map(|(next, cost)| (next, OrderedFloat(cost)))
-            .collect::<Vec<_>>()
-    };
+    let connectivity = moves.connectivity;
     let cells = match planner {
-        Planner::AStar => {
-            pathfinding::directed::astar::astar(
-                &start,
-                successors,
-                |cell| OrderedFloat(connectivity.free_space_distance(*cell, goal)),
-                |cell| *cell == goal,
-            )?
-            .0
-        }
-        Planner::Dijkstra => {
-            pathfinding::directed::dijkstra::dijkstra(&start, successors, |cell| *cell == goal)?.0
-        }
+        Planner::AStar => best_first(moves, grid, start, goal, |cell| {
+            connectivity.free_space_distance(cell, goal)
+        })?,
+        Planner::Dijkstra => best_first(moves, grid, start, goal, |_| 0.0)?,
         Planner::Bfs => pathfinding::directed::bfs::bfs(
             &start,
             |cell| grid.neighbours(*cell, connectivity).map(|(next, _)| next),
@@ -80,6 +88,113 @@ pub fn plan(
     };
     let length = path_length(&cells);
     Some(PlannedPath { cells, length })
+}
+
+/// A* with `heuristic` (Dijkstra with a zero one) over the cells as flat indices: costs, parents
+/// and closed flags are arrays and successors come straight from [`Grid::neighbours`].
+/// `pathfinding`'s generic A* keeps them in a hash map keyed by cell and collects each cell's
+/// successors into a `Vec`; on the 512×512 maze that cost ~71 ms per search (see the README).
+/// Ties in f go to the larger g, the node nearer the goal. `heuristic` must be consistent.
+fn best_first(
+    moves: &MoveTable,
+    grid: &Grid,
+    start: Cell,
+    goal: Cell,
+    heuristic: impl Fn(Cell) -> f64,
+) -> Option<Vec<Cell>> {
+    const NONE: u32 = u32::MAX;
+    let mut cost = vec![f64::INFINITY; grid.n_cells()];
+    let mut parent = vec![NONE; grid.n_cells()];
+    let mut closed = vec![false; grid.n_cells()];
+    let mut open = BinaryHeap::new();
+    let origin = grid.index(start);
+    cost[origin] = 0.0;
+    open.push(Reverse(open_key(heuristic(start), 0.0, origin)));
+    while let Some(Reverse(key)) = open.pop() {
+        let index = key as u32 as usize;
+        if std::mem::replace(&mut closed[index], true) {
+            continue;
+        }
+        let cell = grid.cell(index);
+        if cell == goal {
+            let mut cells = vec![cell];
+            let mut at = index;
+            while parent[at] != NONE {
+                at = parent[at] as usize;
+                cells.push(grid.cell(at));
+            }
+            cells.reverse();
+            return Some(cells);
+        }
+        let legal = moves.legal[index];
+        for (k, &(dx, dy)) in moves.connectivity.moves().iter().enumerate() {
+            if legal & (1 << k) == 0 {
+                continue;
+            }
+            let next_index = index.wrapping_add_signed(moves.offsets[k]);
+            let via = cost[index] + moves.costs[k];
+            if via < cost[next_index] {
+                cost[next_index] = via;
+                parent[next_index] = index as u32;
+                let next = Cell::new(
+                    cell.x.wrapping_add_signed(dx),
+                    cell.y.wrapping_add_signed(dy),
+                );
+                open.push(Reverse(open_key(via + heuristic(next), via, next_index)));
+            }
+        }
+    }
+    None
+}
+
+/// Per cell, a bit per move of `connectivity.moves()` that [`Grid::step`] allows, with each
+/// move's index offset and cost: a search tests a bit instead of bounds, obstacles and corners.
+struct MoveTable {
+    connectivity: Connectivity,
+    legal: Vec<u8>,
+    offsets: [isize; 8],
+    costs: [f64; 8],
+}
+
+impl MoveTable {
+    fn new(grid: &Grid, connectivity: Connectivity) -> Self {
+        let (mut offsets, mut costs) = ([0isize; 8], [0.0; 8]);
+        for (k, &(dx, dy)) in connectivity.moves().iter().enumerate() {
+            offsets[k] = dy * grid.width() as isize + dx;
+            costs[k] = if dx != 0 && dy != 0 {
+                std::f64::consts::SQRT_2
+            } else {
+                1.0
+            };
+        }
+        let legal = (0..grid.n_cells())
+            .map(|index| {
+                let cell = grid.cell(index);
+                connectivity
+                    .moves()
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, step)| grid.step(cell, **step).is_some())
+                    .fold(0u8, |bits, (k, _)| bits | 1 << k)
+            })
+            .collect();
+        Self {
+            connectivity,
+            legal,
+            offsets,
+            costs,
+        }
+    }
+}
+
+/// The open list's order as one integer, smallest first: f, then the larger g (as f32: it only
+/// breaks ties), then the cell. Non-negative floats order like their bit patterns, so the heap
+/// compares integers; that halved the time per search on the maze against a tuple of
+/// `OrderedFloat`s (README).
+fn open_key(f: f64, g: f64, index: usize) -> u128 {
+    debug_assert!(f >= 0.0 && g >= 0.0);
+    let tie = u32::MAX - (g as f32).to_bits();
+    (u128::from(f.to_bits()) << 64) | (u128::from(tie) << 32) | index as u128
 }
 
 /// Length of a path of adjacent cells: 1 per straight move, √2 per diagonal.
@@ -139,18 +254,34 @@ pub fn check_scenarios(
             found,
         });
     }
-    let mut check = ScenarioCheck {
+    // Scenarios are independent: deal them out to the cores like cards, since the files list
+    // them by growing length (the counts do not depend on the split).
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let moves = &MoveTable::new(grid, connectivity);
+    let errors: Vec<f64> = std::thread::scope(|scope| {
+        let hands: Vec<_> = (0..threads)
+            .map(|hand| {
+                scope.spawn(move || {
+                    scenarios
+                        .iter()
+                        .skip(hand)
+                        .step_by(threads)
+                        .map(|s| {
+                            plan_with(moves, grid, s.start, s.goal, planner)
+                                .map_or(f64::INFINITY, |p| (p.length - s.optimal_length).abs())
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        hands
+            .into_iter()
+            .flat_map(|hand| hand.join().expect("a planner does not panic"))
+            .collect()
+    });
+    Ok(ScenarioCheck {
         scenarios: scenarios.len(),
-        matched: 0,
-        max_abs_error: 0.0,
-    };
-    for s in scenarios {
-        let length = plan(grid, s.start, s.goal, connectivity, planner).map(|p| p.length);
-        let error = length.map_or(f64::INFINITY, |l| (l - s.optimal_length).abs());
-        if error <= 1e-4 {
-            check.matched += 1;
-        }
-        check.max_abs_error = check.max_abs_error.max(error);
-    }
-    Ok(check)
+        matched: errors.iter().filter(|&&e| e <= 1e-4).count(),
+        max_abs_error: errors.iter().copied().fold(0.0, f64::max),
+    })
 }

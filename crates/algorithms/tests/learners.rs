@@ -2,7 +2,10 @@
 //! failure modes of the paper's literal readings (DESIGN.md §4).
 
 use proptest::prelude::*;
-use qpath_algorithms::{Algorithm, NoObserver, Planner, greedy_path, plan, train};
+use qpath_algorithms::{
+    Algorithm, EpisodeStats, NoObserver, Observer, Planner, Policy, greedy_path, plan, train,
+    train_lanes,
+};
 use qpath_environments::{Cell, CollisionMode, Connectivity, Grid, Mdp, MdpConfig, parse_map};
 
 fn mdp(map: &str, start: Cell, goal: Cell, collision: CollisionMode, step_cap: usize) -> Mdp {
@@ -105,6 +108,75 @@ fn every_learner_is_deterministic_under_a_seed() {
         assert_eq!(a.env_steps, b.env_steps, "{name}");
         assert_eq!(table(&a), table(&b), "{name}: same seed, same Q");
         assert_ne!(table(&a), table(&c), "{name}: another seed, another run");
+    }
+}
+
+/// One call an observer gets, as plain data.
+#[derive(Clone, PartialEq, Debug)]
+struct Seen {
+    episode: usize,
+    stats: EpisodeStats,
+    path: Vec<usize>,
+    visit_sum: u64,
+    /// Q(s, 0) along the path, as bits.
+    values: Vec<u64>,
+}
+
+/// Every call an observer gets.
+#[derive(Default, Clone, PartialEq, Debug)]
+struct Transcript(Vec<Seen>);
+
+impl Observer for Transcript {
+    fn wants_path(&mut self, episode: usize) -> bool {
+        episode.is_multiple_of(3)
+    }
+    fn on_episode(
+        &mut self,
+        episode: usize,
+        stats: &EpisodeStats,
+        path: &[usize],
+        visits: &[u32],
+        policy: &dyn Policy,
+    ) {
+        let values = path.iter().map(|&s| policy.q(s, 0).to_bits()).collect();
+        self.0.push(Seen {
+            episode,
+            stats: *stats,
+            path: path.to_vec(),
+            visit_sum: visits.iter().map(|&v| u64::from(v)).sum(),
+            values,
+        });
+    }
+}
+
+#[test]
+fn lanes_give_every_seed_the_run_it_gets_alone() {
+    let world = mdp(
+        ROOMS,
+        Cell::new(0, 0),
+        Cell::new(4, 4),
+        CollisionMode::Stay,
+        300,
+    );
+    // Five seeds: lanes end at different episodes' steps and leave the rotation one by one.
+    let seeds = [42, 7, 1000, 3, 99];
+    for name in qpath_algorithms::ALGORITHM_NAMES {
+        let algo = algorithm(name, &[("alpha", "0.3")]);
+        let mut together = vec![Transcript::default(); seeds.len()];
+        let lanes = train_lanes(&world, &algo, 60, &seeds, &mut together);
+        for ((seed, lane), transcript) in seeds.iter().zip(&lanes).zip(&together) {
+            let mut alone = Transcript::default();
+            let single = train(&world, &algo, 60, *seed, &mut alone);
+            assert_eq!(lane.env_steps, single.env_steps, "{name}, seed {seed}");
+            assert_eq!(transcript.0.len(), 60, "{name}, seed {seed}");
+            assert_eq!(*transcript, alone, "{name}, seed {seed}: same episodes");
+            let q = |run: &qpath_algorithms::Trained| -> Vec<u64> {
+                (0..world.n_states() * 4)
+                    .map(|i| run.policy.q(i / 4, i % 4).to_bits())
+                    .collect()
+            };
+            assert_eq!(q(lane), q(&single), "{name}, seed {seed}: same Q");
+        }
     }
 }
 

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use proptest::prelude::*;
-use qpath_algorithms::{Planner, plan};
+use qpath_algorithms::{Planner, check_scenarios, plan};
 use qpath_environments::{Cell, Connectivity, DistanceField, Grid, load_map, load_scenarios};
 
 /// Shortest 4-connected length by exhaustive relaxation (Bellman–Ford), independent of pathfinding.
@@ -49,7 +49,7 @@ proptest! {
     }
 }
 
-/// Older scenario files (arena) print lengths with five decimals.
+/// Older scenario files (arena) print lengths with five decimals; `check_scenarios` matches to it.
 const SCENARIO_TOLERANCE: f64 = 1e-4;
 
 fn benchmarks() -> Option<PathBuf> {
@@ -76,47 +76,17 @@ fn astar_matches_every_movingai_scenario() {
     ];
     for (map, scen) in pairs {
         let grid = load_map(&dir.join(map)).unwrap();
-        let mut scenarios = load_scenarios(&dir.join(scen)).unwrap();
+        let scenarios = load_scenarios(&dir.join(scen)).unwrap();
         assert!(!scenarios.is_empty());
-        if map.starts_with("maze") {
-            // Every 10th of the maze's 8010 long scenarios keeps this test to seconds; `qpath plan
-            // --scen` checks all of them (8010 of 8010 matched when last measured).
-            scenarios = scenarios.into_iter().step_by(10).collect();
-        }
-        // Two threads: the maze has 8000 long scenarios.
-        let mismatches: usize = std::thread::scope(|scope| {
-            let halves: Vec<_> = scenarios
-                .chunks(scenarios.len().div_ceil(2))
-                .map(|chunk| {
-                    let grid = &grid;
-                    scope.spawn(move || {
-                        chunk
-                            .iter()
-                            .filter(|s| {
-                                let length = plan(
-                                    grid,
-                                    s.start,
-                                    s.goal,
-                                    Connectivity::Eight,
-                                    Planner::AStar,
-                                )
-                                .map(|p| p.length);
-                                !length.is_some_and(|l| {
-                                    (l - s.optimal_length).abs() <= SCENARIO_TOLERANCE
-                                })
-                            })
-                            .count()
-                    })
-                })
-                .collect();
-            halves.into_iter().map(|h| h.join().unwrap()).sum()
-        });
+        let check =
+            check_scenarios(&grid, &scenarios, Connectivity::Eight, Planner::AStar).unwrap();
+        assert_eq!(check.scenarios, scenarios.len(), "{map}");
         assert_eq!(
-            mismatches,
-            0,
-            "{map}: {mismatches} of {} scenarios differ",
-            scenarios.len()
+            check.matched, check.scenarios,
+            "{map}: largest error {}",
+            check.max_abs_error
         );
+        assert!(check.max_abs_error <= SCENARIO_TOLERANCE, "{map}");
     }
 }
 

@@ -27,11 +27,13 @@ impl Cell {
     }
 
     /// Manhattan (city-block) distance: the 4-connected length on an empty grid.
+    #[inline]
     pub fn manhattan(self, other: Cell) -> f64 {
         (self.x.abs_diff(other.x) + self.y.abs_diff(other.y)) as f64
     }
 
     /// Octile distance: the 8-connected length on an empty grid, diagonals costing √2.
+    #[inline]
     pub fn octile(self, other: Cell) -> f64 {
         let dx = self.x.abs_diff(other.x);
         let dy = self.y.abs_diff(other.y);
@@ -84,6 +86,7 @@ impl Connectivity {
     }
 
     /// The distance on an empty grid: Manhattan for 4, octile for 8. Admissible for A*.
+    #[inline]
     pub fn free_space_distance(self, a: Cell, b: Cell) -> f64 {
         match self {
             Connectivity::Four => a.manhattan(b),
@@ -172,6 +175,7 @@ impl Grid {
 
     /// Where the move `(dx, dy)` from `from` lands, or `None` when it leaves the grid, hits an
     /// obstacle, or cuts a corner (a diagonal past a blocked orthogonal neighbour).
+    #[inline]
     pub fn step(&self, from: Cell, (dx, dy): (isize, isize)) -> Option<Cell> {
         let to = self.offset(from, dx, dy)?;
         if !self.is_free(to) {
@@ -187,6 +191,7 @@ impl Grid {
         Some(to)
     }
 
+    #[inline]
     fn offset(&self, from: Cell, dx: isize, dy: isize) -> Option<Cell> {
         let x = from.x.checked_add_signed(dx)?;
         let y = from.y.checked_add_signed(dy)?;
@@ -195,6 +200,7 @@ impl Grid {
     }
 
     /// The free cells one legal move away from `from`, with the move's cost (1 or √2).
+    #[inline]
     pub fn neighbours(
         &self,
         from: Cell,

@@ -281,13 +281,36 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
     #[expect(clippy::disallowed_methods, reason = "the report's elapsed-time line")]
     let started = std::time::Instant::now();
     let mut staged: Vec<(Staging, FileOutcome)> = Vec::new();
+    // Where the time goes, per spec file: training (and the per-episode greedy checks), and
+    // everything after it (analysis, exact objectives, tables, figures, recordings).
+    let mut timing = String::from("spec_file,training_s,outputs_s\n");
     for specs in &files {
         let mut staging = Staging::new(&args.out, file_name(specs))?;
-        let runs = specs
-            .iter()
-            .map(|spec| Ok(pool.install(|| run_spec(spec, Shard::ALL, spec.recording))));
+        let training_s = std::sync::Mutex::new(0.0);
+        #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
+        let file_started = std::time::Instant::now();
+        let runs = specs.iter().map(|spec| {
+            #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
+            let spec_started = std::time::Instant::now();
+            let runs = pool.install(|| run_spec(spec, Shard::ALL, spec.recording));
+            *training_s.lock().expect("not poisoned") += spec_started.elapsed().as_secs_f64();
+            Ok(runs)
+        });
         let outcome =
             pool.install(|| produce_file(specs, runs, &mut staging, ProduceOptions::default()))?;
+        let total_s = file_started.elapsed().as_secs_f64();
+        let training_s = training_s.into_inner().expect("not poisoned");
+        let name = file_name(specs);
+        eprintln!(
+            "{name}: {:.1} s training, {:.1} s outputs",
+            training_s,
+            total_s - training_s
+        );
+        timing.push_str(&format!(
+            "{name},{:.2},{:.2}\n",
+            training_s,
+            total_s - training_s
+        ));
         staged.push((staging, outcome));
     }
     let elapsed_s = started.elapsed().as_secs_f64();
@@ -311,6 +334,10 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
             threads: pool.current_num_threads(),
         },
     );
+    write_atomic(
+        &args.out.join("tables/reproduce_timing.csv"),
+        timing.as_bytes(),
+    )?;
     let path = args.out.join("REPORT.md");
     write_atomic(&path, text.as_bytes())?;
     eprintln!(

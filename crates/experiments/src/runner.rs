@@ -4,8 +4,8 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qpath_algorithms::{
-    EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, execute, greedy_path,
-    policy_moves, train_in,
+    EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, Trained, execute, greedy_path,
+    policy_moves, train_in, train_lanes,
 };
 use qpath_environments::{DynamicMdp, Mdp};
 use rayon::prelude::*;
@@ -140,102 +140,148 @@ impl Shard {
     pub const ALL: Shard = Shard { index: 0, count: 1 };
 }
 
+/// Runs of one learner trained together on one core ([`train_lanes`]): a prototype of the
+/// Q-learning step gained most from 4 lanes (see the README's speed section).
+const LANES: usize = 4;
+
 /// Runs the spec's jobs of `shard` in parallel (rayon) and returns them in job order
 /// (algorithm-major, then seed), so the result does not depend on the thread count.
 /// `recording` keeps snapshots of seed 0 for the Rerun recording.
+///
+/// Consecutive seeds of one learner are trained as lanes of one job, up to [`LANES`] at a time;
+/// a lane's run is bit for bit the run it would be alone, so neither the lanes nor the shards
+/// change a result. Learners that train among movers run one seed per job.
 pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
-    let jobs: Vec<(usize, usize)> = (0..spec.learners.len())
+    let runs: Vec<(usize, usize)> = (0..spec.learners.len())
         .flat_map(|a| (0..spec.seeds.get()).map(move |s| (a, s)))
         .enumerate()
         .filter(|(j, _)| j % shard.count == shard.index)
         .map(|(_, job)| job)
         .collect();
+    let jobs: Vec<&[(usize, usize)]> = runs
+        .chunk_by(|a, b| a.0 == b.0)
+        .flat_map(|group| {
+            let learner = &spec.learners[group[0].0];
+            let lanes = if spec.dynamic.is_some() && learner.online {
+                1
+            } else {
+                LANES
+            };
+            group.chunks(lanes)
+        })
+        .collect();
     let progress =
-        ProgressBar::with_draw_target(Some(jobs.len() as u64), ProgressDrawTarget::stderr());
+        ProgressBar::with_draw_target(Some(runs.len() as u64), ProgressDrawTarget::stderr());
     progress.set_style(
         ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} runs {elapsed}")
             .expect("static template")
             .progress_chars("=> "),
     );
     progress.set_prefix(spec.name.clone());
-    let results = jobs
+    let results: Vec<Vec<RunResult>> = jobs
         .par_iter()
-        .map(|&(algorithm_index, seed_index)| {
-            let result = run_job(
-                spec,
-                algorithm_index,
-                seed_index,
-                recording && seed_index == 0,
-            );
-            progress.inc(1);
-            result
+        .map(|job| {
+            let algorithm_index = job[0].0;
+            let seed_indices: Vec<usize> = job.iter().map(|&(_, s)| s).collect();
+            let results = run_job(spec, algorithm_index, &seed_indices, recording);
+            progress.inc(job.len() as u64);
+            results
         })
         .collect();
     progress.finish_and_clear();
-    results
+    results.into_iter().flatten().collect()
 }
 
-fn run_job(spec: &Spec, algorithm_index: usize, seed_index: usize, recording: bool) -> RunResult {
+/// Trains `learners[algorithm_index]` on every seed of `seed_indices` (as lanes on a static
+/// MDP) and evaluates each run.
+fn run_job(
+    spec: &Spec,
+    algorithm_index: usize,
+    seed_indices: &[usize],
+    recording: bool,
+) -> Vec<RunResult> {
     let learner = &spec.learners[algorithm_index];
     let algorithm = &learner.algorithm;
-    let seed = run_seed(spec.seed, seed_index);
     let episodes = spec.episodes.get();
-    let mut collector = Collector {
-        mdp: &spec.mdp,
-        evaluations: GreedyEvaluations::new(&spec.mdp, spec.eval_every, spec.convergence_tolerance),
-        record_every: recording.then(|| spec.record_every.get()),
-        episodes: Vec::with_capacity(episodes),
-        snapshots: Vec::new(),
-    };
+    let seeds: Vec<u64> = seed_indices
+        .iter()
+        .map(|&index| run_seed(spec.seed, index))
+        .collect();
+    let mut collectors: Vec<Collector> = seed_indices
+        .iter()
+        .map(|&index| Collector {
+            mdp: &spec.mdp,
+            evaluations: GreedyEvaluations::new(
+                &spec.mdp,
+                spec.eval_every,
+                spec.convergence_tolerance,
+            ),
+            record_every: (recording && index == 0).then(|| spec.record_every.get()),
+            episodes: Vec::with_capacity(episodes),
+            snapshots: Vec::new(),
+        })
+        .collect();
     #[expect(
         clippy::disallowed_methods,
         reason = "wall_s of a run: *_timing tables only"
     )]
     let started = Instant::now();
-    let trained = match &spec.dynamic {
-        Some(dynamic) if learner.online => train_in(
-            &mut DynamicMdp::new(&spec.mdp, &dynamic.movers, seed),
-            algorithm,
-            episodes,
-            seed,
-            &mut collector,
-        ),
-        _ => train_in(&mut &spec.mdp, algorithm, episodes, seed, &mut collector),
+    let trained: Vec<Trained> = match &spec.dynamic {
+        Some(dynamic) if learner.online => seeds
+            .iter()
+            .zip(&mut collectors)
+            .map(|(&seed, collector)| {
+                train_in(
+                    &mut DynamicMdp::new(&spec.mdp, &dynamic.movers, seed),
+                    algorithm,
+                    episodes,
+                    seed,
+                    collector,
+                )
+            })
+            .collect(),
+        _ => train_lanes(&spec.mdp, algorithm, episodes, &seeds, &mut collectors),
     };
-    let wall_s = started.elapsed().as_secs_f64();
-    let drive = spec
-        .dynamic
-        .as_ref()
-        .zip(spec.traffic(seed_index))
-        .map(|(dynamic, traffic)| {
-            let grid = spec.mdp.grid();
-            execute(
-                &traffic,
-                grid.cell(spec.mdp.start()),
-                grid.cell(spec.mdp.goal()),
-                dynamic.budget,
-                dynamic.avoidance,
-                policy_moves(&spec.mdp, trained.policy.as_ref()),
-            )
-        });
-    let greedy = greedy_path(&spec.mdp, trained.policy.as_ref());
-    let evaluations = collector.evaluations.points().to_vec();
-    let converged = collector.evaluations.converged_episode();
-    RunResult {
-        algorithm_index,
-        label: learner.label.clone(),
-        seed_index,
-        seed,
-        episodes: collector.episodes,
-        evaluations,
-        final_path: greedy.states,
-        final_length: greedy.length,
-        converged_episode: converged,
-        env_steps: trained.env_steps,
-        wall_s,
-        snapshots: collector.snapshots,
-        drive,
-    }
+    // Lanes share the core, so each run is charged an equal part of the job's time.
+    let wall_s = started.elapsed().as_secs_f64() / seeds.len() as f64;
+    seed_indices
+        .iter()
+        .zip(seeds)
+        .zip(trained.into_iter().zip(collectors))
+        .map(|((&seed_index, seed), (trained, collector))| {
+            let drive =
+                spec.dynamic
+                    .as_ref()
+                    .zip(spec.traffic(seed_index))
+                    .map(|(dynamic, traffic)| {
+                        let grid = spec.mdp.grid();
+                        execute(
+                            &traffic,
+                            grid.cell(spec.mdp.start()),
+                            grid.cell(spec.mdp.goal()),
+                            dynamic.budget,
+                            dynamic.avoidance,
+                            policy_moves(&spec.mdp, trained.policy.as_ref()),
+                        )
+                    });
+            let greedy = greedy_path(&spec.mdp, trained.policy.as_ref());
+            RunResult {
+                algorithm_index,
+                label: learner.label.clone(),
+                seed_index,
+                seed,
+                evaluations: collector.evaluations.points().to_vec(),
+                converged_episode: collector.evaluations.converged_episode(),
+                episodes: collector.episodes,
+                final_path: greedy.states,
+                final_length: greedy.length,
+                env_steps: trained.env_steps,
+                wall_s,
+                snapshots: collector.snapshots,
+                drive,
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -136,40 +136,53 @@ fn train_with_budget<E: Environment>(
     seed: u64,
     observer: &mut dyn Observer,
 ) -> Trained {
+    struct Single<'a, E> {
+        env: &'a mut E,
+        budget: Budget,
+        seed: u64,
+        observer: &'a mut dyn Observer,
+    }
+    impl<E: Environment> WithAgent for Single<'_, E> {
+        type Output = Trained;
+        fn run<A: Agent>(self, make: impl Fn(&Mdp) -> A) -> Trained {
+            let agent = make(self.env.mdp());
+            run(self.env, agent, self.budget, self.seed, self.observer)
+        }
+    }
+    with_agent(
+        algorithm,
+        Single {
+            env,
+            budget,
+            seed,
+            observer,
+        },
+    )
+}
+
+/// What to do with a learner once its type is known: [`with_agent`] matches on the algorithm
+/// once and hands over a constructor, so each loop is monomorphised per learner.
+trait WithAgent {
+    type Output;
+    fn run<A: Agent>(self, make: impl Fn(&Mdp) -> A) -> Self::Output;
+}
+
+/// The one place where an [`Algorithm`] becomes a learner type.
+fn with_agent<J: WithAgent>(algorithm: &Algorithm, job: J) -> J::Output {
     let common = algorithm.common;
     match algorithm.variant {
-        Variant::QLearning => {
-            let agent = tabular::QLearning::new(env.mdp(), common);
-            run(env, agent, budget, seed, observer)
-        }
-        Variant::Sarsa => {
-            let agent = tabular::Sarsa::new(env.mdp(), common);
-            run(env, agent, budget, seed, observer)
-        }
-        Variant::ExpectedSarsa => {
-            let agent = tabular::ExpectedSarsa::new(env.mdp(), common);
-            run(env, agent, budget, seed, observer)
-        }
-        Variant::DoubleQ => {
-            let agent = tabular::DoubleQ::new(env.mdp(), common);
-            run(env, agent, budget, seed, observer)
-        }
+        Variant::QLearning => job.run(|mdp| tabular::QLearning::new(mdp, common)),
+        Variant::Sarsa => job.run(|mdp| tabular::Sarsa::new(mdp, common)),
+        Variant::ExpectedSarsa => job.run(|mdp| tabular::ExpectedSarsa::new(mdp, common)),
+        Variant::DoubleQ => job.run(|mdp| tabular::DoubleQ::new(mdp, common)),
         Variant::DynaQ { planning_steps } => {
-            let agent = tabular::DynaQ::new(env.mdp(), common, planning_steps);
-            run(env, agent, budget, seed, observer)
+            job.run(|mdp| tabular::DynaQ::new(mdp, common, planning_steps))
         }
         Variant::Haql { heuristic, xi, eta } => {
-            let agent = guided::Haql::new(env.mdp(), common, heuristic, xi, eta);
-            run(env, agent, budget, seed, observer)
+            job.run(|mdp| guided::Haql::new(mdp, common, heuristic, xi, eta))
         }
-        Variant::Improved(config) => {
-            let agent = guided::Improved::new(env.mdp(), common, config);
-            run(env, agent, budget, seed, observer)
-        }
-        Variant::RnhQl(config) => {
-            let agent = rnh::RnhQl::new(env.mdp(), common, config);
-            run(env, agent, budget, seed, observer)
-        }
+        Variant::Improved(config) => job.run(|mdp| guided::Improved::new(mdp, common, config)),
+        Variant::RnhQl(config) => job.run(|mdp| rnh::RnhQl::new(mdp, common, config)),
     }
 }
 
@@ -198,69 +211,250 @@ pub(crate) trait Agent: Policy + Send + Sync + 'static {
 /// observer asks for paths.
 fn run<A: Agent, E: Environment>(
     env: &mut E,
-    mut agent: A,
+    agent: A,
     budget: Budget,
     seed: u64,
     observer: &mut dyn Observer,
 ) -> Trained {
-    let mut rng = rng::seeded(seed);
-    let gamma = agent.common().gamma;
-    let (start, goal) = (env.mdp().start(), env.mdp().goal());
-    let step_cap = env.mdp().config().step_cap;
-    let mut visits = vec![0u32; env.mdp().n_states()];
-    let mut path = Vec::new();
-    let mut env_steps = 0u64;
-    for episode in 0..budget.episodes {
-        if env_steps >= budget.env_steps {
-            break;
-        }
-        let step_cap = step_cap.min((budget.env_steps - env_steps).min(usize::MAX as u64) as usize);
-        agent.begin_episode(episode);
-        env.begin_episode(episode);
-        let record = observer.wants_path(episode);
-        path.clear();
-        let mut stats = EpisodeStats::default();
-        let mut state = start;
-        let mut discount = 1.0;
-        let mut action = agent.select(state, &mut rng);
-        loop {
-            visits[state] = visits[state].saturating_add(1);
-            if record {
-                path.push(state);
-            }
-            let outcome = env.step(state, action);
-            stats.steps += 1;
-            stats.total_reward += outcome.reward;
-            stats.discounted_return += discount * outcome.reward;
-            discount *= gamma;
-            stats.collisions += usize::from(outcome.collided);
-            let next_action = if A::ON_POLICY && !outcome.terminal {
-                agent.select(outcome.next, &mut rng)
-            } else {
-                0
-            };
-            agent.learn(state, action, outcome, next_action, &mut rng);
-            state = outcome.next;
-            if outcome.terminal || stats.steps >= step_cap {
-                stats.reached_goal = state == goal;
-                stats.truncated = !outcome.terminal;
-                break;
-            }
-            action = if A::ON_POLICY {
-                next_action
-            } else {
-                agent.select(state, &mut rng)
-            };
-        }
-        if record {
-            path.push(state);
-        }
-        env_steps += stats.steps as u64;
-        observer.on_episode(episode, &stats, &path, &visits, &agent);
+    let mut lane = Lane::new(env.mdp(), agent, budget, seed);
+    while lane.begin_episode(env, observer) {
+        // No call leaves this loop, so the lane's fields stay in registers.
+        while !lane.step(env) {}
+        lane.end_episode(observer);
     }
-    Trained {
-        policy: Box::new(agent),
+    lane.finish()
+}
+
+/// Trains one run per seed in `seeds`, stepped in turn on one core: each step is a chain of
+/// dependent loads (Q row, argmax, next state, Q row, update), and the chains of independent
+/// runs overlap where one alone leaves the core waiting. Each run is bit for bit what
+/// [`train`] gives for its seed; `observers[i]` watches the run of `seeds[i]`. Static MDPs only:
+/// among movers every run would need its own environment clock.
+///
+/// # Panics
+/// If `observers` and `seeds` differ in length.
+pub fn train_lanes<O: Observer>(
+    mdp: &Mdp,
+    algorithm: &Algorithm,
+    episodes: usize,
+    seeds: &[u64],
+    observers: &mut [O],
+) -> Vec<Trained> {
+    let budget = Budget {
+        episodes,
+        env_steps: u64::MAX,
+    };
+    train_lanes_with_budget(mdp, algorithm, budget, seeds, observers)
+}
+
+/// [`train_lanes`] for exactly `env_steps` environment steps per run, for benchmarks.
+pub fn train_lanes_steps(
+    mdp: &Mdp,
+    algorithm: &Algorithm,
+    env_steps: u64,
+    seeds: &[u64],
+) -> Vec<Trained> {
+    let budget = Budget {
+        episodes: usize::MAX,
         env_steps,
+    };
+    let mut observers = vec![NoObserver; seeds.len()];
+    train_lanes_with_budget(mdp, algorithm, budget, seeds, &mut observers)
+}
+
+fn train_lanes_with_budget<O: Observer>(
+    mdp: &Mdp,
+    algorithm: &Algorithm,
+    budget: Budget,
+    seeds: &[u64],
+    observers: &mut [O],
+) -> Vec<Trained> {
+    struct Lanes<'a, O> {
+        mdp: &'a Mdp,
+        budget: Budget,
+        seeds: &'a [u64],
+        observers: &'a mut [O],
+    }
+    impl<O: Observer> WithAgent for Lanes<'_, O> {
+        type Output = Vec<Trained>;
+        fn run<A: Agent>(self, make: impl Fn(&Mdp) -> A) -> Vec<Trained> {
+            let agents = self.seeds.iter().map(|_| make(self.mdp));
+            run_lanes(self.mdp, agents, self.budget, self.seeds, self.observers)
+        }
+    }
+    assert_eq!(seeds.len(), observers.len(), "one observer per seed");
+    with_agent(
+        algorithm,
+        Lanes {
+            mdp,
+            budget,
+            seeds,
+            observers,
+        },
+    )
+}
+
+/// The hot loop over several lanes: one step of each live lane in turn; a lane whose episode
+/// ends reports it and starts its next one, and leaves the rotation when its budget is spent.
+fn run_lanes<A: Agent, O: Observer>(
+    mdp: &Mdp,
+    agents: impl Iterator<Item = A>,
+    budget: Budget,
+    seeds: &[u64],
+    observers: &mut [O],
+) -> Vec<Trained> {
+    let mut env = mdp;
+    let mut live: Vec<(usize, Lane<A>)> = Vec::with_capacity(seeds.len());
+    let mut done: Vec<Option<Trained>> = seeds.iter().map(|_| None).collect();
+    for (index, (agent, &seed)) in agents.zip(seeds).enumerate() {
+        let mut lane = Lane::new(mdp, agent, budget, seed);
+        if lane.begin_episode(&mut env, &mut observers[index]) {
+            live.push((index, lane));
+        } else {
+            done[index] = Some(lane.finish());
+        }
+    }
+    while !live.is_empty() {
+        let mut position = 0;
+        while position < live.len() {
+            let (index, lane) = &mut live[position];
+            if lane.step(&mut env) {
+                lane.end_episode(&mut observers[*index]);
+                if !lane.begin_episode(&mut env, &mut observers[*index]) {
+                    let (index, lane) = live.swap_remove(position);
+                    done[index] = Some(lane.finish());
+                    continue;
+                }
+            }
+            position += 1;
+        }
+    }
+    done.into_iter()
+        .map(|trained| trained.expect("every lane finishes"))
+        .collect()
+}
+
+/// One run in progress: the learner, its generator, its counters and the episode it is in.
+/// [`run`] steps one lane to the end; [`run_lanes`] steps several in turn.
+struct Lane<A> {
+    agent: A,
+    rng: Rng,
+    budget: Budget,
+    gamma: f64,
+    start: usize,
+    goal: usize,
+    step_cap: usize,
+    visits: Vec<u32>,
+    path: Vec<usize>,
+    env_steps: u64,
+    episode: usize,
+    /// The episode in progress.
+    stats: EpisodeStats,
+    state: usize,
+    action: usize,
+    discount: f64,
+    record: bool,
+    episode_cap: usize,
+}
+
+impl<A: Agent> Lane<A> {
+    fn new(mdp: &Mdp, agent: A, budget: Budget, seed: u64) -> Self {
+        Self {
+            gamma: agent.common().gamma,
+            agent,
+            rng: rng::seeded(seed),
+            budget,
+            start: mdp.start(),
+            goal: mdp.goal(),
+            step_cap: mdp.config().step_cap,
+            visits: vec![0; mdp.n_states()],
+            path: Vec::new(),
+            env_steps: 0,
+            episode: 0,
+            stats: EpisodeStats::default(),
+            state: mdp.start(),
+            action: 0,
+            discount: 1.0,
+            record: false,
+            episode_cap: 0,
+        }
+    }
+
+    /// Starts the next episode; `false` when the budget is spent.
+    fn begin_episode<E: Environment>(&mut self, env: &mut E, observer: &mut dyn Observer) -> bool {
+        if self.episode >= self.budget.episodes || self.env_steps >= self.budget.env_steps {
+            return false;
+        }
+        let left = (self.budget.env_steps - self.env_steps).min(usize::MAX as u64) as usize;
+        self.episode_cap = self.step_cap.min(left);
+        self.agent.begin_episode(self.episode);
+        env.begin_episode(self.episode);
+        self.record = observer.wants_path(self.episode);
+        self.path.clear();
+        self.stats = EpisodeStats::default();
+        self.state = self.start;
+        self.discount = 1.0;
+        self.action = self.agent.select(self.state, &mut self.rng);
+        true
+    }
+
+    /// One step; `true` when it ended the episode.
+    #[inline(always)]
+    fn step<E: Environment>(&mut self, env: &mut E) -> bool {
+        let state = self.state;
+        self.visits[state] = self.visits[state].saturating_add(1);
+        if self.record {
+            self.path.push(state);
+        }
+        let outcome = env.step(state, self.action);
+        let stats = &mut self.stats;
+        stats.steps += 1;
+        stats.total_reward += outcome.reward;
+        stats.discounted_return += self.discount * outcome.reward;
+        self.discount *= self.gamma;
+        stats.collisions += usize::from(outcome.collided);
+        let next_action = if A::ON_POLICY && !outcome.terminal {
+            self.agent.select(outcome.next, &mut self.rng)
+        } else {
+            0
+        };
+        self.agent
+            .learn(state, self.action, outcome, next_action, &mut self.rng);
+        self.state = outcome.next;
+        if outcome.terminal || self.stats.steps >= self.episode_cap {
+            self.stats.reached_goal = self.state == self.goal;
+            self.stats.truncated = !outcome.terminal;
+            return true;
+        }
+        self.action = if A::ON_POLICY {
+            next_action
+        } else {
+            self.agent.select(self.state, &mut self.rng)
+        };
+        false
+    }
+
+    /// Reports the finished episode to `observer`.
+    fn end_episode(&mut self, observer: &mut dyn Observer) {
+        if self.record {
+            self.path.push(self.state);
+        }
+        self.env_steps += self.stats.steps as u64;
+        observer.on_episode(
+            self.episode,
+            &self.stats,
+            &self.path,
+            &self.visits,
+            &self.agent,
+        );
+        self.episode += 1;
+    }
+
+    fn finish(self) -> Trained {
+        Trained {
+            policy: Box::new(self.agent),
+            env_steps: self.env_steps,
+        }
     }
 }
 
@@ -293,12 +487,13 @@ impl QTable {
         &self.values[state * self.n_actions..(state + 1) * self.n_actions]
     }
 
-    #[inline]
+    #[inline(always)]
     pub(crate) fn max(&self, state: usize) -> f64 {
-        self.row(state)
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max)
+        let row = self.row(state);
+        match row.len() {
+            4 => largest(&row[..4]),
+            _ => largest(row),
+        }
     }
 
     /// Moves Q(s, a) a step α toward `target`.
@@ -307,6 +502,16 @@ impl QTable {
         let q = &mut self.values[state * self.n_actions + action];
         *q += alpha * (target - *q);
     }
+}
+
+/// The largest of `values` (−∞ when empty) by compare-and-select: no NaN ever enters a Q table,
+/// so `f64::max`'s NaN handling would only cost instructions on the hot path.
+#[inline(always)]
+pub(crate) fn largest(values: &[f64]) -> f64 {
+    values.iter().fold(
+        f64::NEG_INFINITY,
+        |best, &v| if v > best { v } else { best },
+    )
 }
 
 /// The TD target r + γ·v(s′), with no bootstrap past a terminal step. A step-cap truncation is
@@ -320,8 +525,36 @@ pub(crate) fn td_target(outcome: &Outcome, gamma: f64, next_value: f64) -> f64 {
     }
 }
 
+/// For each mask of candidate actions (bit `a` set when action `a` is a candidate), how many
+/// there are and which, in ascending order: the j-th candidate is a table lookup, not a loop
+/// whose branches depend on the Q values.
+const CANDIDATES: [(u8, [u8; 8]); 256] = {
+    let mut table = [(0u8, [0u8; 8]); 256];
+    let mut mask = 0;
+    while mask < 256 {
+        let mut action = 0;
+        while action < 8 {
+            if mask & (1 << action) != 0 {
+                let (count, actions) = &mut table[mask];
+                actions[*count as usize] = action as u8;
+                *count += 1;
+            }
+            action += 1;
+        }
+        mask += 1;
+    }
+    table
+};
+
 /// ε-greedy over `preference` among `allowed` actions with random tie-breaking, from one draw.
-#[inline]
+///
+/// Branch-free in the values: the maximisers and the allowed actions become bit masks, the draw
+/// selects one mask without a jump, and [`CANDIDATES`] names its j-th action. A data-dependent
+/// branch here is mispredicted on every exploring step and on every tie, and each miss stalls
+/// the step's chain of dependent loads (see the `bench` notes in the README). The candidates and
+/// the draw are those of the plain loop (maximisers in ascending order, the j-th picked), so
+/// every run is bit for bit what it was.
+#[inline(always)]
 pub(crate) fn epsilon_greedy(
     n_actions: usize,
     epsilon: f64,
@@ -330,35 +563,44 @@ pub(crate) fn epsilon_greedy(
     allowed: impl Fn(usize) -> bool,
 ) -> usize {
     let bits = rng::draw(rng);
-    let mut candidates = [0u8; 8];
-    let mut count = 0;
-    if rng::unit(bits) < epsilon {
-        for a in 0..n_actions {
-            if allowed(a) {
-                candidates[count] = a as u8;
-                count += 1;
-            }
-        }
-    } else {
-        let mut best = f64::NEG_INFINITY;
-        for a in 0..n_actions {
-            if !allowed(a) {
-                continue;
-            }
-            let value = preference(a);
-            if value > best {
-                best = value;
-                count = 0;
-            }
-            if value == best {
-                candidates[count] = a as u8;
-                count += 1;
-            }
-        }
-    }
-    if count == 0 {
+    // The two widths there are, as constants, so the loops unroll.
+    let (allowed_mask, best_mask) = match n_actions {
+        4 => masks::<4>(&preference, &allowed),
+        8 => masks::<8>(&preference, &allowed),
+        _ => unreachable!("grids have 4 or 8 moves"),
+    };
+    let explore = 0usize.wrapping_sub(usize::from(rng::unit(bits) < epsilon));
+    let mask = (allowed_mask & explore) | (best_mask & !explore);
+    let (count, actions) = &CANDIDATES[mask];
+    if *count == 0 {
         // Every action masked: the reduction must never leave a state without a move.
         return rng::pick(bits, n_actions);
     }
-    candidates[rng::pick(bits, count)] as usize
+    actions[rng::pick(bits, usize::from(*count))] as usize
+}
+
+/// The allowed actions and, among them, the maximisers of `preference`, as bit masks.
+#[inline(always)]
+fn masks<const N: usize>(
+    preference: &impl Fn(usize) -> f64,
+    allowed: &impl Fn(usize) -> bool,
+) -> (usize, usize) {
+    let mut values = [f64::NEG_INFINITY; N];
+    let mut allowed_mask = 0usize;
+    for (a, value) in values.iter_mut().enumerate() {
+        let is_allowed = allowed(a);
+        allowed_mask |= usize::from(is_allowed) << a;
+        let preferred = preference(a);
+        *value = if is_allowed {
+            preferred
+        } else {
+            f64::NEG_INFINITY
+        };
+    }
+    let best = largest(&values);
+    let mut best_mask = 0usize;
+    for (a, value) in values.iter().enumerate() {
+        best_mask |= usize::from(*value == best) << a;
+    }
+    (allowed_mask, best_mask & allowed_mask)
 }

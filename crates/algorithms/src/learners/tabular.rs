@@ -23,14 +23,14 @@ impl QLearning {
     }
 
     /// ε-greedy on Q.
-    #[inline]
+    #[inline(always)]
     fn behave(&self, state: usize, rng: &mut Rng) -> usize {
         let row = self.table.row(state);
         epsilon_greedy(row.len(), self.epsilon, rng, |a| row[a], |_| true)
     }
 
     /// One Q-learning update, `extra_reward` added to the environment's reward (shaping).
-    #[inline]
+    #[inline(always)]
     pub(super) fn q_update(
         &mut self,
         state: usize,
@@ -57,11 +57,11 @@ impl Agent for QLearning {
     fn begin_episode(&mut self, episode: usize) {
         self.epsilon = self.common.epsilon.at(episode);
     }
-    #[inline]
+    #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         self.behave(state, rng)
     }
-    #[inline]
+    #[inline(always)]
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
         self.q_update(state, action, &outcome, 0.0);
     }
