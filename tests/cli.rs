@@ -1016,8 +1016,8 @@ fn spec_map_set_runs_every_map_and_fits_exponents() {
     let compared = assert_shards_merge_to_the_full_run(set_dir.path(), &spec);
     assert_eq!(
         compared,
-        6 * 4 + 5 + 2,
-        "6 tables per map (objectives and convergence included), 5 set tables (aggregates too), the figure (timing aside)"
+        6 * 4 + 6 + 2,
+        "6 tables per map (objectives and convergence included), 6 set tables (aggregates and efficiency too), the figure (timing aside)"
     );
 }
 

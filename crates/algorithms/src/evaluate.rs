@@ -128,6 +128,10 @@ impl<'a> GreedyEvaluations<'a> {
 }
 
 impl Observer for GreedyEvaluations<'_> {
+    fn wants_visits(&self) -> bool {
+        false
+    }
+
     fn on_episode(
         &mut self,
         episode: usize,

@@ -86,13 +86,28 @@ fn iterate(
         };
         if value.is_finite() { value } else { 0.0 }
     };
-    // Gauss–Seidel, alternating the sweep direction: a value updated early in a sweep is used
-    // by the states after it, so the goal's reward crosses an open map in a few sweeps instead
-    // of one cell per sweep.
+    // Gauss–Seidel in order of the distance to the goal, alternating outward and inward: a value
+    // updated early in a sweep is used by the states after it, so the goal's reward crosses the
+    // map, maze corridors included, in a few sweeps instead of one cell per sweep. Only the
+    // states connected to the goal are swept: no move leads from them to the others (obstacle
+    // cells, closed-off pockets), whose values, left at 0, would otherwise creep geometrically
+    // toward the fixed point of a wall bump, −1/(1 − γ), for hundreds of sweeps after every
+    // value that matters had stopped changing.
+    let grid = mdp.grid();
+    let distance = |s: usize| mdp.oracle().distance(grid.cell(s));
+    let mut order: Vec<(f64, usize)> = (0..n_states)
+        .filter_map(|s| distance(s).map(|d| (d, s)))
+        .collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let order: Vec<usize> = order.into_iter().map(|(_, s)| s).collect();
     for sweep in 1..=MAX_SWEEPS {
         let mut changed = false;
-        for i in 0..n_states {
-            let state = if sweep % 2 == 1 { i } else { n_states - 1 - i };
+        for i in 0..order.len() {
+            let state = if sweep % 2 == 1 {
+                order[i]
+            } else {
+                order[order.len() - 1 - i]
+            };
             let row = state * n_actions..(state + 1) * n_actions;
             for pair in row.clone() {
                 let outcome = &outcomes[pair];

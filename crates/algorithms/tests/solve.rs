@@ -350,3 +350,59 @@ fn the_open_workshop_start_descends_to_the_goal() {
         Some(33.0)
     );
 }
+
+#[test]
+fn a_bay_in_front_of_the_open_workshops_start_sets_the_trap_from_depth_one() {
+    use qpath_algorithms::Heuristic;
+    use qpath_environments::{Bay, with_bay};
+    let open = workshop("workshop-open.map");
+    let bay = Bay {
+        from: Cell::new(22, 18),
+        to: Cell::new(24, 18),
+        toward: Cell::new(23, 22),
+    };
+    let with_depth = |depth: usize| {
+        let grid = with_bay(open.grid(), bay, depth).unwrap();
+        let (start, goal) = (
+            open.grid().cell(open.start()),
+            open.grid().cell(open.goal()),
+        );
+        Mdp::new(grid, start, goal, open.config()).unwrap()
+    };
+    assert_eq!(
+        with_depth(0).grid(),
+        open.grid(),
+        "depth 0 is the map itself"
+    );
+    let descends = |mdp: &Mdp| Heuristic::Euclidean.descends_to_goal(mdp)[mdp.start()];
+    let rows: Vec<(bool, usize, f64)> = [0, 1, 4, 8]
+        .map(|d| {
+            let mdp = with_depth(d);
+            (descends(&mdp), mdp.grid().n_free(), mdp.optimal_length())
+        })
+        .to_vec();
+    // The cap closes the doorway's 3 cells; each further depth adds 2 arm cells (x = 21 and 25).
+    // With the doorway shut the way round is 8 steps longer (right past x = 26 and back); once
+    // the arms reach below the start's row 22 (depth 8: rows 19 to 25), another 2 × 4 steps
+    // down out of the pocket and back.
+    assert_eq!(
+        rows,
+        [
+            (true, 642, 33.0),
+            (false, 639, 41.0),
+            (false, 633, 41.0),
+            (false, 625, 49.0)
+        ]
+    );
+    // A cap off one row or column, or arms off the map, is an error, not a silent change.
+    let skew = Bay {
+        to: Cell::new(24, 17),
+        ..bay
+    };
+    assert!(with_bay(open.grid(), skew, 1).is_err());
+    let edge = Bay {
+        from: Cell::new(0, 18),
+        ..bay
+    };
+    assert!(with_bay(open.grid(), edge, 1).is_err());
+}

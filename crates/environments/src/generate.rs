@@ -132,6 +132,16 @@ pub enum GenerateError {
         /// The family's minimum height.
         min_height: usize,
     },
+    /// A bay whose cap is not one straight row or column, or that leaves the map.
+    #[error("bay {from}–{to}: {problem}")]
+    InvalidBay {
+        /// One end of the cap.
+        from: Cell,
+        /// The other end.
+        to: Cell,
+        /// What is wrong, lowercase.
+        problem: &'static str,
+    },
     /// The map has more cells than any map may have.
     #[error("a {width}x{height} map exceeds the supported {max_cells} cells")]
     TooLarge {
@@ -179,6 +189,77 @@ pub fn generate(
         Family::Rooms => rooms(width, height, &mut rng),
         Family::Warehouse => warehouse(width, height, &mut rng),
     })
+}
+
+/// A concave bay to add to a map: a straight wall, the cap, from `from` to `to` (both included),
+/// and two arms that run from the cells just beyond the cap's ends toward the side of `toward`.
+/// Seen from `toward`, the bay is a pocket that greedy descent toward the far side walks into.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Bay {
+    /// One end of the cap.
+    pub from: Cell,
+    /// The other end, in the same row or column.
+    pub to: Cell,
+    /// A cell on the side the pocket opens to (the start's side).
+    pub toward: Cell,
+}
+
+/// `grid` with `bay` of `depth`: depth 0 is the map as it is, depth d ≥ 1 blocks the cap and
+/// arms of d − 1 cells. Cells already blocked stay blocked.
+pub fn with_bay(grid: &Grid, bay: Bay, depth: usize) -> Result<Grid, GenerateError> {
+    let (from, to) = (bay.from, bay.to);
+    let invalid = |problem| GenerateError::InvalidBay { from, to, problem };
+    let mut out = grid.clone();
+    if depth == 0 {
+        return Ok(out);
+    }
+    let horizontal = from.y == to.y;
+    if !horizontal && from.x != to.x {
+        return Err(invalid("the cap must lie in one row or one column"));
+    }
+    // Cap cells along the line, and the perpendicular direction toward the opening.
+    let (line, across, toward) = if horizontal {
+        ((from.x.min(to.x), from.x.max(to.x)), from.y, bay.toward.y)
+    } else {
+        ((from.y.min(to.y), from.y.max(to.y)), from.x, bay.toward.x)
+    };
+    if toward == across {
+        return Err(invalid("`toward` must lie off the cap's line"));
+    }
+    let cell = |along: usize, off: usize| {
+        if horizontal {
+            Cell::new(along, off)
+        } else {
+            Cell::new(off, along)
+        }
+    };
+    let mut wall = Vec::new();
+    for along in line.0..=line.1 {
+        wall.push(cell(along, across));
+    }
+    let ends = line.0.checked_sub(1).zip(Some(line.1 + 1));
+    let Some((before, after)) = ends else {
+        return Err(invalid("the arms would leave the map"));
+    };
+    for step in 1..depth {
+        let off = if toward > across {
+            Some(across + step)
+        } else {
+            across.checked_sub(step)
+        };
+        let Some(off) = off else {
+            return Err(invalid("the arms would leave the map"));
+        };
+        wall.push(cell(before, off));
+        wall.push(cell(after, off));
+    }
+    if wall.iter().any(|&c| !grid.contains(c)) {
+        return Err(invalid("the bay would leave the map"));
+    }
+    for c in wall {
+        out.set_blocked(c, true);
+    }
+    Ok(out)
 }
 
 /// Two far-apart free cells of the largest 4-connected component (ties: the component found

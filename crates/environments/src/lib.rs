@@ -33,7 +33,7 @@ mod parse;
 
 pub use dynamic::{DynamicMdp, Environment, episode_seed, step_among};
 pub use error::{EndpointError, MapError};
-pub use generate::{Family, GenerateError, far_endpoints, generate};
+pub use generate::{Bay, Family, GenerateError, far_endpoints, generate, with_bay};
 pub use grid::{Cell, Connectivity, Grid};
 pub use mdp::{CollisionMode, Mdp, MdpConfig, Outcome};
 pub use movers::{Motion, Mover, MoverError, Traffic, splitmix64};

@@ -42,6 +42,9 @@ pub struct ScoreAggregate {
     pub mean: Estimate,
     /// Share of runs with score > τ, per τ of [`THRESHOLDS`].
     pub profile: Vec<Estimate>,
+    /// IQM of the score within each env-step budget of
+    /// [`efficiency_budgets`](crate::analysis::efficiency_budgets): the sample-efficiency curve.
+    pub efficiency: Vec<Estimate>,
 }
 
 /// P(X scores higher than Y) over a group of maps: per map the chance that a run of X beats a
@@ -67,17 +70,27 @@ pub struct SetAggregates {
     pub improvements: Vec<Improvement>,
 }
 
-/// `scores[map][learner][seed]` of a group.
-type Group<'a> = Vec<&'a [Vec<f64>]>;
+/// One map of a group: `scores[learner][seed]` and `efficiency[learner][seed][budget]`.
+#[derive(Debug, Clone, Copy)]
+pub struct MapRuns<'a> {
+    /// Final scores.
+    pub scores: &'a [Vec<f64>],
+    /// Scores within each budget.
+    pub efficiency: &'a [Vec<Vec<f64>>],
+}
+
+/// The maps of a group.
+type Group<'a> = Vec<MapRuns<'a>>;
 
 /// The statistics of one group for one resample (`picks[map]` = the seeds drawn on that map).
 fn statistics(group: &Group<'_>, picks: &[Vec<usize>], learners: usize) -> Vec<Vec<f64>> {
+    let budgets = group.first().map_or(0, |m| m.efficiency[0][0].len());
     (0..learners)
         .map(|l| {
             let runs: Vec<f64> = group
                 .iter()
                 .zip(picks)
-                .flat_map(|(map, seeds)| seeds.iter().map(move |&s| map[l][s]))
+                .flat_map(|(map, seeds)| seeds.iter().map(move |&s| map.scores[l][s]))
                 .collect();
             let mut out = vec![iqm(&runs), runs.iter().sum::<f64>() / runs.len() as f64];
             out.extend(
@@ -91,13 +104,22 @@ fn statistics(group: &Group<'_>, picks: &[Vec<usize>], learners: usize) -> Vec<V
                     .iter()
                     .zip(picks)
                     .map(|(map, seeds)| {
-                        let x: Vec<f64> = seeds.iter().map(|&s| map[l][s]).collect();
-                        let y: Vec<f64> = seeds.iter().map(|&s| map[m][s]).collect();
+                        let x: Vec<f64> = seeds.iter().map(|&s| map.scores[l][s]).collect();
+                        let y: Vec<f64> = seeds.iter().map(|&s| map.scores[m][s]).collect();
                         probability_greater(&x, &y)
                     })
                     .sum::<f64>()
                     / group.len() as f64;
                 out.push(p);
+            }
+            // Then the IQM within each budget.
+            for k in 0..budgets {
+                let within: Vec<f64> = group
+                    .iter()
+                    .zip(picks)
+                    .flat_map(|(map, seeds)| seeds.iter().map(move |&s| map.efficiency[l][s][k]))
+                    .collect();
+                out.push(iqm(&within));
             }
             out
         })
@@ -110,14 +132,18 @@ pub fn aggregate(groups: &[(String, Group<'_>)], labels: &[String]) -> SetAggreg
     let mut result = SetAggregates::default();
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED);
     for (name, group) in groups {
-        let all: Vec<Vec<usize>> = group.iter().map(|m| (0..m[0].len()).collect()).collect();
+        let budgets = group.first().map_or(0, |m| m.efficiency[0][0].len());
+        let all: Vec<Vec<usize>> = group
+            .iter()
+            .map(|m| (0..m.scores[0].len()).collect())
+            .collect();
         let point = statistics(group, &all, learners);
         let mut draws: Vec<Vec<Vec<f64>>> = Vec::with_capacity(RESAMPLES);
         for _ in 0..RESAMPLES {
             let picks: Vec<Vec<usize>> = group
                 .iter()
                 .map(|m| {
-                    let n = m[0].len();
+                    let n = m.scores[0].len();
                     (0..n).map(|_| rng.random_range(0..n)).collect()
                 })
                 .collect();
@@ -138,10 +164,13 @@ pub fn aggregate(groups: &[(String, Group<'_>)], labels: &[String]) -> SetAggreg
                 learner: l,
                 label: label.clone(),
                 maps: group.len(),
-                runs: group.iter().map(|m| m[l].len()).sum(),
+                runs: group.iter().map(|m| m.scores[l].len()).sum(),
                 iqm: estimate(l, 0),
                 mean: estimate(l, 1),
                 profile: (0..THRESHOLDS.len()).map(|k| estimate(l, 2 + k)).collect(),
+                efficiency: (0..budgets)
+                    .map(|k| estimate(l, 2 + THRESHOLDS.len() + learners - 1 + k))
+                    .collect(),
             });
             for (k, m) in (0..learners).filter(|&m| m != l).enumerate() {
                 result.improvements.push(Improvement {
@@ -176,19 +205,23 @@ pub fn set_aggregates(members: &[SpecOutcome], families: &[&str]) -> SetAggregat
                 .iter()
                 .zip(families)
                 .filter(|(_, f)| *f == name)
-                .map(|(m, _)| m.analysis.scores.as_slice())
+                .map(|(m, _)| map_runs(m))
                 .collect();
             (name.to_string(), maps)
         })
         .collect();
     if names.len() > 1 {
-        let all = members
-            .iter()
-            .map(|m| m.analysis.scores.as_slice())
-            .collect();
+        let all = members.iter().map(map_runs).collect();
         groups.push(("all maps".to_string(), all));
     }
     aggregate(&groups, &labels)
+}
+
+fn map_runs(member: &SpecOutcome) -> MapRuns<'_> {
+    MapRuns {
+        scores: &member.analysis.scores,
+        efficiency: &member.analysis.efficiency,
+    }
 }
 
 #[cfg(test)]
@@ -208,7 +241,30 @@ mod tests {
         // Two maps, two learners, two seeds: A is optimal everywhere, B fails on map 2.
         let map1 = vec![vec![1.0, 1.0], vec![1.0, 0.5]];
         let map2 = vec![vec![1.0, 1.0], vec![0.0, 0.0]];
-        let group: Group<'_> = vec![map1.as_slice(), map2.as_slice()];
+        // Two budgets: B scores nothing within the first anywhere.
+        let curves = |scores: &[Vec<f64>], first: f64| -> Vec<Vec<Vec<f64>>> {
+            scores
+                .iter()
+                .enumerate()
+                .map(|(l, seeds)| {
+                    seeds
+                        .iter()
+                        .map(|&s| vec![if l == 1 { 0.0 } else { first }, s])
+                        .collect()
+                })
+                .collect()
+        };
+        let (curve1, curve2) = (curves(&map1, 0.5), curves(&map2, 1.0));
+        let group: Group<'_> = vec![
+            MapRuns {
+                scores: &map1,
+                efficiency: &curve1,
+            },
+            MapRuns {
+                scores: &map2,
+                efficiency: &curve2,
+            },
+        ];
         let labels = ["A".to_string(), "B".to_string()];
         let result = aggregate(&[("g".to_string(), group)], &labels);
         let (a, b) = (&result.scores[0], &result.scores[1]);
@@ -226,5 +282,10 @@ mod tests {
         assert_eq!(p[0].p.0, 0.875);
         assert_eq!(p[1].p.0, 0.125);
         assert!(p[0].p.1 <= 0.875 && 0.875 <= p[0].p.2);
+        // Within the first budget A scores 0.5, 0.5, 1, 1 -> IQM of the middle two 0.75; B 0.
+        assert_eq!(a.efficiency[0].0, 0.75);
+        assert_eq!(b.efficiency[0].0, 0.0);
+        // Within the last budget the curves end at the final scores' IQM.
+        assert_eq!((a.efficiency[1].0, b.efficiency[1].0), (a.iqm.0, b.iqm.0));
     }
 }

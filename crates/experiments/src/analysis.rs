@@ -231,6 +231,10 @@ pub struct Analysis {
     /// Per learner, per seed: the normalised score of the final greedy path, optimal length /
     /// its length, 0 when it does not reach the goal ([`crate::aggregate`]).
     pub scores: Vec<Vec<f64>>,
+    /// Per learner, per seed, per budget of [`efficiency_budgets`]: the score of the greedy path
+    /// at the last evaluation within that many env steps (0 before the first), for the sample
+    /// efficiency curves of [`crate::aggregate`].
+    pub efficiency: Vec<Vec<Vec<f64>>>,
     /// Per learner: mean wall time of a run (not deterministic).
     pub wall_seconds: Vec<f64>,
     /// Env steps per second per core over the runs (throughput, not compared).
@@ -253,6 +257,44 @@ pub fn updates_per_step(algorithm: &qpath_algorithms::Algorithm) -> u64 {
         Variant::DynaQ { planning_steps } => 1 + planning_steps as u64,
         _ => 1,
     }
+}
+
+/// The env-step budgets of the sample-efficiency curves: 10² to 10⁹, four per decade. One grid
+/// for every map, so curves of maps of a family pool; a budget past a run's last step keeps the
+/// run's final score.
+pub fn efficiency_budgets() -> Vec<f64> {
+    (0..=28).map(|k| 10f64.powf(2.0 + k as f64 / 4.0)).collect()
+}
+
+/// A run's score (optimal / greedy length, 0 when the greedy path fails) at each budget of
+/// [`efficiency_budgets`]: that of its last greedy evaluation within the budget, 0 before the
+/// first evaluation.
+fn score_curve(run: &RunResult, optimal: f64) -> Vec<f64> {
+    let mut spent = 0.0;
+    let mut done = 0;
+    // (env steps spent when the evaluation was taken, score) per evaluation.
+    let evaluated: Vec<(f64, f64)> = run
+        .evaluations
+        .iter()
+        .map(|&(episodes, length)| {
+            spent += run.episodes[done..episodes]
+                .iter()
+                .map(|e| e.steps as f64)
+                .sum::<f64>();
+            done = episodes;
+            (spent, length.map_or(0.0, |l| optimal / l))
+        })
+        .collect();
+    efficiency_budgets()
+        .iter()
+        .map(|&budget| {
+            evaluated
+                .iter()
+                .take_while(|(steps, _)| *steps <= budget)
+                .last()
+                .map_or(0.0, |&(_, score)| score)
+        })
+        .collect()
 }
 
 /// The runs of learner `index`, in seed order.
@@ -342,7 +384,7 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
             .collect(),
         objectives: spec
             .learners
-            .iter()
+            .par_iter()
             .map(|l| solve(&spec.mdp, &l.algorithm).path.length)
             .collect(),
         convergence_steps: (0..n)
@@ -359,6 +401,13 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
                         r.final_length
                             .map_or(0.0, |l| spec.mdp.optimal_length() / l)
                     })
+                    .collect()
+            })
+            .collect(),
+        efficiency: (0..n)
+            .map(|a| {
+                runs_of(runs, a)
+                    .map(|r| score_curve(r, spec.mdp.optimal_length()))
                     .collect()
             })
             .collect(),

@@ -133,6 +133,18 @@ fn produce_file(
     })
 }
 
+/// The runs of every spec of a file (`shard` of each), the specs' jobs in one pool at once: a
+/// map set's maps then share the cores instead of each map waiting for its slowest job.
+fn run_file(pool: &rayon::ThreadPool, specs: &[Spec], shard: Shard) -> Vec<Vec<RunResult>> {
+    use rayon::prelude::*;
+    pool.install(|| {
+        specs
+            .par_iter()
+            .map(|spec| run_spec(spec, shard, spec.recording))
+            .collect()
+    })
+}
+
 /// Runs one spec file (one spec, or every map of a map set) into `args.out`.
 pub fn run(args: &RunArgs) -> Result<(), CliError> {
     let specs = load_specs(&args.spec, args.quick)?;
@@ -154,26 +166,17 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         None => file_name(&specs).to_string(),
     };
     let mut staging = Staging::new(&args.out, &stage_name)?;
-    let run_one = |spec: &Spec| {
-        let shard = args.shard.unwrap_or(Shard::ALL);
-        pool.install(|| run_spec(spec, shard, spec.recording))
-    };
+    let runs = run_file(&pool, &specs, args.shard.unwrap_or(Shard::ALL));
     let files = match args.shard {
         Some(shard) => {
             let mut files = Vec::new();
-            for spec in &specs {
-                files.extend(write_shard(
-                    spec,
-                    args.quick,
-                    shard,
-                    &run_one(spec),
-                    &mut staging,
-                )?);
+            for (spec, runs) in specs.iter().zip(&runs) {
+                files.extend(write_shard(spec, args.quick, shard, runs, &mut staging)?);
             }
             files
         }
         None => {
-            let runs = specs.iter().map(|spec| Ok(run_one(spec)));
+            let runs = runs.into_iter().map(Ok);
             pool.install(|| produce_file(&specs, runs, &mut staging, ProduceOptions { live }))?
                 .files
         }
@@ -286,20 +289,14 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
     let mut timing = String::from("spec_file,training_s,outputs_s\n");
     for specs in &files {
         let mut staging = Staging::new(&args.out, file_name(specs))?;
-        let training_s = std::sync::Mutex::new(0.0);
         #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
         let file_started = std::time::Instant::now();
-        let runs = specs.iter().map(|spec| {
-            #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
-            let spec_started = std::time::Instant::now();
-            let runs = pool.install(|| run_spec(spec, Shard::ALL, spec.recording));
-            *training_s.lock().expect("not poisoned") += spec_started.elapsed().as_secs_f64();
-            Ok(runs)
-        });
+        let runs = run_file(&pool, specs, Shard::ALL);
+        let training_s = file_started.elapsed().as_secs_f64();
+        let runs = runs.into_iter().map(Ok);
         let outcome =
             pool.install(|| produce_file(specs, runs, &mut staging, ProduceOptions::default()))?;
         let total_s = file_started.elapsed().as_secs_f64();
-        let training_s = training_s.into_inner().expect("not poisoned");
         let name = file_name(specs);
         eprintln!(
             "{name}: {:.1} s training, {:.1} s outputs",

@@ -124,7 +124,7 @@ pub fn produce(
                 // The same drives, step by step, as a GIF to share (README, slides).
                 animate_drives(&figure, &files.stage(format!("figures/{name}_drive.gif"))?)?;
             }
-            FigureKind::Scaling | FigureKind::Profiles => {
+            FigureKind::Scaling | FigureKind::Profiles | FigureKind::Depth => {
                 unreachable!("filtered out above: drawn per set")
             }
         }
@@ -192,11 +192,29 @@ pub fn produce_set(
         &mut scaling::improvements_frame(&first.labels(), &aggregates.improvements)?,
         &files.stage(format!("tables/{name}_improvement.csv"))?,
     )?;
+    tables::write_csv(
+        &mut scaling::efficiency_frame(&aggregates.scores)?,
+        &files.stage(format!("tables/{name}_efficiency.csv"))?,
+    )?;
     if first.draws(FigureKind::Scaling) {
         let base = files.stage(format!("figures/{name}_scaling.png"))?;
         files.stage(format!("figures/{name}_scaling.svg"))?;
         render(
             &figures::scaling_figure(&first.title, &first.labels(), &rows),
+            &base,
+        )?;
+    }
+    if rows.iter().any(|r| r.bay_depth.is_some()) {
+        tables::write_csv(
+            &mut scaling::depth_frame(&rows)?,
+            &files.stage(format!("tables/{name}_depth.csv"))?,
+        )?;
+    }
+    if first.draws(FigureKind::Depth) {
+        let base = files.stage(format!("figures/{name}_depth.png"))?;
+        files.stage(format!("figures/{name}_depth.svg"))?;
+        render(
+            &figures::depth_figure(&first.title, &first.labels(), &rows),
             &base,
         )?;
     }
@@ -210,6 +228,18 @@ pub fn produce_set(
         let base = files.stage(format!("figures/{name}_iqm.png"))?;
         files.stage(format!("figures/{name}_iqm.svg"))?;
         render(&figures::iqm_figure(&name, &aggregates.scores), &base)?;
+        let base = files.stage(format!("figures/{name}_efficiency.png"))?;
+        files.stage(format!("figures/{name}_efficiency.svg"))?;
+        render(
+            &figures::efficiency_figure(&name, first.seeds.get(), &aggregates.scores),
+            &base,
+        )?;
+        let base = files.stage(format!("figures/{name}_improvement.png"))?;
+        files.stage(format!("figures/{name}_improvement.svg"))?;
+        render(
+            &figures::improvement_figure(&name, &first.labels(), &aggregates.improvements),
+            &base,
+        )?;
     }
     let weights: f64 = members
         .iter()

@@ -176,10 +176,59 @@ fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     if !set.exponents.is_empty() {
         exponent_table(md, set, members);
     }
+    if set.rows.iter().any(|r| r.bay_depth.is_some()) {
+        depth_table(md, set, members);
+    }
     family_table(md, set, members);
     aggregate_table(md, set, members);
     predictor_table(md, set, members);
     scaling_table(md, set);
+}
+
+/// A bay series: per depth, whether the start still reaches the goal by always-closer moves, and
+/// per learner the converged share with its CI, the Kaplan–Meier median episodes, and a mark
+/// where the exact optimum of the learner's own objective does not reach the goal.
+fn depth_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let labels = members[0].spec.labels();
+    let _ = writeln!(
+        md,
+        "The same map with a concave bay of growing depth between start and goal (depth 0: the map as it is; depth \
+         d: the bay's cap plus arms of d − 1 cells toward the start). Per depth: whether the start is among the cells \
+         that reach the goal by always-closer Euclidean moves (the trap condition), and per learner the share of \
+         seeds converged [95% CI] and the Kaplan–Meier median episodes to convergence (— beyond the budget); ✗ marks \
+         a learner whose own objective's exact optimum does not reach the goal (`tables/{}_depth.csv`):\n",
+        set.name
+    );
+    let _ = writeln!(md, "| depth | start descends | {} |", labels.join(" | "));
+    let _ = writeln!(md, "|---|---|{}", "---|".repeat(labels.len()));
+    let mut depths: Vec<usize> = set.rows.iter().filter_map(|r| r.bay_depth).collect();
+    depths.dedup();
+    for depth in depths {
+        let mine: Vec<&ScalingRow> = set
+            .rows
+            .iter()
+            .filter(|r| r.bay_depth == Some(depth))
+            .collect();
+        let descends = mine.first().is_some_and(|r| r.start_descends);
+        let cells: Vec<String> = mine
+            .iter()
+            .map(|r| {
+                let mark = if r.objective_reaches_goal { "" } else { " ✗" };
+                format!(
+                    "{} ({}){mark}",
+                    converged_share(r.time_to_optimal.as_ref()),
+                    km_median(r.time_to_optimal.as_ref())
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {depth} | {} | {} |",
+            if descends { "yes" } else { "no" },
+            cells.join(" | ")
+        );
+    }
+    let _ = writeln!(md);
 }
 
 /// Per family and learner: the share of converged seeds over the family's maps, and the median
@@ -240,7 +289,8 @@ fn aggregate_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         "Aggregate score (Agarwal et al. 2021): the score of a run is optimal length / greedy path length after \
          training, 0 when the greedy path does not reach the goal; IQM (interquartile mean) over every run of the \
          group's maps, 95% stratified bootstrap CI (seeds resampled within each map, {} seeds per map; \
-         `tables/{}_aggregates.csv`, performance profiles in `tables/{1}_profiles.csv`):\n",
+         `tables/{}_aggregates.csv`, performance profiles in `tables/{1}_profiles.csv`, the IQM score within \
+         each budget of env steps — the sample-efficiency curves — in `tables/{1}_efficiency.csv`):\n",
         first.runs / first.maps.max(1),
         set.name
     );

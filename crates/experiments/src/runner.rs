@@ -92,6 +92,11 @@ impl Observer for Collector<'_> {
         self.records(episode)
     }
 
+    /// Only the snapshots of a recording read them.
+    fn wants_visits(&self) -> bool {
+        self.record_every.is_some()
+    }
+
     fn on_episode(
         &mut self,
         episode: usize,
@@ -140,9 +145,15 @@ impl Shard {
     pub const ALL: Shard = Shard { index: 0, count: 1 };
 }
 
-/// Runs of one learner trained together on one core ([`train_lanes`]): a prototype of the
-/// Q-learning step gained most from 4 lanes (see the README's speed section).
+/// Runs of one learner trained together on one core ([`train_lanes`]): on random-32-32-20, 4
+/// lanes of Q-learning step 1.65× as fast as the bare loop, 8 no faster (README, speed).
 const LANES: usize = 4;
+
+/// Lanes pay only while their Q tables stay in cache: on the 96×96 to 256×256 warehouses a step
+/// waits on memory either way, and lanes there lost time (the scaling spec's training went
+/// from 854 to 845 thread-seconds, with worse balance over the cores). One lane above this size
+/// of one Q table.
+const LANE_TABLE_BYTES: usize = 64 * 1024;
 
 /// Runs the spec's jobs of `shard` in parallel (rayon) and returns them in job order
 /// (algorithm-major, then seed), so the result does not depend on the thread count.
@@ -150,7 +161,8 @@ const LANES: usize = 4;
 ///
 /// Consecutive seeds of one learner are trained as lanes of one job, up to [`LANES`] at a time;
 /// a lane's run is bit for bit the run it would be alone, so neither the lanes nor the shards
-/// change a result. Learners that train among movers run one seed per job.
+/// change a result. Learners that train among movers, and maps whose Q table exceeds
+/// [`LANE_TABLE_BYTES`], run one seed per job.
 pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
     let runs: Vec<(usize, usize)> = (0..spec.learners.len())
         .flat_map(|a| (0..spec.seeds.get()).map(move |s| (a, s)))
@@ -162,11 +174,13 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
         .chunk_by(|a, b| a.0 == b.0)
         .flat_map(|group| {
             let learner = &spec.learners[group[0].0];
-            let lanes = if spec.dynamic.is_some() && learner.online {
-                1
-            } else {
-                LANES
-            };
+            let table_bytes = spec.mdp.n_states() * spec.mdp.n_actions() * 8;
+            let lanes =
+                if (spec.dynamic.is_some() && learner.online) || table_bytes > LANE_TABLE_BYTES {
+                    1
+                } else {
+                    LANES
+                };
             group.chunks(lanes)
         })
         .collect();

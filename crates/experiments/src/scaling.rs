@@ -35,6 +35,8 @@ pub struct ScalingRow {
     pub instance: String,
     /// Its family.
     pub family: String,
+    /// The depth of the bay added to the map, in a bay series.
+    pub bay_depth: Option<usize>,
     /// Width × height.
     pub size: (usize, usize),
     /// Free cells (the states that matter).
@@ -87,6 +89,7 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
             rows.push(ScalingRow {
                 instance: set.instance.clone(),
                 family: set.family.clone(),
+                bay_depth: set.bay_depth,
                 size: (grid.width(), grid.height()),
                 free_cells: grid.n_free(),
                 optimal_length: spec.mdp.optimal_length(),
@@ -254,6 +257,28 @@ pub fn scaling_frame(rows: &[ScalingRow]) -> PolarsResult<DataFrame> {
     )
 }
 
+/// A bay series against the bay's depth: per depth and learner, whether the start still reaches
+/// the goal by always-closer moves, whether the objective's optimum reaches it, the converged
+/// share with its CI and the Kaplan–Meier median episodes to convergence.
+pub fn depth_frame(rows: &[ScalingRow]) -> PolarsResult<DataFrame> {
+    let rows: Vec<&ScalingRow> = rows.iter().filter(|r| r.bay_depth.is_some()).collect();
+    let get = |f: fn(&ScalingRow) -> Option<f64>| rows.iter().map(|r| f(r)).collect::<Vec<_>>();
+    df!(
+        "bay_depth" => rows.iter().map(|r| r.bay_depth.unwrap_or(0) as u32).collect::<Vec<_>>(),
+        "optimal_length" => rows.iter().map(|r| r.optimal_length).collect::<Vec<_>>(),
+        "descends_share" => rows.iter().map(|r| r.descends_share).collect::<Vec<_>>(),
+        "start_descends" => rows.iter().map(|r| r.start_descends).collect::<Vec<_>>(),
+        "algorithm" => rows.iter().map(|r| r.label.clone()).collect::<Vec<_>>(),
+        "objective_reaches_goal" => rows.iter().map(|r| r.objective_reaches_goal).collect::<Vec<_>>(),
+        "converged_share" => get(|r| r.time_to_optimal.map(|t| t.share.0)),
+        "converged_share_ci95_low" => get(|r| r.time_to_optimal.map(|t| t.share.1)),
+        "converged_share_ci95_high" => get(|r| r.time_to_optimal.map(|t| t.share.2)),
+        "episodes_km_median" => get(|r| r.time_to_optimal.and_then(|t| t.median.0)),
+        "episodes_km_median_ci95_low" => get(|r| r.time_to_optimal.and_then(|t| t.median.1)),
+        "episodes_km_median_ci95_high" => get(|r| r.time_to_optimal.and_then(|t| t.median.2)),
+    )
+}
+
 /// Wall times: of the learners' runs and of one A* plan on the same map (the reference).
 pub fn scaling_timing_frame(
     rows: &[ScalingRow],
@@ -311,6 +336,27 @@ pub fn profiles_frame(scores: &[ScoreAggregate]) -> PolarsResult<DataFrame> {
         "share_above" => rows().map(|(_, _, p)| p.0).collect::<Vec<_>>(),
         "ci95_low" => rows().map(|(_, _, p)| p.1).collect::<Vec<_>>(),
         "ci95_high" => rows().map(|(_, _, p)| p.2).collect::<Vec<_>>(),
+    )
+}
+
+/// The sample-efficiency curves: IQM score within each env-step budget, per group and learner.
+pub fn efficiency_frame(scores: &[ScoreAggregate]) -> PolarsResult<DataFrame> {
+    let budgets = crate::analysis::efficiency_budgets();
+    let rows = || {
+        scores.iter().flat_map(|s| {
+            s.efficiency
+                .iter()
+                .zip(&budgets)
+                .map(move |(e, b)| (s, *b, *e))
+        })
+    };
+    df!(
+        "group" => rows().map(|(s, _, _)| s.group.clone()).collect::<Vec<_>>(),
+        "algorithm" => rows().map(|(s, _, _)| s.label.clone()).collect::<Vec<_>>(),
+        "env_steps" => rows().map(|(_, b, _)| b.round()).collect::<Vec<_>>(),
+        "iqm_score" => rows().map(|(_, _, e)| e.0).collect::<Vec<_>>(),
+        "ci95_low" => rows().map(|(_, _, e)| e.1).collect::<Vec<_>>(),
+        "ci95_high" => rows().map(|(_, _, e)| e.2).collect::<Vec<_>>(),
     )
 }
 

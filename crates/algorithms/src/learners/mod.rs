@@ -50,8 +50,14 @@ pub trait Observer {
     fn wants_path(&mut self, _episode: usize) -> bool {
         false
     }
+    /// Whether [`Observer::on_episode`] should get the visit counts; asked once, before the
+    /// first episode. Counting costs a store per step to one more array, which on a large map
+    /// is one more cache miss, so observers that do not read them say `false`.
+    fn wants_visits(&self) -> bool {
+        true
+    }
     /// Called after each episode with its stats, its states (empty unless asked for), the
-    /// visit count of every state so far, and the learner as it stands.
+    /// visit count of every state so far (empty unless asked for), and the learner as it stands.
     fn on_episode(
         &mut self,
         episode: usize,
@@ -67,6 +73,9 @@ pub trait Observer {
 pub struct NoObserver;
 
 impl Observer for NoObserver {
+    fn wants_visits(&self) -> bool {
+        false
+    }
     fn on_episode(&mut self, _: usize, _: &EpisodeStats, _: &[usize], _: &[u32], _: &dyn Policy) {}
 }
 
@@ -216,7 +225,7 @@ fn run<A: Agent, E: Environment>(
     seed: u64,
     observer: &mut dyn Observer,
 ) -> Trained {
-    let mut lane = Lane::new(env.mdp(), agent, budget, seed);
+    let mut lane = Lane::new(env.mdp(), agent, budget, seed, observer.wants_visits());
     while lane.begin_episode(env, observer) {
         // No call leaves this loop, so the lane's fields stay in registers.
         while !lane.step(env) {}
@@ -307,7 +316,7 @@ fn run_lanes<A: Agent, O: Observer>(
     let mut live: Vec<(usize, Lane<A>)> = Vec::with_capacity(seeds.len());
     let mut done: Vec<Option<Trained>> = seeds.iter().map(|_| None).collect();
     for (index, (agent, &seed)) in agents.zip(seeds).enumerate() {
-        let mut lane = Lane::new(mdp, agent, budget, seed);
+        let mut lane = Lane::new(mdp, agent, budget, seed, observers[index].wants_visits());
         if lane.begin_episode(&mut env, &mut observers[index]) {
             live.push((index, lane));
         } else {
@@ -344,6 +353,7 @@ struct Lane<A> {
     start: usize,
     goal: usize,
     step_cap: usize,
+    /// Visits per state, or empty when no observer reads them.
     visits: Vec<u32>,
     path: Vec<usize>,
     env_steps: u64,
@@ -358,7 +368,7 @@ struct Lane<A> {
 }
 
 impl<A: Agent> Lane<A> {
-    fn new(mdp: &Mdp, agent: A, budget: Budget, seed: u64) -> Self {
+    fn new(mdp: &Mdp, agent: A, budget: Budget, seed: u64, count_visits: bool) -> Self {
         Self {
             gamma: agent.common().gamma,
             agent,
@@ -367,7 +377,11 @@ impl<A: Agent> Lane<A> {
             start: mdp.start(),
             goal: mdp.goal(),
             step_cap: mdp.config().step_cap,
-            visits: vec![0; mdp.n_states()],
+            visits: if count_visits {
+                vec![0; mdp.n_states()]
+            } else {
+                Vec::new()
+            },
             path: Vec::new(),
             env_steps: 0,
             episode: 0,
@@ -402,7 +416,9 @@ impl<A: Agent> Lane<A> {
     #[inline(always)]
     fn step<E: Environment>(&mut self, env: &mut E) -> bool {
         let state = self.state;
-        self.visits[state] = self.visits[state].saturating_add(1);
+        if let Some(count) = self.visits.get_mut(state) {
+            *count = count.saturating_add(1);
+        }
         if self.record {
             self.path.push(state);
         }

@@ -12,7 +12,7 @@
 use qpath_environments::{Mdp, Outcome};
 
 use super::guided::heuristic_terms;
-use super::{Agent, Policy, epsilon_greedy, td_target};
+use super::{Agent, Policy, epsilon_greedy, largest, td_target};
 use crate::Heuristic;
 use crate::params::{Common, HeuristicUse, RnhConfig};
 use crate::rng::Rng;
@@ -97,10 +97,24 @@ impl RnhQl {
             .map(|(&c, &a)| (c as usize, a))
     }
 
+    /// Q(s, ·) for every action in one pass over the features (a centre's weights for all
+    /// actions are adjacent); each sum runs in feature order, as [`Policy::q`]'s does, so the
+    /// values are the same bit for bit.
+    #[inline]
+    fn q_row(&self, state: usize) -> [f64; 8] {
+        // −0.0, the start of `f64::sum`: the same first addition as `Policy::q`.
+        let mut row = [-0.0; 8];
+        for (c, phi) in self.features(state) {
+            let weights = &self.weights[c * self.n_actions..(c + 1) * self.n_actions];
+            for (q, w) in row.iter_mut().zip(weights) {
+                *q += phi * w;
+            }
+        }
+        row
+    }
+
     fn max_q(&self, state: usize) -> f64 {
-        (0..self.n_actions)
-            .map(|a| self.q(state, a))
-            .fold(f64::NEG_INFINITY, f64::max)
+        largest(&self.q_row(state)[..self.n_actions])
     }
 }
 
@@ -120,13 +134,8 @@ impl Agent for RnhQl {
         self.epsilon = self.common.epsilon.at(episode);
     }
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
-        epsilon_greedy(
-            self.n_actions,
-            self.epsilon,
-            rng,
-            |a| self.q(state, a),
-            |_| true,
-        )
+        let row = self.q_row(state);
+        epsilon_greedy(self.n_actions, self.epsilon, rng, |a| row[a], |_| true)
     }
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
         let shaping = self.shaping[state * self.n_actions + action];

@@ -4,9 +4,11 @@
 use plotters::prelude::SeriesLabelPosition;
 use qpath_environments::Cell;
 
-use super::{BarFigure, Curve, DriveFigure, DrivePanel, Panel, PanelFigure, PathFigure};
-use crate::aggregate::{ScoreAggregate, THRESHOLDS};
-use crate::analysis::{Analysis, LearnerSummary, runs_of, weight_sweep};
+use super::{
+    BarFigure, Curve, DriveFigure, DrivePanel, MatrixFigure, Panel, PanelFigure, PathFigure,
+};
+use crate::aggregate::{Improvement, ScoreAggregate, THRESHOLDS};
+use crate::analysis::{Analysis, LearnerSummary, efficiency_budgets, runs_of, weight_sweep};
 use crate::runner::RunResult;
 use crate::scaling::ScalingRow;
 use crate::spec::Spec;
@@ -507,5 +509,137 @@ pub fn profiles_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> P
         color_per_panel: false,
         // The profiles fall near τ = 1, at the right: the legend goes where they are flat.
         legend: SeriesLabelPosition::MiddleLeft,
+    }
+}
+
+/// Sample-efficiency curves (Agarwal et al. 2021): per group of maps, the IQM score of the greedy
+/// path within each env-step budget, with stratified bootstrap CIs, against log10 env steps.
+/// Cut at the largest budget where some learner's curve still moves, so that the interesting
+/// range fills the panel.
+pub fn efficiency_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> PanelFigure {
+    let budgets: Vec<f64> = efficiency_budgets().iter().map(|b| b.log10()).collect();
+    let last_change = scores
+        .iter()
+        .filter_map(|s| {
+            s.efficiency
+                .windows(2)
+                .rposition(|w| w[0].0 != w[1].0)
+                .map(|k| k + 1)
+        })
+        .max()
+        .unwrap_or(budgets.len() - 1);
+    let shown = (last_change + 2).min(budgets.len());
+    let groups = first_seen(scores.iter().map(|s| s.group.as_str()));
+    let panels: Vec<Panel> = groups
+        .iter()
+        .map(|group| {
+            let mine: Vec<&ScoreAggregate> = scores.iter().filter(|s| s.group == *group).collect();
+            Panel {
+                title: format!(
+                    "{group} ({} maps × {seeds} seeds)",
+                    mine.first().map_or(0, |s| s.maps)
+                ),
+                x_label: "log10 env steps".into(),
+                y_label: "IQM score within the budget".into(),
+                curves: mine
+                    .iter()
+                    .map(|s| Curve {
+                        label: s.label.clone(),
+                        xs: budgets[..shown].to_vec(),
+                        mean: s.efficiency[..shown].iter().map(|e| e.0).collect(),
+                        low: s.efficiency[..shown].iter().map(|e| e.1).collect(),
+                        high: s.efficiency[..shown].iter().map(|e| e.2).collect(),
+                    })
+                    .collect(),
+                reference: None,
+                x_range: Some((budgets[0], budgets[shown - 1])),
+            }
+        })
+        .collect();
+    let columns = if panels.len() > 2 { 2 } else { 1 };
+    PanelFigure {
+        title: format!(
+            "{name}: sample efficiency, IQM score within a budget of env steps (95% stratified bootstrap)"
+        ),
+        panels,
+        columns,
+        color_per_panel: false,
+        legend: SeriesLabelPosition::UpperLeft,
+    }
+}
+
+/// The probability-of-improvement matrix over all maps of a set (or its one group): cell (row
+/// X, column Y) is P(a run of X scores higher than a run of Y), ties counted half.
+pub fn improvement_figure(
+    name: &str,
+    labels: &[String],
+    improvements: &[Improvement],
+) -> MatrixFigure {
+    let group = improvements.last().map_or("", |i| i.group.as_str());
+    let n = labels.len();
+    let mut cells = vec![vec![None; n]; n];
+    for i in improvements.iter().filter(|i| i.group == group) {
+        cells[i.x][i.y] = Some(i.p);
+    }
+    MatrixFigure {
+        title: format!(
+            "{name}, {group}: P(row scores higher than column), 95% stratified bootstrap CI"
+        ),
+        labels: labels.to_vec(),
+        cells,
+    }
+}
+
+/// A bay series: per learner, the converged share (95% bootstrap CI) and the restricted mean of
+/// episodes to convergence (censored at the budget) against the bay's depth.
+pub fn depth_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> PanelFigure {
+    type Band = fn(&crate::stats::CensoredSummary) -> (f64, f64, f64);
+    let depths: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| r.bay_depth.map(|d| d as f64))
+        .collect();
+    let x_max = depths.iter().copied().fold(0.0, f64::max);
+    let panel = |band: Band, title: &str, y_label: &str| Panel {
+        title: title.into(),
+        x_label: "bay depth (0 = no bay)".into(),
+        y_label: y_label.into(),
+        curves: labels
+            .iter()
+            .enumerate()
+            .map(|(learner, label)| {
+                let points: Vec<(f64, (f64, f64, f64))> = rows
+                    .iter()
+                    .filter(|r| r.learner == learner)
+                    .filter_map(|r| Some((r.bay_depth? as f64, band(r.time_to_optimal.as_ref()?))))
+                    .collect();
+                Curve {
+                    label: label.clone(),
+                    xs: points.iter().map(|p| p.0).collect(),
+                    mean: points.iter().map(|p| p.1.0).collect(),
+                    low: points.iter().map(|p| p.1.1).collect(),
+                    high: points.iter().map(|p| p.1.2).collect(),
+                }
+            })
+            .collect(),
+        reference: None,
+        x_range: Some((0.0, x_max.max(1.0))),
+    };
+    PanelFigure {
+        title: format!("{title}: 95% bootstrap CIs over seeds"),
+        panels: vec![
+            panel(
+                |t| t.share,
+                "share of seeds converged (greedy path optimal to the end)",
+                "share of seeds",
+            ),
+            panel(
+                |t| t.restricted_mean,
+                "episodes to convergence, restricted mean (never = the budget)",
+                "episodes",
+            ),
+        ],
+        columns: 2,
+        color_per_panel: false,
+        legend: SeriesLabelPosition::MiddleRight,
     }
 }

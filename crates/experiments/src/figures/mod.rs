@@ -13,8 +13,9 @@ use crate::output::OutputError;
 mod builders;
 
 pub use builders::{
-    ablation_figure, cost_figure, drive_figure, iqm_figure, path_figure, profiles_figure,
-    scaling_figure, steps_figure, weights_figure,
+    ablation_figure, cost_figure, depth_figure, drive_figure, efficiency_figure,
+    improvement_figure, iqm_figure, path_figure, profiles_figure, scaling_figure, steps_figure,
+    weights_figure,
 };
 
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
@@ -685,5 +686,106 @@ impl Figure for BarFigure {
             }
         }
         Ok(())
+    }
+}
+
+/// A square matrix of probabilities with CIs, coloured from 0 (red) through ½ (white) to 1
+/// (blue): the probability-of-improvement figure.
+#[derive(Debug, Clone)]
+pub struct MatrixFigure {
+    /// Title.
+    pub title: String,
+    /// Row and column labels.
+    pub labels: Vec<String>,
+    /// `cells[row][column]`: (value, CI low, CI high); `None` on the diagonal.
+    pub cells: Vec<Vec<Option<(f64, f64, f64)>>>,
+}
+
+/// Where the matrix starts: room for the row labels on the left and the column labels on top.
+const MATRIX_LEFT: i32 = 230;
+const MATRIX_TOP: i32 = 250;
+const MATRIX_CELL: i32 = 84;
+
+impl Figure for MatrixFigure {
+    fn size(&self) -> (u32, u32) {
+        let n = self.labels.len() as u32;
+        (
+            MATRIX_LEFT as u32 + MATRIX_CELL as u32 * n + 20,
+            MATRIX_TOP as u32 + MATRIX_CELL as u32 * n + 30,
+        )
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let title = ("sans-serif", 18).into_font();
+        area.draw(&Text::new(self.title.clone(), (10, 10), title))
+            .map_err(plot_error)?;
+        let label = ("sans-serif", 13).into_font();
+        for (i, name) in self.labels.iter().enumerate() {
+            let offset = MATRIX_CELL * i as i32;
+            area.draw(&Text::new(
+                name.clone(),
+                (10, MATRIX_TOP + offset + MATRIX_CELL / 2 - 7),
+                label.clone(),
+            ))
+            .map_err(plot_error)?;
+            // Column labels, rotated to fit over narrow columns.
+            let column = label
+                .clone()
+                .transform(FontTransform::Rotate270)
+                .into_text_style(area);
+            area.draw(&Text::new(
+                name.clone(),
+                (MATRIX_LEFT + offset + MATRIX_CELL / 2 - 7, MATRIX_TOP - 8),
+                column,
+            ))
+            .map_err(plot_error)?;
+        }
+        for (row, values) in self.cells.iter().enumerate() {
+            for (column, value) in values.iter().enumerate() {
+                let x = MATRIX_LEFT + MATRIX_CELL * column as i32;
+                let y = MATRIX_TOP + MATRIX_CELL * row as i32;
+                let fill = value.map_or(RGBColor(230, 230, 230), |(p, _, _)| diverging(p));
+                area.draw(&Rectangle::new(
+                    [(x, y), (x + MATRIX_CELL, y + MATRIX_CELL)],
+                    fill.filled(),
+                ))
+                .map_err(plot_error)?;
+                area.draw(&Rectangle::new(
+                    [(x, y), (x + MATRIX_CELL, y + MATRIX_CELL)],
+                    WHITE.stroke_width(1),
+                ))
+                .map_err(plot_error)?;
+                if let Some((p, low, high)) = value {
+                    let big = ("sans-serif", 17).into_font();
+                    let small = ("sans-serif", 11).into_font();
+                    area.draw(&Text::new(format!("{p:.2}"), (x + 24, y + 24), big))
+                        .map_err(plot_error)?;
+                    area.draw(&Text::new(
+                        format!("[{low:.2}, {high:.2}]"),
+                        (x + 8, y + 50),
+                        small,
+                    ))
+                    .map_err(plot_error)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Red for 0, white for ½, blue for 1.
+fn diverging(p: f64) -> RGBColor {
+    let p = p.clamp(0.0, 1.0);
+    let mix =
+        |from: u8, to: u8, t: f64| (f64::from(from) + (f64::from(to) - f64::from(from)) * t) as u8;
+    if p < 0.5 {
+        let t = p / 0.5;
+        RGBColor(mix(214, 255, t), mix(96, 255, t), mix(77, 255, t))
+    } else {
+        let t = (p - 0.5) / 0.5;
+        RGBColor(mix(255, 67, t), mix(255, 147, t), mix(255, 195, t))
     }
 }

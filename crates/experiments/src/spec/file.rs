@@ -52,9 +52,23 @@ pub(super) struct MapSetFile {
     pub(super) scen: Option<PathBuf>,
     pub(super) buckets: Option<Vec<u32>>,
     pub(super) per_bucket: Option<usize>,
+    /// A bay series on `file`: its start and goal, and the bay whose depth grows.
+    pub(super) start: Option<[usize; 2]>,
+    pub(super) goal: Option<[usize; 2]>,
+    pub(super) bay: Option<BayFile>,
     /// Skip the entry when its map file is absent (benchmark maps kept outside the repository).
     #[serde(default)]
     pub(super) optional: bool,
+}
+
+/// `bay = { from = [x, y], to = [x, y], depths = [...] }`: the cap of a concave bay and the
+/// depths to run (0 = the map unchanged).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct BayFile {
+    pub(super) from: [usize; 2],
+    pub(super) to: [usize; 2],
+    pub(super) depths: Vec<usize>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

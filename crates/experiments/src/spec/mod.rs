@@ -75,11 +75,13 @@ pub enum FigureKind {
     /// A map set's performance profiles (the share of runs scoring above each threshold) and
     /// the IQM of the score per family, two figures.
     Profiles,
+    /// A bay series' converged share and time to convergence against the bay's depth.
+    Depth,
 }
 
 impl FigureKind {
     /// Every figure kind.
-    pub const ALL: [FigureKind; 8] = [
+    pub const ALL: [FigureKind; 9] = [
         FigureKind::Steps,
         FigureKind::Cost,
         FigureKind::Path,
@@ -88,6 +90,7 @@ impl FigureKind {
         FigureKind::Scaling,
         FigureKind::Weights,
         FigureKind::Profiles,
+        FigureKind::Depth,
     ];
 
     /// Its name in specs and in output file names.
@@ -101,12 +104,16 @@ impl FigureKind {
             FigureKind::Scaling => "scaling",
             FigureKind::Weights => "weights",
             FigureKind::Profiles => "profiles",
+            FigureKind::Depth => "depth",
         }
     }
 
     /// Whether it is drawn once for a whole map set rather than per map.
     pub fn per_set(self) -> bool {
-        matches!(self, FigureKind::Scaling | FigureKind::Profiles)
+        matches!(
+            self,
+            FigureKind::Scaling | FigureKind::Profiles | FigureKind::Depth
+        )
     }
 }
 
@@ -307,6 +314,7 @@ pub fn parse_specs(path: &Path, text: &str, quick: bool) -> Result<Vec<Spec>, Sp
                 set: file.name.clone(),
                 instance: member.instance,
                 family: member.family,
+                bay_depth: member.bay_depth,
             };
             specs.push(validate(
                 path,

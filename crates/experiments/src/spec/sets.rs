@@ -2,10 +2,12 @@
 
 use std::path::Path;
 
-use qpath_environments::{Cell, Family, Grid, far_endpoints, generate, load_map, load_scenarios};
+use qpath_environments::{
+    Bay, Cell, Family, Grid, far_endpoints, generate, load_map, load_scenarios, with_bay,
+};
 
 use super::SpecError;
-use super::file::MapSetFile;
+use super::file::{BayFile, MapSetFile};
 
 /// One map of a map-set spec. Each map runs as its own spec, named `SET-INSTANCE`.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -14,14 +16,18 @@ pub struct SetMember {
     pub set: String,
     /// This map's label, e.g. `warehouse-64x64-s0` or `arena-b12-0`.
     pub instance: String,
-    /// The family (`random-0.2`, `maze`, ...) or, for a MovingAI map, the map's name.
+    /// The family (`random-0.2`, `maze`, ...) or, for a MovingAI map or a bay series, the
+    /// map's name.
     pub family: String,
+    /// The depth of the bay added to the map, in a bay series.
+    pub bay_depth: Option<usize>,
 }
 
 /// One map of a set: its label, its family, the map and its (start, goal).
 pub(super) struct Instance {
     pub(super) instance: String,
     pub(super) family: String,
+    pub(super) bay_depth: Option<usize>,
     pub(super) grid: Grid,
     pub(super) endpoints: (Cell, Cell),
 }
@@ -32,11 +38,22 @@ pub(super) fn expand_maps(
     entry: &MapSetFile,
     fail: &dyn Fn(String) -> SpecError,
 ) -> Result<Vec<Instance>, SpecError> {
+    if entry.bay.is_none() && (entry.start.is_some() || entry.goal.is_some()) {
+        return Err(fail(
+            "`start` and `goal` belong to a bay series: add `bay = { from, to, depths }`".into(),
+        ));
+    }
     match (&entry.family, &entry.file) {
+        (Some(_), None) if entry.bay.is_some() => Err(fail(
+            "a bay series takes a map `file`, not a `family`".into(),
+        )),
         (Some(name), None) => generated(entry, name, fail),
         (None, Some(file)) => {
             let folder = spec_path.parent().unwrap_or(Path::new("."));
-            movingai(entry, folder, file, fail)
+            match &entry.bay {
+                Some(bay) => bay_series(entry, bay, folder, file, fail),
+                None => movingai(entry, folder, file, fail),
+            }
         }
         _ => Err(fail("give exactly one of `family` and `file`".into())),
     }
@@ -77,6 +94,7 @@ fn generated(
             instances.push(Instance {
                 instance: format!("{slug}-{width}x{height}-s{seed}"),
                 family: label.clone(),
+                bay_depth: None,
                 grid,
                 endpoints,
             });
@@ -148,10 +166,51 @@ fn movingai(
                 instance: format!("{stem}-b{bucket}-{i}"),
                 // Buckets of one map share its size: the map, not "MovingAI", is the family.
                 family: stem.clone(),
+                bay_depth: None,
                 grid: grid.clone(),
                 endpoints: (s.start, s.goal),
             });
         }
     }
     Ok(instances)
+}
+
+/// One map per depth of `bay` on `file`, from the entry's start and goal (the bay opens toward
+/// the start). Named `STEM-bayD`; the map's name is the family, so the depths pool.
+fn bay_series(
+    entry: &MapSetFile,
+    bay: &BayFile,
+    folder: &Path,
+    file: &Path,
+    fail: &dyn Fn(String) -> SpecError,
+) -> Result<Vec<Instance>, SpecError> {
+    let grid = load_map(&folder.join(file)).map_err(|e| fail(e.to_string()))?;
+    let cell = |[x, y]: [usize; 2]| Cell::new(x, y);
+    let (Some(start), Some(goal)) = (entry.start.map(cell), entry.goal.map(cell)) else {
+        return Err(fail("a bay series needs `start` and `goal`".into()));
+    };
+    if bay.depths.is_empty() {
+        return Err(fail("`bay.depths` is empty: give at least one".into()));
+    }
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let shape = Bay {
+        from: cell(bay.from),
+        to: cell(bay.to),
+        toward: start,
+    };
+    bay.depths
+        .iter()
+        .map(|&depth| {
+            Ok(Instance {
+                instance: format!("{stem}-bay{depth}"),
+                family: stem.clone(),
+                bay_depth: Some(depth),
+                grid: with_bay(&grid, shape, depth).map_err(|e| fail(e.to_string()))?,
+                endpoints: (start, goal),
+            })
+        })
+        .collect()
 }

@@ -407,6 +407,27 @@ fn bad_map_sets_name_the_entry() {
             "exactly one of `family` and `file`",
         ),
         (
+            movingai("[[maps]]\nfile = \"a.map\"\nstart = [0, 0]\ngoal = [4, 2]"),
+            "maps[0]",
+            "`start` and `goal` belong to a bay series",
+        ),
+        (
+            movingai(
+                "[[maps]]\nfile = \"a.map\"\nstart = [0, 0]\n\
+                 bay = { from = [1, 1], to = [3, 1], depths = [0, 1] }",
+            ),
+            "maps[0]",
+            "a bay series needs `start` and `goal`",
+        ),
+        (
+            movingai(
+                "[[maps]]\nfile = \"a.map\"\nstart = [0, 0]\ngoal = [4, 2]\n\
+                 bay = { from = [1, 1], to = [3, 2], depths = [1] }",
+            ),
+            "maps[0]",
+            "the cap must lie in one row or one column",
+        ),
+        (
             edit(SET, "map_seeds = [1, 2]", "map_seeds = [1, 1]"),
             "maps[1]",
             "appears twice in the set",
