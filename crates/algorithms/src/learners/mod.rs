@@ -108,11 +108,7 @@ pub fn train_in<E: Environment>(
     seed: u64,
     observer: &mut dyn Observer,
 ) -> Trained {
-    let budget = Budget {
-        episodes,
-        env_steps: u64::MAX,
-    };
-    train_with_budget(env, algorithm, budget, seed, observer)
+    train_with_budget(env, algorithm, Budget::episodes(episodes), seed, observer)
 }
 
 /// Trains for exactly `env_steps` environment steps (the last episode is cut short), for
@@ -124,11 +120,13 @@ pub fn train_steps(
     seed: u64,
     observer: &mut dyn Observer,
 ) -> Trained {
-    let budget = Budget {
-        episodes: usize::MAX,
-        env_steps,
-    };
-    train_with_budget(&mut &*mdp, algorithm, budget, seed, observer)
+    train_with_budget(
+        &mut &*mdp,
+        algorithm,
+        Budget::steps(env_steps),
+        seed,
+        observer,
+    )
 }
 
 /// When training stops: after `episodes` episodes or `env_steps` steps, whichever comes first.
@@ -136,6 +134,22 @@ pub fn train_steps(
 struct Budget {
     episodes: usize,
     env_steps: u64,
+}
+
+impl Budget {
+    fn episodes(episodes: usize) -> Self {
+        Self {
+            episodes,
+            env_steps: u64::MAX,
+        }
+    }
+
+    fn steps(env_steps: u64) -> Self {
+        Self {
+            episodes: usize::MAX,
+            env_steps,
+        }
+    }
 }
 
 fn train_with_budget<E: Environment>(
@@ -249,11 +263,7 @@ pub fn train_lanes<O: Observer>(
     seeds: &[u64],
     observers: &mut [O],
 ) -> Vec<Trained> {
-    let budget = Budget {
-        episodes,
-        env_steps: u64::MAX,
-    };
-    train_lanes_with_budget(mdp, algorithm, budget, seeds, observers)
+    train_lanes_with_budget(mdp, algorithm, Budget::episodes(episodes), seeds, observers)
 }
 
 /// [`train_lanes`] for exactly `env_steps` environment steps per run, for benchmarks.
@@ -263,12 +273,14 @@ pub fn train_lanes_steps(
     env_steps: u64,
     seeds: &[u64],
 ) -> Vec<Trained> {
-    let budget = Budget {
-        episodes: usize::MAX,
-        env_steps,
-    };
     let mut observers = vec![NoObserver; seeds.len()];
-    train_lanes_with_budget(mdp, algorithm, budget, seeds, &mut observers)
+    train_lanes_with_budget(
+        mdp,
+        algorithm,
+        Budget::steps(env_steps),
+        seeds,
+        &mut observers,
+    )
 }
 
 fn train_lanes_with_budget<O: Observer>(

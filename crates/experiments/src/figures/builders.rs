@@ -468,12 +468,15 @@ pub fn scaling_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pa
     }
 }
 
-/// Performance profiles (Agarwal et al. 2021): per group of maps, the share of runs whose score
-/// (optimal length / greedy length, 0 when the goal is not reached) exceeds each threshold τ,
-/// with stratified bootstrap CIs.
-pub fn profiles_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> PanelFigure {
-    let groups = first_seen(scores.iter().map(|s| s.group.as_str()));
-    let panels: Vec<Panel> = groups
+/// One panel per group of maps (in first-seen order), one curve per learner from `curve`;
+/// `axes` are the x label, the y label and the x range.
+fn group_panels(
+    scores: &[ScoreAggregate],
+    seeds: usize,
+    (x_label, y_label, x_range): (&str, &str, (f64, f64)),
+    curve: impl Fn(&ScoreAggregate) -> Curve,
+) -> Vec<Panel> {
+    first_seen(scores.iter().map(|s| s.group.as_str()))
         .iter()
         .map(|group| {
             let mine: Vec<&ScoreAggregate> = scores.iter().filter(|s| s.group == *group).collect();
@@ -482,23 +485,32 @@ pub fn profiles_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> P
                     "{group} ({} maps × {seeds} seeds)",
                     mine.first().map_or(0, |s| s.maps)
                 ),
-                x_label: "score threshold τ".into(),
-                y_label: "share of runs with score > τ".into(),
-                curves: mine
-                    .iter()
-                    .map(|s| Curve {
-                        label: s.label.clone(),
-                        xs: THRESHOLDS.to_vec(),
-                        mean: s.profile.iter().map(|p| p.0).collect(),
-                        low: s.profile.iter().map(|p| p.1).collect(),
-                        high: s.profile.iter().map(|p| p.2).collect(),
-                    })
-                    .collect(),
+                x_label: x_label.into(),
+                y_label: y_label.into(),
+                curves: mine.iter().map(|s| curve(s)).collect(),
                 reference: None,
-                x_range: Some((0.0, 1.0)),
+                x_range: Some(x_range),
             }
         })
-        .collect();
+        .collect()
+}
+
+/// Performance profiles (Agarwal et al. 2021): per group of maps, the share of runs whose score
+/// (optimal length / greedy length, 0 when the goal is not reached) exceeds each threshold τ,
+/// with stratified bootstrap CIs.
+pub fn profiles_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> PanelFigure {
+    let axes = (
+        "score threshold τ",
+        "share of runs with score > τ",
+        (0.0, 1.0),
+    );
+    let panels = group_panels(scores, seeds, axes, |s| Curve {
+        label: s.label.clone(),
+        xs: THRESHOLDS.to_vec(),
+        mean: s.profile.iter().map(|p| p.0).collect(),
+        low: s.profile.iter().map(|p| p.1).collect(),
+        high: s.profile.iter().map(|p| p.2).collect(),
+    });
     let columns = if panels.len() > 2 { 2 } else { 1 };
     PanelFigure {
         title: format!(
@@ -529,33 +541,18 @@ pub fn efficiency_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) ->
         .max()
         .unwrap_or(budgets.len() - 1);
     let shown = (last_change + 2).min(budgets.len());
-    let groups = first_seen(scores.iter().map(|s| s.group.as_str()));
-    let panels: Vec<Panel> = groups
-        .iter()
-        .map(|group| {
-            let mine: Vec<&ScoreAggregate> = scores.iter().filter(|s| s.group == *group).collect();
-            Panel {
-                title: format!(
-                    "{group} ({} maps × {seeds} seeds)",
-                    mine.first().map_or(0, |s| s.maps)
-                ),
-                x_label: "log10 env steps".into(),
-                y_label: "IQM score within the budget".into(),
-                curves: mine
-                    .iter()
-                    .map(|s| Curve {
-                        label: s.label.clone(),
-                        xs: budgets[..shown].to_vec(),
-                        mean: s.efficiency[..shown].iter().map(|e| e.0).collect(),
-                        low: s.efficiency[..shown].iter().map(|e| e.1).collect(),
-                        high: s.efficiency[..shown].iter().map(|e| e.2).collect(),
-                    })
-                    .collect(),
-                reference: None,
-                x_range: Some((budgets[0], budgets[shown - 1])),
-            }
-        })
-        .collect();
+    let axes = (
+        "log10 env steps",
+        "IQM score within the budget",
+        (budgets[0], budgets[shown - 1]),
+    );
+    let panels = group_panels(scores, seeds, axes, |s| Curve {
+        label: s.label.clone(),
+        xs: budgets[..shown].to_vec(),
+        mean: s.efficiency[..shown].iter().map(|e| e.0).collect(),
+        low: s.efficiency[..shown].iter().map(|e| e.1).collect(),
+        high: s.efficiency[..shown].iter().map(|e| e.2).collect(),
+    });
     let columns = if panels.len() > 2 { 2 } else { 1 };
     PanelFigure {
         title: format!(
