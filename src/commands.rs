@@ -500,6 +500,8 @@ fn bench_command(args: BenchArgs) -> Result<()> {
     let per_lane = args.steps.get().div_ceil(lanes);
     let seeds: Vec<u64> = (0..lanes).map(|i| args.seed.wrapping_add(i)).collect();
     let (env_steps, seconds) = timed(|| {
+        // One lane through `train_steps`: the single-run loop, whose state stays in registers,
+        // is what `--lanes 1` is meant to time (same results as one lane of `train_lanes_steps`).
         if lanes == 1 {
             train_steps(&mdp, &algorithm, per_lane, args.seed, &mut NoObserver).env_steps
         } else {

@@ -85,15 +85,20 @@ const ROOMS: &str = "\
 .........
 ";
 
-#[test]
-fn every_learner_is_deterministic_under_a_seed() {
-    let world = mdp(
+/// `ROOMS` from the corner to the centre, wall bumps staying put.
+fn rooms() -> Mdp {
+    mdp(
         ROOMS,
         Cell::new(0, 0),
         Cell::new(4, 4),
         CollisionMode::Stay,
         300,
-    );
+    )
+}
+
+#[test]
+fn every_learner_is_deterministic_under_a_seed() {
+    let world = rooms();
     for name in qpath_algorithms::ALGORITHM_NAMES {
         let algo = algorithm(name, &[("alpha", "0.3")]);
         let a = train(&world, &algo, 200, 42, &mut NoObserver);
@@ -151,13 +156,7 @@ impl Observer for Transcript {
 
 #[test]
 fn lanes_give_every_seed_the_run_it_gets_alone() {
-    let world = mdp(
-        ROOMS,
-        Cell::new(0, 0),
-        Cell::new(4, 4),
-        CollisionMode::Stay,
-        300,
-    );
+    let world = rooms();
     // Five seeds: lanes end at different episodes' steps and leave the rotation one by one.
     let seeds = [42, 7, 1000, 3, 99];
     for name in qpath_algorithms::ALGORITHM_NAMES {

@@ -237,10 +237,10 @@ pub fn with_bay(grid: &Grid, bay: Bay, depth: usize) -> Result<Grid, GenerateErr
     for along in line.0..=line.1 {
         wall.push(cell(along, across));
     }
-    let ends = line.0.checked_sub(1).zip(Some(line.1 + 1));
-    let Some((before, after)) = ends else {
+    let Some(before) = line.0.checked_sub(1) else {
         return Err(invalid("the arms would leave the map"));
     };
+    let after = line.1 + 1;
     for step in 1..depth {
         let off = if toward > across {
             Some(across + step)

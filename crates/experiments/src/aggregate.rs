@@ -83,8 +83,12 @@ pub struct MapRuns<'a> {
 type Group<'a> = Vec<MapRuns<'a>>;
 
 /// The statistics of one group for one resample (`picks[map]` = the seeds drawn on that map).
-fn statistics(group: &Group<'_>, picks: &[Vec<usize>], learners: usize) -> Vec<Vec<f64>> {
-    let budgets = group.first().map_or(0, |m| m.efficiency[0][0].len());
+fn statistics(
+    group: &Group<'_>,
+    picks: &[Vec<usize>],
+    learners: usize,
+    budgets: usize,
+) -> Vec<Vec<f64>> {
     (0..learners)
         .map(|l| {
             let runs: Vec<f64> = group
@@ -137,7 +141,7 @@ pub fn aggregate(groups: &[(String, Group<'_>)], labels: &[String]) -> SetAggreg
             .iter()
             .map(|m| (0..m.scores[0].len()).collect())
             .collect();
-        let point = statistics(group, &all, learners);
+        let point = statistics(group, &all, learners, budgets);
         let mut draws: Vec<Vec<Vec<f64>>> = Vec::with_capacity(RESAMPLES);
         for _ in 0..RESAMPLES {
             let picks: Vec<Vec<usize>> = group
@@ -147,7 +151,7 @@ pub fn aggregate(groups: &[(String, Group<'_>)], labels: &[String]) -> SetAggreg
                     (0..n).map(|_| rng.random_range(0..n)).collect()
                 })
                 .collect();
-            draws.push(statistics(group, &picks, learners));
+            draws.push(statistics(group, &picks, learners, budgets));
         }
         let estimate = |l: usize, k: usize| -> Estimate {
             let mut values: Vec<f64> = draws.iter().map(|d| d[l][k]).collect();

@@ -428,18 +428,11 @@ pub fn scaling_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pa
             .iter()
             .enumerate()
             .map(|(learner, label)| {
-                let points: Vec<(f64, (f64, f64, f64))> = rows
+                let points = rows
                     .iter()
                     .filter(|r| r.learner == learner && r.converged >= 0.5)
-                    .filter_map(|r| band(r).map(|b| ((r.free_cells as f64).log10(), b)))
-                    .collect();
-                Curve {
-                    label: label.clone(),
-                    xs: points.iter().map(|p| p.0).collect(),
-                    mean: points.iter().map(|p| p.1.0).collect(),
-                    low: points.iter().map(|p| p.1.1).collect(),
-                    high: points.iter().map(|p| p.1.2).collect(),
-                }
+                    .filter_map(|r| band(r).map(|b| ((r.free_cells as f64).log10(), b)));
+                Curve::from_bands(label, points)
             })
             .collect(),
         reference: None,
@@ -504,12 +497,11 @@ pub fn profiles_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> P
         "share of runs with score > τ",
         (0.0, 1.0),
     );
-    let panels = group_panels(scores, seeds, axes, |s| Curve {
-        label: s.label.clone(),
-        xs: THRESHOLDS.to_vec(),
-        mean: s.profile.iter().map(|p| p.0).collect(),
-        low: s.profile.iter().map(|p| p.1).collect(),
-        high: s.profile.iter().map(|p| p.2).collect(),
+    let panels = group_panels(scores, seeds, axes, |s| {
+        Curve::from_bands(
+            &s.label,
+            THRESHOLDS.into_iter().zip(s.profile.iter().copied()),
+        )
     });
     let columns = if panels.len() > 2 { 2 } else { 1 };
     PanelFigure {
@@ -546,12 +538,9 @@ pub fn efficiency_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) ->
         "IQM score within the budget",
         (budgets[0], budgets[shown - 1]),
     );
-    let panels = group_panels(scores, seeds, axes, |s| Curve {
-        label: s.label.clone(),
-        xs: budgets[..shown].to_vec(),
-        mean: s.efficiency[..shown].iter().map(|e| e.0).collect(),
-        low: s.efficiency[..shown].iter().map(|e| e.1).collect(),
-        high: s.efficiency[..shown].iter().map(|e| e.2).collect(),
+    let panels = group_panels(scores, seeds, axes, |s| {
+        let points = budgets.iter().copied().zip(s.efficiency.iter().copied());
+        Curve::from_bands(&s.label, points.take(shown))
     });
     let columns = if panels.len() > 2 { 2 } else { 1 };
     PanelFigure {
@@ -604,18 +593,11 @@ pub fn depth_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pane
             .iter()
             .enumerate()
             .map(|(learner, label)| {
-                let points: Vec<(f64, (f64, f64, f64))> = rows
+                let points = rows
                     .iter()
                     .filter(|r| r.learner == learner)
-                    .filter_map(|r| Some((r.bay_depth? as f64, band(r.time_to_optimal.as_ref()?))))
-                    .collect();
-                Curve {
-                    label: label.clone(),
-                    xs: points.iter().map(|p| p.0).collect(),
-                    mean: points.iter().map(|p| p.1.0).collect(),
-                    low: points.iter().map(|p| p.1.1).collect(),
-                    high: points.iter().map(|p| p.1.2).collect(),
-                }
+                    .filter_map(|r| Some((r.bay_depth? as f64, band(r.time_to_optimal.as_ref()?))));
+                Curve::from_bands(label, points)
             })
             .collect(),
         reference: None,

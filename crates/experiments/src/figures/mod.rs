@@ -47,6 +47,27 @@ pub struct Curve {
 }
 
 impl Curve {
+    /// A curve through `(x, (centre, band low, band high))` points, e.g. estimates with CIs.
+    pub fn from_bands(
+        label: &str,
+        points: impl IntoIterator<Item = (f64, (f64, f64, f64))>,
+    ) -> Curve {
+        let mut curve = Curve {
+            label: label.to_string(),
+            xs: Vec::new(),
+            mean: Vec::new(),
+            low: Vec::new(),
+            high: Vec::new(),
+        };
+        for (x, (centre, low, high)) in points {
+            curve.xs.push(x);
+            curve.mean.push(centre);
+            curve.low.push(low);
+            curve.high.push(high);
+        }
+        curve
+    }
+
     /// Mean and band of `samples[seed][point]` at `xs`, skipping NaN entries (e.g. failures).
     pub fn from_samples(label: &str, xs: Vec<f64>, samples: &[Vec<f64>]) -> Curve {
         let mut curve = Curve {
