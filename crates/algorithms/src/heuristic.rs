@@ -1,6 +1,6 @@
 //! Distance-to-goal heuristics D(s, g), precomputed per state.
 
-use qpath_environments::Mdp;
+use qpath_environments::{Connectivity, Mdp};
 
 /// How a learner measures distance to the goal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -11,6 +11,9 @@ pub enum Heuristic {
     Manhattan,
     /// 8-connected free-space distance.
     Octile,
+    /// The free-space distance of the map's own moves: Manhattan when they are 4-connected,
+    /// octile when 8-connected. Exact on a map without obstacles.
+    FreeSpace,
     /// The exact shortest-path length (the oracle): an upper bound on what any heuristic can
     /// know, included to separate "the heuristic is uninformed" from "the method is weak".
     Geodesic,
@@ -18,10 +21,11 @@ pub enum Heuristic {
 
 impl Heuristic {
     /// Every heuristic with its spec name.
-    pub const NAMES: [(&'static str, Heuristic); 4] = [
+    pub const NAMES: [(&'static str, Heuristic); 5] = [
         ("euclidean", Heuristic::Euclidean),
         ("manhattan", Heuristic::Manhattan),
         ("octile", Heuristic::Octile),
+        ("free-space", Heuristic::FreeSpace),
         ("geodesic", Heuristic::Geodesic),
     ];
 
@@ -44,6 +48,10 @@ impl Heuristic {
                     Heuristic::Euclidean => cell.euclidean(goal),
                     Heuristic::Manhattan => cell.manhattan(goal),
                     Heuristic::Octile => cell.octile(goal),
+                    Heuristic::FreeSpace => match mdp.config().connectivity {
+                        Connectivity::Four => cell.manhattan(goal),
+                        Connectivity::Eight => cell.octile(goal),
+                    },
                     Heuristic::Geodesic if oracle[state].is_finite() => oracle[state],
                     Heuristic::Geodesic => unreachable,
                 }

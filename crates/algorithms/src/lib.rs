@@ -51,7 +51,7 @@ pub use learners::{
 };
 pub use params::{
     ALGORITHM_NAMES, Algorithm, Common, EpsilonSchedule, HeuristicUse, ImprovedConfig, ParamError,
-    Reduction, RnhConfig, Variant,
+    Potential, Reduction, RnhConfig, Variant,
 };
 pub use planners::{
     PlannedPath, Planner, ScenarioCheck, ScenarioSizeError, check_scenarios, path_length, plan,

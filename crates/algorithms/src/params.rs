@@ -188,12 +188,36 @@ pub struct ImprovedConfig {
 /// The reconstruction of `rnh-ql` (the paper's ref. \[9\]); see [`Variant::RnhQl`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RnhConfig {
+    /// The distance D the shaping potential is computed from.
+    pub heuristic: Heuristic,
     /// Distance in cells between Gaussian RBF centres on the lattice.
     pub spacing: f64,
     /// The Gaussians' standard deviation, in cells.
     pub width: f64,
-    /// Weight w of the distance shaping Φ = −w·D/D_max (potential-based).
+    /// Weight w of the distance shaping (potential-based).
     pub shaping_weight: f64,
+    /// The potential's form.
+    pub potential: Potential,
+}
+
+/// The form of `rnh-ql`'s shaping potential Φ, from the distance D to the goal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Potential {
+    /// Φ = −w·D/D_max. Its shaping γΦ(s′) − Φ(s) is positive for a step *away* from the goal
+    /// wherever D > γ/(1 − γ), and every cycle earns −(1 − γᴸ)Φ > 0.
+    Linear,
+    /// Φ = w·γ^(D−1): for w = 1 the value of a free straight run to the goal, an optimistic
+    /// estimate of V* (D never exceeds the true distance), so a step towards the goal in the
+    /// open is shaped by 0 and a step away by less than 0.
+    Discounted,
+}
+
+impl Potential {
+    /// Every option with its spec name.
+    pub const NAMES: [(&'static str, Potential); 2] = [
+        ("linear", Potential::Linear),
+        ("discounted", Potential::Discounted),
+    ];
 }
 
 /// What makes one learner differ from plain Q-learning.
@@ -254,7 +278,13 @@ fn variant_keys(name: &str) -> &'static [&'static str] {
         "haql" => &["heuristic", "xi", "eta"],
         "shaped-ql" => &["heuristic", "weight"],
         "improved-ql" => &["heuristic", "heuristic_use", "weight", "reduction"],
-        "rnh-ql" => &["rbf_spacing", "rbf_width", "shaping_weight"],
+        "rnh-ql" => &[
+            "heuristic",
+            "rbf_spacing",
+            "rbf_width",
+            "shaping_weight",
+            "potential",
+        ],
         _ => &[],
     }
 }
@@ -318,7 +348,7 @@ fn bad(key: &str, value: &str, expected: &'static str) -> ParamError {
     }
 }
 
-const HEURISTIC_EXPECTED: &str = "one of euclidean, manhattan, octile, geodesic";
+const HEURISTIC_EXPECTED: &str = "one of euclidean, manhattan, octile, free-space, geodesic";
 
 impl Algorithm {
     /// Builds a learner from its name and `key=value` parameters; anything not given takes the
@@ -391,12 +421,22 @@ impl Algorithm {
                 )?,
             }),
             "rnh-ql" => {
-                let spacing = reader.number("rbf_spacing", 2.0, |v| v >= 1.0, "a number >= 1")?;
+                // Defaults chosen by the sweep of `experiments/rnh.toml`: the narrowest
+                // Gaussians that still reach the neighbouring cells (σ = 0.4 with a 3σ cut;
+                // at σ = 0.3 the net is a table) and the discounted potential of the
+                // free-space distance; wider nets and the linear potential learn less there.
+                let spacing = reader.number("rbf_spacing", 1.0, |v| v >= 1.0, "a number >= 1")?;
                 Variant::RnhQl(RnhConfig {
+                    heuristic: reader.choice(
+                        "heuristic",
+                        Heuristic::FreeSpace,
+                        &Heuristic::NAMES,
+                        HEURISTIC_EXPECTED,
+                    )?,
                     spacing,
                     width: reader.number(
                         "rbf_width",
-                        spacing * 0.75,
+                        spacing * 0.4,
                         |v| v > 0.0,
                         "a number > 0",
                     )?,
@@ -405,6 +445,12 @@ impl Algorithm {
                         1.0,
                         |v| v >= 0.0,
                         "a number >= 0",
+                    )?,
+                    potential: reader.choice(
+                        "potential",
+                        Potential::Discounted,
+                        &Potential::NAMES,
+                        "one of linear, discounted",
                     )?,
                 })
             }

@@ -377,3 +377,59 @@ proptest! {
 fn manifest_dir() -> String {
     std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo")
 }
+
+/// Seeds (of 10 per map) whose greedy path after 2000 episodes at the paper's α, ε, γ is within
+/// 10% of optimal, per map: generated `family` maps `size`×`size`, `map_seeds`, far endpoints.
+fn rnh_successes(
+    family: qpath_environments::Family,
+    size: usize,
+    map_seeds: std::ops::Range<u64>,
+    params: &[(&str, &str)],
+) -> Vec<usize> {
+    let learner = algorithm("rnh-ql", params);
+    map_seeds
+        .map(|map_seed| {
+            let grid = qpath_environments::generate(family, size, size, map_seed).unwrap();
+            let (start, goal) = qpath_environments::far_endpoints(&grid).unwrap();
+            let config = MdpConfig {
+                connectivity: Connectivity::Four,
+                collision: CollisionMode::Stay,
+                step_cap: 1000,
+            };
+            let world = Mdp::new(grid, start, goal, config).unwrap();
+            (0..10)
+                .filter(|&seed| {
+                    let run = train(&world, &learner, 2000, seed, &mut NoObserver);
+                    greedy_path(&world, run.policy.as_ref())
+                        .length
+                        .is_some_and(|l| l <= 1.1 * world.optimal_length())
+                })
+                .count()
+        })
+        .collect()
+}
+
+#[test]
+fn rnh_ql_at_its_defaults_learns_open_maps_and_warehouses() {
+    // Issue 12 item 7: open 20×20 maps (10% obstacles) and the warehouse family, greedy path
+    // within 10% of optimal in at least 80% of seeds, at the learner's defaults. One open map
+    // (seed 2) is learned in only 6 of 10 seeds at this α; at α = 0.5 every seed of every map.
+    use qpath_environments::Family;
+    let open = rnh_successes(Family::Random { density: 0.1 }, 20, 0..5, &[]);
+    assert_eq!(open, [10, 10, 6, 10, 9]);
+    let warehouses = rnh_successes(Family::Warehouse, 32, 0..3, &[]);
+    assert_eq!(warehouses, [10, 10, 10]);
+    // The first reconstruction (spacing 2, σ = 1.5, Φ = −w·D/D_max of the Euclidean distance)
+    // learns almost nothing on the same open maps: the linear potential rewards cycles and
+    // the wide Gaussians blur the values of neighbouring cells.
+    let first = [
+        ("rbf_spacing", "2"),
+        ("rbf_width", "1.5"),
+        ("potential", "linear"),
+        ("heuristic", "euclidean"),
+    ];
+    assert_eq!(
+        rnh_successes(Family::Random { density: 0.1 }, 20, 0..5, &first),
+        [2, 0, 0, 0, 0]
+    );
+}

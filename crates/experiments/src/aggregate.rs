@@ -42,8 +42,9 @@ pub struct ScoreAggregate {
     pub mean: Estimate,
     /// Share of runs with score > τ, per τ of [`THRESHOLDS`].
     pub profile: Vec<Estimate>,
-    /// IQM of the score within each env-step budget of
-    /// [`efficiency_budgets`](crate::analysis::efficiency_budgets): the sample-efficiency curve.
+    /// IQM of the score within each budget of
+    /// [`efficiency_budgets`](crate::analysis::efficiency_budgets), of env steps and then of value
+    /// updates ([`Spend::part`](crate::analysis::Spend::part)): the sample-efficiency curves.
     pub efficiency: Vec<Estimate>,
 }
 

@@ -231,9 +231,9 @@ pub struct Analysis {
     /// Per learner, per seed: the normalised score of the final greedy path, optimal length /
     /// its length, 0 when it does not reach the goal ([`crate::aggregate`]).
     pub scores: Vec<Vec<f64>>,
-    /// Per learner, per seed, per budget of [`efficiency_budgets`]: the score of the greedy path
-    /// at the last evaluation within that many env steps (0 before the first), for the sample
-    /// efficiency curves of [`crate::aggregate`].
+    /// Per learner, per seed, per budget of [`efficiency_budgets`] in env steps and then in value
+    /// updates ([`Spend::part`]): the score of the greedy path at the last evaluation within the
+    /// budget (0 before the first), for the sample-efficiency curves of [`crate::aggregate`].
     pub efficiency: Vec<Vec<Vec<f64>>>,
     /// Per learner: mean wall time of a run (not deterministic).
     pub wall_seconds: Vec<f64>,
@@ -259,17 +259,54 @@ pub fn updates_per_step(algorithm: &qpath_algorithms::Algorithm) -> u64 {
     }
 }
 
-/// The env-step budgets of the sample-efficiency curves: 10² to 10⁹, four per decade. One grid
-/// for every map, so curves of maps of a family pool; a budget past a run's last step keeps the
-/// run's final score.
+/// The budgets of the sample-efficiency curves: 10² to 10⁹, four per decade. One grid for every
+/// map, so curves of maps of a family pool; a budget past a run's last step keeps the run's
+/// final score.
 pub fn efficiency_budgets() -> Vec<f64> {
     (0..=28).map(|k| 10f64.powf(2.0 + k as f64 / 4.0)).collect()
 }
 
+/// What a sample-efficiency budget counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Spend {
+    /// Steps in the environment.
+    EnvSteps,
+    /// Value updates: env steps plus Dyna-Q's replayed model updates.
+    ValueUpdates,
+}
+
+impl Spend {
+    /// Both, in the order their curves are stored (see [`score_curve`]).
+    pub const ALL: [Spend; 2] = [Spend::EnvSteps, Spend::ValueUpdates];
+
+    /// Its name in tables and file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Spend::EnvSteps => "env_steps",
+            Spend::ValueUpdates => "value_updates",
+        }
+    }
+
+    /// Its name in prose and on axes.
+    pub fn label(self) -> &'static str {
+        match self {
+            Spend::EnvSteps => "env steps",
+            Spend::ValueUpdates => "value updates",
+        }
+    }
+
+    /// Its part of a curve that holds one value per budget for each of [`Spend::ALL`].
+    pub fn part<T>(self, curve: &[T]) -> &[T] {
+        let n = curve.len() / Spend::ALL.len();
+        &curve[self as usize * n..(self as usize + 1) * n]
+    }
+}
+
 /// A run's score (optimal / greedy length, 0 when the greedy path fails) at each budget of
 /// [`efficiency_budgets`]: that of its last greedy evaluation within the budget, 0 before the
-/// first evaluation.
-fn score_curve(run: &RunResult, optimal: f64) -> Vec<f64> {
+/// first evaluation. The budgets count env steps, then again value updates (`updates_per_step`
+/// per env step), one after the other ([`Spend::part`] takes one).
+fn score_curve(run: &RunResult, optimal: f64, updates_per_step: u64) -> Vec<f64> {
     let mut spent = 0.0;
     let mut done = 0;
     // (env steps spent when the evaluation was taken, score) per evaluation.
@@ -285,12 +322,20 @@ fn score_curve(run: &RunResult, optimal: f64) -> Vec<f64> {
             (spent, length.map_or(0.0, |l| optimal / l))
         })
         .collect();
-    efficiency_budgets()
+    let budgets = efficiency_budgets();
+    Spend::ALL
         .iter()
-        .map(|&budget| {
+        .flat_map(|spend| {
+            let per_step = match spend {
+                Spend::EnvSteps => 1.0,
+                Spend::ValueUpdates => updates_per_step as f64,
+            };
+            budgets.iter().map(move |&budget| (budget, per_step))
+        })
+        .map(|(budget, per_step)| {
             evaluated
                 .iter()
-                .take_while(|(steps, _)| *steps <= budget)
+                .take_while(|(steps, _)| steps * per_step <= budget)
                 .last()
                 .map_or(0.0, |&(_, score)| score)
         })
@@ -406,8 +451,9 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
             .collect(),
         efficiency: (0..n)
             .map(|a| {
+                let updates = updates_per_step(&spec.learners[a].algorithm);
                 runs_of(runs, a)
-                    .map(|r| score_curve(r, spec.mdp.optimal_length()))
+                    .map(|r| score_curve(r, spec.mdp.optimal_length(), updates))
                     .collect()
             })
             .collect(),

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use crate::aggregate;
-use crate::analysis::{SpecOutcome, analyze, updates_per_step};
+use crate::analysis::{SpecOutcome, Spend, analyze, updates_per_step};
 use crate::figures::{self, animate_drives, render};
 use crate::output::{OutputError, Staging};
 use crate::recording;
@@ -228,12 +228,24 @@ pub fn produce_set(
         let base = files.stage(format!("figures/{name}_iqm.png"))?;
         files.stage(format!("figures/{name}_iqm.svg"))?;
         render(&figures::iqm_figure(&name, &aggregates.scores), &base)?;
-        let base = files.stage(format!("figures/{name}_efficiency.png"))?;
-        files.stage(format!("figures/{name}_efficiency.svg"))?;
-        render(
-            &figures::efficiency_figure(&name, first.seeds.get(), &aggregates.scores),
-            &base,
-        )?;
+        // Against value updates only where some learner updates more than once per env step.
+        let replays = first
+            .learners
+            .iter()
+            .any(|l| updates_per_step(&l.algorithm) > 1);
+        for spend in Spend::ALL {
+            let suffix = match spend {
+                Spend::EnvSteps => "",
+                Spend::ValueUpdates if replays => "_updates",
+                Spend::ValueUpdates => continue,
+            };
+            let base = files.stage(format!("figures/{name}_efficiency{suffix}.png"))?;
+            files.stage(format!("figures/{name}_efficiency{suffix}.svg"))?;
+            render(
+                &figures::efficiency_figure(&name, first.seeds.get(), &aggregates.scores, spend),
+                &base,
+            )?;
+        }
         let base = files.stage(format!("figures/{name}_improvement.png"))?;
         files.stage(format!("figures/{name}_improvement.svg"))?;
         render(

@@ -131,6 +131,7 @@ pub fn render(
         100.0 * busy_s / (info.elapsed_s * info.threads as f64).max(1e-9)
     );
     claims(&mut md, outcomes);
+    answer_in_short(&mut md, outcomes, sets);
     claims_across_maps(&mut md, sets);
     cost_claim(&mut md, outcomes);
     collision_choice(&mut md, outcomes);
@@ -290,7 +291,8 @@ fn aggregate_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
          training, 0 when the greedy path does not reach the goal; IQM (interquartile mean) over every run of the \
          group's maps, 95% stratified bootstrap CI (seeds resampled within each map, {} seeds per map; \
          `tables/{}_aggregates.csv`, performance profiles in `tables/{1}_profiles.csv`, the IQM score within \
-         each budget of env steps — the sample-efficiency curves — in `tables/{1}_efficiency.csv`):\n",
+         each budget of env steps and of value updates — the sample-efficiency curves — in \
+         `tables/{1}_efficiency.csv`):\n",
         first.runs / first.maps.max(1),
         set.name
     );
@@ -481,6 +483,19 @@ kept move, so at the bottom of the trap only wall bumps were left (the source of
 the `weights` specs sweep it, with each weight's objective solved exactly.
 - **Collision semantics** are not stated in the paper; specs say `collision = \"stay\"` (the robot stays, −1, \
 the episode goes on) unless noted, because with `terminate` plain Q-learning at α = 0.01 rarely reaches the goal.
+- **RNH-QL (the paper's ref. [9])** is known only from its abstract: an RBF network as the value function, reward \
+shaping in intermediate states, greedy exploitation. Reconstructed as Gaussian RBFs on a lattice, semi-gradient \
+Q-learning, potential-based shaping and ε decaying linearly to 0; the `rnh` spec sweeps each choice on open 20×20 \
+maps and warehouses, where any baseline must work. Two choices decide it: the potential and the width. With \
+Φ = −w·D (the first reconstruction, and `shaped-ql`'s) every cycle earns −(1 − γᴸ)·Φ > 0 and a step away from the \
+goal is rewarded wherever D > γ/(1 − γ) = 9, and it learns almost nothing; with Φ = γ^(D−1) of the free-space \
+distance (the value of an unobstructed run to the goal, never below the true value) it learns. Gaussians wider than \
+σ = 0.4 cells pass a wall bump's −1 on to the neighbouring cells' values, and learn less the wider they are. So the \
+defaults are spacing 1, σ = 0.4 (a cell's own centre carries 85% of its activation): a network close to a table, \
+and its success comes from the shaping. It is then an honest baseline, not a straw man: it learns the open maps \
+and warehouses (test `rnh_ql_at_its_defaults_learns_open_maps_and_warehouses`) and runs in the `families` and \
+`movingai` sets. Without the shaping, or with the Euclidean distance (on 4-connected moves an optimistic estimate \
+by up to √2, so untried moves keep looking better than learned ones at α = 0.01), it fails.
 ";
 
 /// Whether a learner is told the exact distance to the goal (the oracle, which already solves
@@ -638,6 +653,173 @@ fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
         let _ = writeln!(md);
         verdicts(md, fig1);
     }
+}
+
+/// The whole answer in a few lines, every number computed from the runs above and below: each
+/// learner on the workshops, where the declared method of each map set beats or loses to the
+/// learners it is compared with, how well the trap condition predicts its success, and from
+/// which bay depth each learner fails.
+fn answer_in_short(
+    md: &mut String,
+    outcomes: &[SpecOutcome],
+    sets: &[(SetOutcome, Vec<SpecOutcome>)],
+) {
+    let workshops = feeding(outcomes, ReportSection::Claims);
+    let claim_sets: Vec<&(SetOutcome, Vec<SpecOutcome>)> = sets
+        .iter()
+        .filter(|(_, m)| {
+            m.first()
+                .is_some_and(|m| m.spec.feeds(ReportSection::Claims))
+        })
+        .collect();
+    if workshops.is_empty() && claim_sets.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "**The whole answer, in short** (each number from the tables of this report; share of seeds whose greedy \
+         path became and stayed optimal, 95% CI):\n"
+    );
+    for outcome in &workshops {
+        let cells: Vec<String> = outcome
+            .spec
+            .learners
+            .iter()
+            .zip(&outcome.analysis.learners)
+            .filter(|(l, _)| !oracle_guided(&l.algorithm))
+            .map(|(l, summary)| {
+                let share = summary
+                    .time_to_optimal
+                    .as_ref()
+                    .map_or("—".to_string(), |t| {
+                        format!(
+                            "{:.0}% [{:.0}, {:.0}]",
+                            100.0 * t.share.0,
+                            100.0 * t.share.1,
+                            100.0 * t.share.2
+                        )
+                    });
+                format!("{} {share}", l.label)
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "- **{}** (`{}`, the paper's settings, {} seeds): {}.",
+            outcome.spec.title,
+            outcome.spec.name,
+            outcome.spec.seeds,
+            cells.join("; ")
+        );
+    }
+    for (set, members) in &claim_sets {
+        let spec = &members[0].spec;
+        let Some(method) = spec.report.method else {
+            continue;
+        };
+        let labels = spec.labels();
+        let groups = first_seen(set.aggregates.scores.iter().map(|s| s.group.as_str()));
+        let verdicts: Vec<String> = spec
+            .report
+            .compare
+            .iter()
+            .filter(|(x, _)| *x == method)
+            .map(|&(_, y)| {
+                let sided = |better: bool| -> Vec<String> {
+                    groups
+                        .iter()
+                        .filter(|g| **g != "all maps")
+                        .filter_map(|g| {
+                            set.aggregates
+                                .improvements
+                                .iter()
+                                .find(|i| i.group == *g && i.x == method && i.y == y)
+                        })
+                        .filter(|i| if better { i.p.1 > 0.5 } else { i.p.2 < 0.5 })
+                        .map(|i| format!("{} ({:.2})", i.group, i.p.0))
+                        .collect()
+                };
+                let list = |v: Vec<String>| {
+                    if v.is_empty() {
+                        "none".to_string()
+                    } else {
+                        v.join(", ")
+                    }
+                };
+                format!(
+                    "vs {}: better on {}; worse on {}",
+                    labels[y],
+                    list(sided(true)),
+                    list(sided(false))
+                )
+            })
+            .collect();
+        let side = |descends: bool| {
+            let shares: Vec<f64> = set
+                .rows
+                .iter()
+                .filter(|r| r.learner == method && r.start_descends == descends)
+                .map(|r| r.converged)
+                .collect();
+            if shares.is_empty() {
+                "— (no such map)".to_string()
+            } else {
+                format!(
+                    "{:.0}% of seeds ({} maps)",
+                    100.0 * shares.iter().sum::<f64>() / shares.len() as f64,
+                    shares.len()
+                )
+            }
+        };
+        let _ = writeln!(
+            md,
+            "- **`{}`** ({} maps): {} (P = probability of scoring higher, groups whose CI excludes 0.5). The trap \
+             condition predicts it: {} converged in {} where the start reaches the goal by always-closer moves, in {} \
+             where it does not.",
+            set.name,
+            members.len(),
+            verdicts.join("; "),
+            labels[method],
+            side(true),
+            side(false)
+        );
+    }
+    for (set, members) in sets
+        .iter()
+        .filter(|(s, _)| s.rows.iter().any(|r| r.bay_depth.is_some()))
+    {
+        let spec = &members[0].spec;
+        let cells: Vec<String> = spec
+            .learners
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| !oracle_guided(&l.algorithm))
+            .map(|(index, l)| {
+                let by_depth: Vec<(usize, f64)> = set
+                    .rows
+                    .iter()
+                    .filter(|r| r.learner == index)
+                    .filter_map(|r| r.bay_depth.map(|d| (d, r.converged)))
+                    .collect();
+                // The first depth from which no seed converges, at it or any deeper bay.
+                let fails_from = (0..by_depth.len())
+                    .find(|&k| by_depth[k..].iter().all(|&(_, c)| c == 0.0))
+                    .map(|k| by_depth[k].0);
+                let verdict = match fails_from {
+                    Some(0) => "never converges".to_string(),
+                    Some(d) => format!("fails from depth {d}"),
+                    None => "converges at every depth (some seeds)".to_string(),
+                };
+                format!("{} {verdict}", l.label)
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "- **`{}`** (a bay of growing depth in front of the start): {}.",
+            set.name,
+            cells.join("; ")
+        );
+    }
+    let _ = writeln!(md);
 }
 
 /// The claims on generated and benchmark maps: for every map set that feeds the `claims`

@@ -5,7 +5,7 @@ use polars::prelude::*;
 use qpath_algorithms::Heuristic;
 
 use crate::aggregate::{Improvement, ScoreAggregate, SetAggregates, THRESHOLDS};
-use crate::analysis::{LearnerSummary, SpecOutcome};
+use crate::analysis::{LearnerSummary, SpecOutcome, Spend};
 use crate::stats::{CensoredSummary, Summary, censored_median};
 use crate::tables::first_seen;
 
@@ -339,24 +339,27 @@ pub fn profiles_frame(scores: &[ScoreAggregate]) -> PolarsResult<DataFrame> {
     )
 }
 
-/// The sample-efficiency curves: IQM score within each env-step budget, per group and learner.
+/// The sample-efficiency curves: IQM score within each budget of env steps and of value updates,
+/// per group and learner.
 pub fn efficiency_frame(scores: &[ScoreAggregate]) -> PolarsResult<DataFrame> {
     let budgets = crate::analysis::efficiency_budgets();
-    let rows = || {
-        scores.iter().flat_map(|s| {
-            s.efficiency
-                .iter()
-                .zip(&budgets)
-                .map(move |(e, b)| (s, *b, *e))
-        })
-    };
+    let mut rows = Vec::new();
+    for s in scores {
+        for spend in Spend::ALL {
+            for (e, b) in spend.part(&s.efficiency).iter().zip(&budgets) {
+                rows.push((s, spend, *b, *e));
+            }
+        }
+    }
+    let rows = || rows.iter().copied();
     df!(
-        "group" => rows().map(|(s, _, _)| s.group.clone()).collect::<Vec<_>>(),
-        "algorithm" => rows().map(|(s, _, _)| s.label.clone()).collect::<Vec<_>>(),
-        "env_steps" => rows().map(|(_, b, _)| b.round()).collect::<Vec<_>>(),
-        "iqm_score" => rows().map(|(_, _, e)| e.0).collect::<Vec<_>>(),
-        "ci95_low" => rows().map(|(_, _, e)| e.1).collect::<Vec<_>>(),
-        "ci95_high" => rows().map(|(_, _, e)| e.2).collect::<Vec<_>>(),
+        "group" => rows().map(|(s, ..)| s.group.clone()).collect::<Vec<_>>(),
+        "algorithm" => rows().map(|(s, ..)| s.label.clone()).collect::<Vec<_>>(),
+        "spend" => rows().map(|(_, spend, ..)| spend.name()).collect::<Vec<_>>(),
+        "budget" => rows().map(|(_, _, b, _)| b.round()).collect::<Vec<_>>(),
+        "iqm_score" => rows().map(|(.., e)| e.0).collect::<Vec<_>>(),
+        "ci95_low" => rows().map(|(.., e)| e.1).collect::<Vec<_>>(),
+        "ci95_high" => rows().map(|(.., e)| e.2).collect::<Vec<_>>(),
     )
 }
 

@@ -5,16 +5,21 @@
 //! Choices (the paper's body is not public): Gaussian RBFs on a square lattice over the cell
 //! position, `spacing` cells apart with standard deviation `width`, cut at 3σ and normalised to
 //! sum 1 per cell; one weight vector per action, Q(s,a) = Σₖ φₖ(s)·wₖₐ; the semi-gradient
-//! Q-learning update wₖₐ += α·δ·φₖ(s); potential-based shaping Φ = −w·D/D_max with Euclidean
-//! D (so the shaping cannot change the optimal policy); ε decaying linearly to 0 (set in
-//! `params`), which is the "greedy exploitation" of the abstract.
+//! Q-learning update wₖₐ += α·δ·φₖ(s); potential-based shaping (so it cannot change the optimal
+//! policy), Φ = w·γ^(D−1) or Φ = −w·D/D_max ([`Potential`]) of a distance D; ε decaying
+//! linearly to 0 (set in `params`), which is the "greedy exploitation" of the abstract.
+//!
+//! The defaults (spacing 1, σ = 0.4, Φ = γ^(D−1) of the free-space distance) come from the
+//! sweep in `experiments/rnh.toml`: the network learns only when it is close to a table (a
+//! cell's own centre carries 85% of its activation, its four neighbours 3.7% each; at σ = 0.3
+//! the 3σ cut leaves only the own centre). Wider Gaussians pass a wall bump's −1 on to the
+//! neighbouring cells' values, and Φ = −w·D makes every cycle pay −(1 − γᴸ)·Φ > 0.
 
 use qpath_environments::{Mdp, Outcome};
 
 use super::guided::heuristic_terms;
 use super::{Agent, Policy, epsilon_greedy, largest, td_target};
-use crate::Heuristic;
-use crate::params::{Common, HeuristicUse, RnhConfig};
+use crate::params::{Common, HeuristicUse, Potential, RnhConfig};
 use crate::rng::Rng;
 
 pub(crate) struct RnhQl {
@@ -52,11 +57,19 @@ impl RnhQl {
         let cutoff = 3.0 * config.width;
         let mut offsets = vec![0u32];
         let (mut centres, mut activations) = (Vec::new(), Vec::new());
+        // The lattice points within the cutoff of `c` along one axis, and a little more: the
+        // exact test below decides, so a window that is a superset changes nothing. Without it
+        // setting up a 512×512 map compares every cell with every centre (7·10¹⁰ distances).
+        let window = |points: &[f64], c: f64| {
+            points.partition_point(|&p| p < c - cutoff - 1e-9)
+                ..points.partition_point(|&p| p <= c + cutoff + 1e-9)
+        };
         for state in 0..mdp.n_states() {
             let cell = grid.cell(state);
             let first = activations.len();
-            for (j, &cy) in ys.iter().enumerate() {
-                for (i, &cx) in xs.iter().enumerate() {
+            let (near_x, near_y) = (window(&xs, cell.x as f64), window(&ys, cell.y as f64));
+            for (j, &cy) in ys.iter().enumerate().take(near_y.end).skip(near_y.start) {
+                for (i, &cx) in xs.iter().enumerate().take(near_x.end).skip(near_x.start) {
                     let d = (cell.x as f64 - cx).hypot(cell.y as f64 - cy);
                     if d <= cutoff {
                         centres.push((j * xs.len() + i) as u32);
@@ -68,9 +81,18 @@ impl RnhQl {
             activations[first..].iter_mut().for_each(|a| *a /= total);
             offsets.push(activations.len() as u32);
         }
-        let euclidean = Heuristic::Euclidean.distances(mdp);
-        let d_max = euclidean.iter().copied().fold(1.0, f64::max);
-        let scaled: Vec<f64> = euclidean.iter().map(|d| d / d_max).collect();
+        let distances = config.heuristic.distances(mdp);
+        // `heuristic_terms` shapes with Φ = −w·d; d is chosen so that Φ has the asked form.
+        let d: Vec<f64> = match config.potential {
+            Potential::Linear => {
+                let d_max = distances.iter().copied().fold(1.0, f64::max);
+                distances.iter().map(|d| d / d_max).collect()
+            }
+            Potential::Discounted => distances
+                .iter()
+                .map(|d| -common.gamma.powf(d - 1.0))
+                .collect(),
+        };
         Self {
             common,
             epsilon: common.epsilon.at(0),
@@ -81,7 +103,7 @@ impl RnhQl {
             weights: vec![common.q_init; xs.len() * ys.len() * mdp.n_actions()],
             shaping: heuristic_terms(
                 mdp,
-                &scaled,
+                &d,
                 HeuristicUse::Potential,
                 config.shaping_weight,
                 common.gamma,

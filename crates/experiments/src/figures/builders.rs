@@ -8,7 +8,7 @@ use super::{
     BarFigure, Curve, DriveFigure, DrivePanel, MatrixFigure, Panel, PanelFigure, PathFigure,
 };
 use crate::aggregate::{Improvement, ScoreAggregate, THRESHOLDS};
-use crate::analysis::{Analysis, LearnerSummary, efficiency_budgets, runs_of, weight_sweep};
+use crate::analysis::{Analysis, LearnerSummary, Spend, efficiency_budgets, runs_of, weight_sweep};
 use crate::runner::RunResult;
 use crate::scaling::ScalingRow;
 use crate::spec::Spec;
@@ -517,15 +517,21 @@ pub fn profiles_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> P
 }
 
 /// Sample-efficiency curves (Agarwal et al. 2021): per group of maps, the IQM score of the greedy
-/// path within each env-step budget, with stratified bootstrap CIs, against log10 env steps.
+/// path within each budget of `spend`, with stratified bootstrap CIs, against its log10.
 /// Cut at the largest budget where some learner's curve still moves, so that the interesting
 /// range fills the panel.
-pub fn efficiency_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> PanelFigure {
+pub fn efficiency_figure(
+    name: &str,
+    seeds: usize,
+    scores: &[ScoreAggregate],
+    spend: Spend,
+) -> PanelFigure {
     let budgets: Vec<f64> = efficiency_budgets().iter().map(|b| b.log10()).collect();
     let last_change = scores
         .iter()
         .filter_map(|s| {
-            s.efficiency
+            spend
+                .part(&s.efficiency)
                 .windows(2)
                 .rposition(|w| w[0].0 != w[1].0)
                 .map(|k| k + 1)
@@ -533,19 +539,24 @@ pub fn efficiency_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) ->
         .max()
         .unwrap_or(budgets.len() - 1);
     let shown = (last_change + 2).min(budgets.len());
+    let x_label = format!("log10 {}", spend.label());
     let axes = (
-        "log10 env steps",
+        x_label.as_str(),
         "IQM score within the budget",
         (budgets[0], budgets[shown - 1]),
     );
     let panels = group_panels(scores, seeds, axes, |s| {
-        let points = budgets.iter().copied().zip(s.efficiency.iter().copied());
+        let points = budgets
+            .iter()
+            .copied()
+            .zip(spend.part(&s.efficiency).iter().copied());
         Curve::from_bands(&s.label, points.take(shown))
     });
     let columns = if panels.len() > 2 { 2 } else { 1 };
     PanelFigure {
         title: format!(
-            "{name}: sample efficiency, IQM score within a budget of env steps (95% stratified bootstrap)"
+            "{name}: sample efficiency, IQM score within a budget of {} (95% stratified bootstrap)",
+            spend.label()
         ),
         panels,
         columns,
