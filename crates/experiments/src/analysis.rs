@@ -556,3 +556,49 @@ pub struct SpecOutcome {
     /// Output files written, relative to the output folder.
     pub files: Vec<String>,
 }
+
+#[cfg(test)]
+mod tests {
+    use qpath_algorithms::EpisodeStats;
+
+    use super::*;
+
+    #[test]
+    fn a_score_curve_counts_env_steps_and_then_value_updates() {
+        // Four episodes of 50 steps, evaluated after episodes 2 and 4: the greedy path fails at
+        // the first evaluation (100 steps spent) and is 10 % too long at the second (200).
+        let episode = EpisodeStats {
+            steps: 50,
+            ..EpisodeStats::default()
+        };
+        let run = RunResult {
+            algorithm_index: 0,
+            label: "dyna".to_string(),
+            seed_index: 0,
+            seed: 0,
+            episodes: vec![episode; 4],
+            evaluations: vec![(2, None), (4, Some(11.0))],
+            final_path: Vec::new(),
+            final_length: Some(11.0),
+            converged_episode: None,
+            env_steps: 200,
+            wall_s: 0.0,
+            snapshots: Vec::new(),
+            drive: None,
+        };
+        let curve = score_curve(&run, 10.0, 11);
+        let budgets = efficiency_budgets();
+        let (steps, updates) = (
+            Spend::EnvSteps.part(&curve),
+            Spend::ValueUpdates.part(&curve),
+        );
+        assert_eq!((steps.len(), updates.len()), (budgets.len(), budgets.len()));
+        // Budgets 100, 178, 316, …: within 178 env steps only the failed evaluation.
+        assert_eq!(&steps[..3], &[0.0, 0.0, 10.0 / 11.0]);
+        // 11 value updates per env step: 200 env steps are 2200 updates, past 10^3.25 = 1778.
+        let at = |b: f64| budgets.iter().position(|&x| x >= b).unwrap();
+        assert_eq!(updates[at(1778.0)], 0.0);
+        assert_eq!(updates[at(3162.0)], 10.0 / 11.0);
+        assert_eq!(updates[budgets.len() - 1], 10.0 / 11.0);
+    }
+}

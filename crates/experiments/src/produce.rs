@@ -118,6 +118,7 @@ pub fn produce(
             FigureKind::Cost => render(&figures::cost_figure(spec, runs), &base)?,
             FigureKind::Path => render(&figures::path_figure(spec, runs, &analysis), &base)?,
             FigureKind::Ablation => render(&figures::ablation_figure(spec, &analysis), &base)?,
+            FigureKind::Values => render(&figures::values_figure(spec, runs), &base)?,
             FigureKind::Dynamic => {
                 let figure = figures::drive_figure(spec, &analysis);
                 render(&figure, &base)?;

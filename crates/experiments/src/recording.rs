@@ -378,24 +378,14 @@ fn map_pixels(grid: &Grid) -> Vec<u8> {
 
 /// Viridis-like colours for values in [0, 1]; NaN (blocked) stays dark grey.
 fn heatmap(grid: &Grid, values: &[f32]) -> rerun::Image {
-    const STOPS: [[f32; 3]; 5] = [
-        [68.0, 1.0, 84.0],
-        [59.0, 82.0, 139.0],
-        [33.0, 145.0, 140.0],
-        [94.0, 201.0, 98.0],
-        [253.0, 231.0, 37.0],
-    ];
     let pixels: Vec<u8> = values
         .iter()
         .flat_map(|&v| {
-            if !v.is_finite() {
-                return [60, 60, 60];
+            if v.is_finite() {
+                crate::figures::viridis(v)
+            } else {
+                [60, 60, 60]
             }
-            let t = v.clamp(0.0, 1.0) * (STOPS.len() - 1) as f32;
-            let i = (t.floor() as usize).min(STOPS.len() - 2);
-            let f = t - i as f32;
-            let mix = |k: usize| (STOPS[i][k] + (STOPS[i + 1][k] - STOPS[i][k]) * f) as u8;
-            [mix(0), mix(1), mix(2)]
         })
         .collect();
     rerun::Image::from_rgb24(pixels, [grid.width() as u32, grid.height() as u32])

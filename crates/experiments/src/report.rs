@@ -339,6 +339,17 @@ fn aggregate_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     let _ = writeln!(md);
 }
 
+/// A learner's converged share over the maps of a set where the start does (or does not) reach
+/// the goal by always-closer moves, and how many maps that is; `None` where there are none.
+fn converged_where(rows: &[ScalingRow], learner: usize, descends: bool) -> Option<(f64, usize)> {
+    let side: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.learner == learner && r.start_descends == descends)
+        .map(|r| r.converged)
+        .collect();
+    (!side.is_empty()).then(|| (side.iter().sum::<f64>() / side.len() as f64, side.len()))
+}
+
 /// How well the trap condition (the start reaches the goal by always-closer Euclidean moves, or
 /// not) predicts each learner's success over the maps of a set.
 fn predictor_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
@@ -365,20 +376,10 @@ fn predictor_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     for (index, learner) in members[0].spec.learners.iter().enumerate() {
         let mine: Vec<&ScalingRow> = set.rows.iter().filter(|r| r.learner == index).collect();
         let share = |descends: bool| {
-            let side: Vec<f64> = mine
-                .iter()
-                .filter(|r| r.start_descends == descends)
-                .map(|r| r.converged)
-                .collect();
-            if side.is_empty() {
-                "—".to_string()
-            } else {
-                format!(
-                    "{:.0}% ({} maps)",
-                    100.0 * side.iter().sum::<f64>() / side.len() as f64,
-                    side.len()
-                )
-            }
+            converged_where(&set.rows, index, descends)
+                .map_or("—".to_string(), |(share, maps)| {
+                    format!("{:.0}% ({maps} maps)", 100.0 * share)
+                })
         };
         let objective = mine.iter().filter(|r| r.objective_reaches_goal).count();
         let _ = writeln!(
@@ -494,7 +495,9 @@ distance (the value of an unobstructed run to the goal, never below the true val
 defaults are spacing 1, σ = 0.4 (a cell's own centre carries 85% of its activation): a network close to a table, \
 and its success comes from the shaping. It is then an honest baseline, not a straw man: it learns the open maps \
 and warehouses (test `rnh_ql_at_its_defaults_learns_open_maps_and_warehouses`) and runs in the `families` and \
-`movingai` sets. Without the shaping, or with the Euclidean distance (on 4-connected moves an optimistic estimate \
+`movingai` sets. Where it still fails is where cells next to each other are far apart: in a maze with 1-cell walls \
+(`rnh-maze`) the table (σ = 0.3) learns the path and every net that reaches the neighbouring cell does not, because \
+it reaches across the wall too; its values figure shows where the values stop forming a gradient to the goal. Without the shaping, or with the Euclidean distance (on 4-connected moves an optimistic estimate \
 by up to √2, so untried moves keep looking better than learned ones at α = 0.01), it fails.
 ";
 
@@ -754,21 +757,10 @@ fn answer_in_short(
             })
             .collect();
         let side = |descends: bool| {
-            let shares: Vec<f64> = set
-                .rows
-                .iter()
-                .filter(|r| r.learner == method && r.start_descends == descends)
-                .map(|r| r.converged)
-                .collect();
-            if shares.is_empty() {
-                "— (no such map)".to_string()
-            } else {
-                format!(
-                    "{:.0}% of seeds ({} maps)",
-                    100.0 * shares.iter().sum::<f64>() / shares.len() as f64,
-                    shares.len()
-                )
-            }
+            converged_where(&set.rows, method, descends)
+                .map_or("— (no such map)".to_string(), |(share, maps)| {
+                    format!("{:.0}% of seeds ({maps} maps)", 100.0 * share)
+                })
         };
         let _ = writeln!(
             md,
@@ -804,10 +796,26 @@ fn answer_in_short(
                 let fails_from = (0..by_depth.len())
                     .find(|&k| by_depth[k..].iter().all(|&(_, c)| c == 0.0))
                     .map(|k| by_depth[k].0);
+                let range = |rows: &[(usize, f64)]| {
+                    let (low, high) = rows.iter().fold((f64::INFINITY, 0.0f64), |(l, h), r| {
+                        (l.min(r.1), h.max(r.1))
+                    });
+                    if low == high {
+                        format!("{:.0}%", 100.0 * high)
+                    } else {
+                        format!("{:.0}–{:.0}%", 100.0 * low, 100.0 * high)
+                    }
+                };
                 let verdict = match fails_from {
-                    Some(0) => "never converges".to_string(),
-                    Some(d) => format!("fails from depth {d}"),
-                    None => "converges at every depth (some seeds)".to_string(),
+                    Some(0) => "converges at no depth".to_string(),
+                    Some(d) => {
+                        let k = by_depth.iter().position(|r| r.0 == d).unwrap_or(0);
+                        format!(
+                            "{} of seeds below depth {d}, none from depth {d} on",
+                            range(&by_depth[..k])
+                        )
+                    }
+                    None => format!("{} of seeds at every depth", range(&by_depth)),
                 };
                 format!("{} {verdict}", l.label)
             })

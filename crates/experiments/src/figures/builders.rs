@@ -6,6 +6,7 @@ use qpath_environments::Cell;
 
 use super::{
     BarFigure, Curve, DriveFigure, DrivePanel, MatrixFigure, Panel, PanelFigure, PathFigure,
+    ValueFigure,
 };
 use crate::aggregate::{Improvement, ScoreAggregate, THRESHOLDS};
 use crate::analysis::{Analysis, LearnerSummary, Spend, efficiency_budgets, runs_of, weight_sweep};
@@ -221,6 +222,35 @@ pub fn cost_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
         columns,
         color_per_panel: true,
         legend: SeriesLabelPosition::UpperRight,
+    }
+}
+
+/// Seed 0's learned values after training, one panel per learner: max Q(s, ·) of the recording's
+/// last snapshot, with the greedy path (as far as it gets when it fails).
+pub fn values_figure(spec: &Spec, runs: &[RunResult]) -> ValueFigure {
+    let grid = spec.mdp.grid();
+    let panels = runs
+        .iter()
+        .filter(|r| r.seed_index == 0)
+        .filter_map(|r| {
+            let last = r.snapshots.last()?;
+            let label = match r.final_length {
+                Some(l) => format!("{}: greedy path {l:.0}", r.label),
+                None => format!("{}: greedy path fails", r.label),
+            };
+            let path = r.final_path.iter().map(|&s| grid.cell(s)).collect();
+            Some((label, last.values.clone(), path))
+        })
+        .collect();
+    ValueFigure {
+        title: format!(
+            "{}: learned max Q(s, ·) after training, seed 0, coloured by rank (dark = lowest, bright = highest)",
+            spec.title
+        ),
+        grid: grid.clone(),
+        start: grid.cell(spec.mdp.start()),
+        goal: grid.cell(spec.mdp.goal()),
+        panels,
     }
 }
 

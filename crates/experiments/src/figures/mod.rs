@@ -15,7 +15,7 @@ mod builders;
 pub use builders::{
     ablation_figure, cost_figure, depth_figure, drive_figure, efficiency_figure,
     improvement_figure, iqm_figure, path_figure, profiles_figure, scaling_figure, steps_figure,
-    weights_figure,
+    values_figure, weights_figure,
 };
 
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
@@ -612,6 +612,96 @@ impl Figure for PathFigure {
             .legend_area_size(25)
             .draw()
             .map_err(plot_error)?;
+        Ok(())
+    }
+}
+
+/// Viridis-like colour of a value in [0, 1] (dark purple to yellow); the figures' and the
+/// recording's heatmaps share it.
+pub fn viridis(t: f32) -> [u8; 3] {
+    const STOPS: [[f32; 3]; 5] = [
+        [68.0, 1.0, 84.0],
+        [59.0, 82.0, 139.0],
+        [33.0, 145.0, 140.0],
+        [94.0, 201.0, 98.0],
+        [253.0, 231.0, 37.0],
+    ];
+    let t = t.clamp(0.0, 1.0) * (STOPS.len() - 1) as f32;
+    let i = (t.floor() as usize).min(STOPS.len() - 2);
+    let f = t - i as f32;
+    let mix = |k: usize| (STOPS[i][k] + (STOPS[i + 1][k] - STOPS[i][k]) * f) as u8;
+    [mix(0), mix(1), mix(2)]
+}
+
+/// Per learner a heatmap of values over the map (NaN on blocked cells), coloured by each cell's
+/// rank within its panel, with a path drawn over it.
+#[derive(Debug, Clone)]
+pub struct ValueFigure {
+    /// Title.
+    pub title: String,
+    /// The map.
+    pub grid: Grid,
+    /// Start cell.
+    pub start: Cell,
+    /// Goal cell.
+    pub goal: Cell,
+    /// `(caption, value per state, path)` per panel.
+    pub panels: Vec<(String, Vec<f32>, Vec<Cell>)>,
+}
+
+/// Panels per row of a [`ValueFigure`].
+const VALUE_COLUMNS: usize = 2;
+const VALUE_PANEL: u32 = 560;
+
+impl Figure for ValueFigure {
+    fn size(&self) -> (u32, u32) {
+        let rows = self.panels.len().div_ceil(VALUE_COLUMNS).max(1) as u32;
+        (VALUE_PANEL * VALUE_COLUMNS as u32, VALUE_PANEL * rows + 40)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (top, body) = area.split_vertically(40);
+        top.draw(&Text::new(
+            self.title.clone(),
+            (10, 12),
+            ("sans-serif", 16).into_font(),
+        ))
+        .map_err(plot_error)?;
+        let rows = self.panels.len().div_ceil(VALUE_COLUMNS).max(1);
+        let cells = body.split_evenly((rows, VALUE_COLUMNS));
+        for ((caption, values, path), panel) in self.panels.iter().zip(&cells) {
+            let mut chart = map_chart(panel, &self.grid, caption, 16)?;
+            // Colour by rank among the free cells: values span many orders of magnitude (γ^L
+            // along a 300-step corridor) and a linear scale shows one bright cell.
+            let mut sorted: Vec<f32> = values.iter().copied().filter(|v| v.is_finite()).collect();
+            sorted.sort_by(f32::total_cmp);
+            let last = sorted.len().saturating_sub(1).max(1) as f32;
+            let rank = |v: f32| sorted.partition_point(|&x| x < v) as f32 / last;
+            chart
+                .draw_series(
+                    values
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, v)| v.is_finite())
+                        .map(|(state, &v)| {
+                            let c = self.grid.cell(state);
+                            let [r, g, b] = viridis(rank(v));
+                            let (x, y) = (c.x as f64, c.y as f64);
+                            Rectangle::new([(x, y), (x + 1.0, y + 1.0)], RGBColor(r, g, b).filled())
+                        }),
+                )
+                .map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(
+                    path.iter().map(centre),
+                    RGBColor(230, 60, 60).stroke_width(2),
+                ))
+                .map_err(plot_error)?;
+            draw_endpoints(&mut chart, self.start, self.goal, 5)?;
+        }
         Ok(())
     }
 }

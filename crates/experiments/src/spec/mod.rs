@@ -77,11 +77,14 @@ pub enum FigureKind {
     Profiles,
     /// A bay series' converged share and time to convergence against the bay's depth.
     Depth,
+    /// Seed 0's learned values max Q(s, ·) over the map, one panel per learner, with its greedy
+    /// path (needs the recording's snapshots).
+    Values,
 }
 
 impl FigureKind {
     /// Every figure kind.
-    pub const ALL: [FigureKind; 9] = [
+    pub const ALL: [FigureKind; 10] = [
         FigureKind::Steps,
         FigureKind::Cost,
         FigureKind::Path,
@@ -91,6 +94,7 @@ impl FigureKind {
         FigureKind::Weights,
         FigureKind::Profiles,
         FigureKind::Depth,
+        FigureKind::Values,
     ];
 
     /// Its name in specs and in output file names.
@@ -105,6 +109,7 @@ impl FigureKind {
             FigureKind::Weights => "weights",
             FigureKind::Profiles => "profiles",
             FigureKind::Depth => "depth",
+            FigureKind::Values => "values",
         }
     }
 
@@ -446,6 +451,13 @@ fn validate(
         &mdp,
         &field,
     )?;
+    if figures.contains(&FigureKind::Values) && !file.outputs.recording {
+        return Err(field(
+            "outputs.figures",
+            "the `values` figure needs `recording = true` (it draws the recording's last snapshot)"
+                .to_string(),
+        ));
+    }
     if dynamic.is_none() && figures.contains(&FigureKind::Dynamic) {
         return Err(field(
             "outputs.figures",

@@ -231,6 +231,17 @@ fn bad_fields_name_the_spec_and_the_field() {
         ),
         (
             edit(
+                &edit(SPEC, "[\"steps\"", "[\"values\""),
+                "recording = true",
+                "recording = false",
+            ),
+            vec![
+                "field `outputs.figures`",
+                "the `values` figure needs `recording = true`",
+            ],
+        ),
+        (
+            edit(
                 SPEC,
                 "sections = [\"claims\"]",
                 "sections = [\"claims\", \"epilogue\"]",
