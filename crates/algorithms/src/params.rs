@@ -206,9 +206,13 @@ pub enum Potential {
     /// Φ = −w·D/D_max. Its shaping γΦ(s′) − Φ(s) is positive for a step *away* from the goal
     /// wherever D > γ/(1 − γ), and every cycle earns −(1 − γᴸ)Φ > 0.
     Linear,
-    /// Φ = w·γ^(D−1): for w = 1 the value of a free straight run to the goal, an optimistic
-    /// estimate of V* (D never exceeds the true distance), so a step towards the goal in the
-    /// open is shaped by 0 and a step away by less than 0.
+    /// Φ = w·γ^(D−1): with 4-connected moves and w = 1 the value of a free run of D steps to
+    /// the goal, an optimistic estimate of V* (D never exceeds the true distance), so a step
+    /// towards the goal in the open is shaped by 0 and a step away by less than 0. (With
+    /// 8-connected moves the octile D counts a diagonal as √2, more than its one step, so Φ
+    /// falls below a free run's value and a diagonal step towards the goal is shaped by a
+    /// little more than 0.) Φ is 0 at the goal, so the last step is shaped by −w: the learned
+    /// values are Q − Φ, as with any potential.
     Discounted,
 }
 
@@ -421,9 +425,10 @@ impl Algorithm {
                 )?,
             }),
             "rnh-ql" => {
-                // Defaults chosen by the sweep of `experiments/rnh.toml`: the narrowest
-                // Gaussians that still reach the neighbouring cells (σ = 0.4 with a 3σ cut;
-                // at σ = 0.3 the net is a table) and the discounted potential of the
+                // Defaults chosen by a sweep on open 20×20 maps and the families' warehouses
+                // (`experiments/rnh.toml` repeats it on other maps of the same kinds): σ = 0.4,
+                // the narrowest width tried whose 3σ cut still reaches the neighbouring cells
+                // (at σ = 0.3 the net is a table), and the discounted potential of the
                 // free-space distance; wider nets and the linear potential learn less there.
                 let spacing = reader.number("rbf_spacing", 1.0, |v| v >= 1.0, "a number >= 1")?;
                 Variant::RnhQl(RnhConfig {
@@ -434,11 +439,13 @@ impl Algorithm {
                         HEURISTIC_EXPECTED,
                     )?,
                     spacing,
+                    // Every cell within 3σ of some centre: a cell farther from all of them would
+                    // have no features, and its values would stay 0 whatever it learns.
                     width: reader.number(
                         "rbf_width",
                         spacing * 0.4,
-                        |v| v > 0.0,
-                        "a number > 0",
+                        move |v| 3.0 * v >= spacing / std::f64::consts::SQRT_2,
+                        "a number >= rbf_spacing / (3·√2), so that every cell is within 3σ of a centre",
                     )?,
                     shaping_weight: reader.number(
                         "shaping_weight",

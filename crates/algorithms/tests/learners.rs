@@ -411,13 +411,17 @@ fn rnh_successes(
 
 #[test]
 fn rnh_ql_at_its_defaults_learns_open_maps_and_warehouses() {
-    // Issue 12 item 7: open 20×20 maps (10% obstacles) and the warehouse family, greedy path
-    // within 10% of optimal in at least 80% of seeds, at the learner's defaults. One open map
-    // (seed 2) is learned in only 6 of 10 seeds at this α; at α = 0.5 every seed of every map.
+    // Issue 12 item 7: on open 20×20 maps (10% obstacles) and the warehouse family, the greedy
+    // path within 10% of optimal in at least 80% of seeds (over each family's maps), at the
+    // learner's defaults. These are the maps the defaults were chosen on; the `rnh` spec checks
+    // them on others. The exact counts pin the runs: one open map (seed 2) is learned in only 6
+    // of 10 seeds at this α.
     use qpath_environments::Family;
     let open = rnh_successes(Family::Random { density: 0.1 }, 20, 0..5, &[]);
+    assert!(open.iter().sum::<usize>() >= 40, "{open:?}");
     assert_eq!(open, [10, 10, 6, 10, 9]);
     let warehouses = rnh_successes(Family::Warehouse, 32, 0..3, &[]);
+    assert!(warehouses.iter().sum::<usize>() >= 24, "{warehouses:?}");
     assert_eq!(warehouses, [10, 10, 10]);
     // The first reconstruction (spacing 2, σ = 1.5, Φ = −w·D/D_max of the Euclidean distance)
     // learns almost nothing on the same open maps: the linear potential rewards cycles and

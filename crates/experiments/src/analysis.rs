@@ -295,10 +295,28 @@ impl Spend {
         }
     }
 
-    /// Its part of a curve that holds one value per budget for each of [`Spend::ALL`].
+    /// Value updates per env step for a learner that makes `updates_per_step` of them.
+    fn per_step(self, updates_per_step: u64) -> f64 {
+        match self {
+            Spend::EnvSteps => 1.0,
+            Spend::ValueUpdates => updates_per_step as f64,
+        }
+    }
+
+    /// Its part of a curve that holds one value per budget for each of [`Spend::ALL`], in that
+    /// order.
     pub fn part<T>(self, curve: &[T]) -> &[T] {
+        debug_assert_eq!(
+            curve.len() % Spend::ALL.len(),
+            0,
+            "one value per budget and spend"
+        );
         let n = curve.len() / Spend::ALL.len();
-        &curve[self as usize * n..(self as usize + 1) * n]
+        let index = match self {
+            Spend::EnvSteps => 0,
+            Spend::ValueUpdates => 1,
+        };
+        &curve[index * n..(index + 1) * n]
     }
 }
 
@@ -326,10 +344,7 @@ fn score_curve(run: &RunResult, optimal: f64, updates_per_step: u64) -> Vec<f64>
     Spend::ALL
         .iter()
         .flat_map(|spend| {
-            let per_step = match spend {
-                Spend::EnvSteps => 1.0,
-                Spend::ValueUpdates => updates_per_step as f64,
-            };
+            let per_step = spend.per_step(updates_per_step);
             budgets.iter().map(move |&budget| (budget, per_step))
         })
         .map(|(budget, per_step)| {

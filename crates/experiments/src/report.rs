@@ -130,8 +130,7 @@ pub fn render(
         info.threads,
         100.0 * busy_s / (info.elapsed_s * info.threads as f64).max(1e-9)
     );
-    claims(&mut md, outcomes);
-    answer_in_short(&mut md, outcomes, sets);
+    claims(&mut md, outcomes, sets);
     claims_across_maps(&mut md, sets);
     cost_claim(&mut md, outcomes);
     collision_choice(&mut md, outcomes);
@@ -490,14 +489,16 @@ Q-learning, potential-based shaping and ε decaying linearly to 0; the `rnh` spe
 maps and warehouses, where any baseline must work. Two choices decide it: the potential and the width. With \
 Φ = −w·D (the first reconstruction, and `shaped-ql`'s) every cycle earns −(1 − γᴸ)·Φ > 0 and a step away from the \
 goal is rewarded wherever D > γ/(1 − γ) = 9, and it learns almost nothing; with Φ = γ^(D−1) of the free-space \
-distance (the value of an unobstructed run to the goal, never below the true value) it learns. Gaussians wider than \
-σ = 0.4 cells pass a wall bump's −1 on to the neighbouring cells' values, and learn less the wider they are. So the \
-defaults are spacing 1, σ = 0.4 (a cell's own centre carries 85% of its activation): a network close to a table, \
-and its success comes from the shaping. It is then an honest baseline, not a straw man: it learns the open maps \
+distance (the value of an unobstructed run to the goal, never below the true value) it learns. Every Gaussian that \
+reaches the neighbouring cells passes a wall bump's −1 on to their values too, and the wider it is the less it \
+learns. So the defaults are spacing 1, σ = 0.4 (the narrowest width tried that reaches the neighbours; a cell's own \
+centre carries 85% of its activation): a network close to a table, and its success comes from the shaping. They were \
+chosen on other maps of the same kinds than the `rnh` spec's, which checks them. It is then an honest baseline, not a straw man: it learns the open maps \
 and warehouses (test `rnh_ql_at_its_defaults_learns_open_maps_and_warehouses`) and runs in the `families` and \
 `movingai` sets. Where it still fails is where cells next to each other are far apart: in a maze with 1-cell walls \
-(`rnh-maze`) the table (σ = 0.3) learns the path and every net that reaches the neighbouring cell does not, because \
-it reaches across the wall too; its values figure shows where the values stop forming a gradient to the goal. Without the shaping, or with the Euclidean distance (on 4-connected moves an optimistic estimate \
+(`rnh-maze`) the table (σ = 0.3) learns the path and the nets that reach the neighbouring cells (σ = 0.4 and 0.75) \
+do not, because they reach across the wall too; its values figure shows where the values stop forming a gradient to \
+the goal. Without the shaping, or with the Euclidean distance (on 4-connected moves an optimistic estimate \
 by up to √2, so untried moves keep looking better than learned ones at α = 0.01), it fails.
 ";
 
@@ -507,6 +508,7 @@ fn oracle_guided(algorithm: &Algorithm) -> bool {
     match algorithm.variant {
         Variant::Improved(config) => config.heuristic == Heuristic::Geodesic,
         Variant::Haql { heuristic, .. } => heuristic == Heuristic::Geodesic,
+        Variant::RnhQl(config) => config.heuristic == Heuristic::Geodesic,
         _ => false,
     }
 }
@@ -590,8 +592,9 @@ fn trap_condition(outcome: &SpecOutcome) -> String {
     )
 }
 
-fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
+fn claims(md: &mut String, outcomes: &[SpecOutcome], sets: &[(SetOutcome, Vec<SpecOutcome>)]) {
     let _ = writeln!(md, "## The paper's claims against the measurements\n");
+    answer_in_short(md, outcomes, sets);
     let figures = feeding(outcomes, ReportSection::Claims);
     if figures.is_empty() {
         let _ = writeln!(md, "(no spec feeding the `claims` section was run)\n");
@@ -738,7 +741,7 @@ fn answer_in_short(
                                 .find(|i| i.group == *g && i.x == method && i.y == y)
                         })
                         .filter(|i| if better { i.p.1 > 0.5 } else { i.p.2 < 0.5 })
-                        .map(|i| format!("{} ({:.2})", i.group, i.p.0))
+                        .map(|i| format!("{} ({:.2} [{:.2}, {:.2}])", i.group, i.p.0, i.p.1, i.p.2))
                         .collect()
                 };
                 let list = |v: Vec<String>| {
@@ -764,8 +767,8 @@ fn answer_in_short(
         };
         let _ = writeln!(
             md,
-            "- **`{}`** ({} maps): {} (P = probability of scoring higher, groups whose CI excludes 0.5). The trap \
-             condition predicts it: {} converged in {} where the start reaches the goal by always-closer moves, in {} \
+            "- **`{}`** ({} maps): {} (P = probability of scoring higher, groups whose CI excludes 0.5). By the trap \
+             condition (Euclidean): {} converged in {} where the start reaches the goal by always-closer moves, in {} \
              where it does not.",
             set.name,
             members.len(),
@@ -786,16 +789,16 @@ fn answer_in_short(
             .enumerate()
             .filter(|(_, l)| !oracle_guided(&l.algorithm))
             .map(|(index, l)| {
-                let by_depth: Vec<(usize, f64)> = set
+                let mut by_depth: Vec<(usize, f64)> = set
                     .rows
                     .iter()
                     .filter(|r| r.learner == index)
                     .filter_map(|r| r.bay_depth.map(|d| (d, r.converged)))
                     .collect();
+                by_depth.sort_by_key(|&(depth, _)| depth);
                 // The first depth from which no seed converges, at it or any deeper bay.
-                let fails_from = (0..by_depth.len())
-                    .find(|&k| by_depth[k..].iter().all(|&(_, c)| c == 0.0))
-                    .map(|k| by_depth[k].0);
+                let fails_from =
+                    (0..by_depth.len()).find(|&k| by_depth[k..].iter().all(|&(_, c)| c == 0.0));
                 let range = |rows: &[(usize, f64)]| {
                     let (low, high) = rows.iter().fold((f64::INFINITY, 0.0f64), |(l, h), r| {
                         (l.min(r.1), h.max(r.1))
@@ -808,8 +811,8 @@ fn answer_in_short(
                 };
                 let verdict = match fails_from {
                     Some(0) => "converges at no depth".to_string(),
-                    Some(d) => {
-                        let k = by_depth.iter().position(|r| r.0 == d).unwrap_or(0);
+                    Some(k) => {
+                        let d = by_depth[k].0;
                         format!(
                             "{} of seeds below depth {d}, none from depth {d} on",
                             range(&by_depth[..k])

@@ -13,7 +13,7 @@
 //! sweep in `experiments/rnh.toml`: the network learns only when it is close to a table (a
 //! cell's own centre carries 85% of its activation, its four neighbours 3.7% each; at σ = 0.3
 //! the 3σ cut leaves only the own centre). Wider Gaussians pass a wall bump's −1 on to the
-//! neighbouring cells' values, and Φ = −w·D makes every cycle pay −(1 − γᴸ)·Φ > 0.
+//! neighbouring cells' values, and with Φ = −w·D every cycle earns −(1 − γᴸ)·Φ > 0.
 
 use qpath_environments::{Mdp, Outcome};
 

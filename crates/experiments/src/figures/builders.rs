@@ -225,8 +225,9 @@ pub fn cost_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
     }
 }
 
-/// Seed 0's learned values after training, one panel per learner: max Q(s, ·) of the recording's
-/// last snapshot, with the greedy path (as far as it gets when it fails).
+/// Seed 0's learned values, one panel per learner: max Q(s, ·) of the recording's last snapshot
+/// (its episode in the caption: the last one when `record_every` divides the episodes), with the
+/// greedy path after training (as far as it gets when it fails).
 pub fn values_figure(spec: &Spec, runs: &[RunResult]) -> ValueFigure {
     let grid = spec.mdp.grid();
     let panels = runs
@@ -234,9 +235,10 @@ pub fn values_figure(spec: &Spec, runs: &[RunResult]) -> ValueFigure {
         .filter(|r| r.seed_index == 0)
         .filter_map(|r| {
             let last = r.snapshots.last()?;
+            let after = last.episode + 1;
             let label = match r.final_length {
-                Some(l) => format!("{}: greedy path {l:.0}", r.label),
-                None => format!("{}: greedy path fails", r.label),
+                Some(l) => format!("{}, episode {after}: greedy path {l:.0}", r.label),
+                None => format!("{}, episode {after}: greedy path fails", r.label),
             };
             let path = r.final_path.iter().map(|&s| grid.cell(s)).collect();
             Some((label, last.values.clone(), path))
@@ -244,7 +246,7 @@ pub fn values_figure(spec: &Spec, runs: &[RunResult]) -> ValueFigure {
         .collect();
     ValueFigure {
         title: format!(
-            "{}: learned max Q(s, ·) after training, seed 0, coloured by rank (dark = lowest, bright = highest)",
+            "{}: learned max Q(s, ·) of seed 0 (shaped learners: Q − Φ), coloured by rank (dark = lowest, bright = highest)",
             spec.title
         ),
         grid: grid.clone(),

@@ -146,6 +146,16 @@ fn plot_error(e: impl std::fmt::Display) -> OutputError {
     OutputError::Plot(e.to_string())
 }
 
+/// Whether two curves lie on each other at half their common points or more.
+fn coincides(a: &Curve, b: &Curve) -> bool {
+    let equal: Vec<bool> =
+        a.xs.iter()
+            .zip(&a.mean)
+            .filter_map(|(x, y)| b.xs.iter().position(|bx| bx == x).map(|k| b.mean[k] == *y))
+            .collect();
+    !equal.is_empty() && 2 * equal.iter().filter(|&&e| e).count() >= equal.len()
+}
+
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
@@ -196,6 +206,13 @@ where
         .map_err(plot_error)?;
     for (i, curve) in panel.curves.iter().enumerate() {
         let c = color(first_color + i);
+        // A curve that later ones cover (several learners at a share of 0, or two learners with
+        // identical runs) is drawn wider, so that it shows as a stripe around them.
+        let covering = panel.curves[i + 1..]
+            .iter()
+            .filter(|later| coincides(curve, later))
+            .count() as u32;
+        let width = 2 + 2 * covering;
         let points = |ys: &[f64]| -> Vec<(f64, f64)> {
             curve
                 .xs
@@ -211,7 +228,7 @@ where
             .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
             .map_err(plot_error)?;
         chart
-            .draw_series(LineSeries::new(points(&curve.mean), c.stroke_width(2)))
+            .draw_series(LineSeries::new(points(&curve.mean), c.stroke_width(width)))
             .map_err(plot_error)?
             .label(&curve.label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
