@@ -246,7 +246,7 @@ pub fn values_figure(spec: &Spec, runs: &[RunResult]) -> ValueFigure {
         .collect();
     ValueFigure {
         title: format!(
-            "{}: learned max Q(s, ·) of seed 0 (shaped learners: Q − Φ), coloured by rank (dark = lowest, bright = highest)",
+            "{}: seed 0's max Q(s, ·) (shaped: Q − Φ), by rank (dark lowest, bright highest)",
             spec.title
         ),
         grid: grid.clone(),
