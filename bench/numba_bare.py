@@ -8,7 +8,7 @@ epsilon = 0.1) and no bookkeeping. Prints one JSON line with ns per env step, to
 `qpath bench --algo q-learning --bare` on the same map. Run it with `just numba` (a venv under
 target/ gets numba and numpy).
 
-    python bench/numba_bare.py --map M.map --start X,Y --goal X,Y [--steps N] [--step-cap C]
+    python bench/numba_bare.py --map M.map [--start X,Y --goal X,Y] [--steps N] [--step-cap C]
 """
 
 import argparse
@@ -28,6 +28,43 @@ def load_map(path):
     rows = lines[4 : 4 + height]
     free = np.array([[c in ".GS" for c in row[:width]] for row in rows], dtype=bool)
     return free
+
+
+def bfs_depths(free, source):
+    height, width = free.shape
+    depth = {source: 0}
+    frontier = [source]
+    while frontier:
+        following = []
+        for s in frontier:
+            x, y = s % width, s // width
+            for dx, dy in MOVES:
+                tx, ty = x + dx, y + dy
+                t = ty * width + tx
+                if 0 <= tx < width and 0 <= ty < height and free[ty, tx] and t not in depth:
+                    depth[t] = depth[s] + 1
+                    following.append(t)
+        frontier = following
+    return depth
+
+
+def far_endpoints(free):
+    """qpath's `far_endpoints`: in the largest 4-connected component, the cell with the least
+    x + y, and the cell farthest from it by BFS (the least index among the farthest)."""
+    width = free.shape[1]
+    cells = [i for i in range(free.size) if free.flat[i]]
+    seen, largest = set(), []
+    for c in cells:
+        if c not in seen:
+            component = list(bfs_depths(free, c))
+            seen.update(component)
+            if len(component) > len(largest):
+                largest = component
+    start = min(largest, key=lambda i: (i % width + i // width, i))
+    depth = bfs_depths(free, start)
+    far = max(depth.values())
+    goal = min(i for i, d in depth.items() if d == far)
+    return start, goal
 
 
 def transitions(free, goal):
@@ -116,17 +153,20 @@ def bare(nxt, reward, terminal, start, steps, step_cap, seed):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", required=True)
-    parser.add_argument("--start", required=True)
-    parser.add_argument("--goal", required=True)
+    parser.add_argument("--start", help="X,Y (default: qpath's far endpoints, as `qpath bench`)")
+    parser.add_argument("--goal", help="X,Y")
     parser.add_argument("--steps", type=int, default=50_000_000)
     parser.add_argument("--step-cap", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     free = load_map(args.map)
     width = free.shape[1]
-    (sx, sy), (gx, gy) = (map(int, p.split(",")) for p in (args.start, args.goal))
-    nxt, reward, terminal = transitions(free, gy * width + gx)
-    start = sy * width + sx
+    if args.start and args.goal:
+        (sx, sy), (gx, gy) = (map(int, p.split(",")) for p in (args.start, args.goal))
+        start, goal = sy * width + sx, gy * width + gx
+    else:
+        start, goal = far_endpoints(free)
+    nxt, reward, terminal = transitions(free, goal)
     bare(nxt, reward, terminal, start, 1000, args.step_cap, args.seed)  # compile
     began = time.perf_counter()
     checksum = bare(nxt, reward, terminal, start, args.steps, args.step_cap, args.seed)
@@ -134,6 +174,8 @@ def main():
     print(json.dumps({
         "loop": "numba-bare-q-learning",
         "map": args.map,
+        "start": [start % width, start // width],
+        "goal": [goal % width, goal // width],
         "steps": args.steps,
         "ns_per_step": 1e9 * elapsed / args.steps,
         "checksum": checksum,
