@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use crate::aggregate;
 use crate::analysis::{SpecOutcome, Spend, analyze, updates_per_step};
-use crate::figures::{self, animate_drives, render};
+use crate::figures::{self, Figure, animate_drives, render};
 use crate::output::{OutputError, Staging};
 use crate::recording;
 use crate::runner::RunResult;
@@ -40,6 +40,13 @@ impl Files<'_> {
         let path = self.staging.file(&relative)?;
         self.written.push(relative);
         Ok(path)
+    }
+
+    /// Stages `figures/{stem}.png` and its `.svg` twin and draws `figure` into both.
+    fn figure(&mut self, stem: &str, figure: &impl Figure) -> Result<(), OutputError> {
+        let base = self.stage(format!("figures/{stem}.png"))?;
+        self.stage(format!("figures/{stem}.svg"))?;
+        render(figure, &base)
     }
 }
 
@@ -109,19 +116,23 @@ pub fn produce(
     }
     // A map set's own figures are drawn once for the whole set, by `produce_set`.
     for &kind in spec.figures.iter().filter(|k| !k.per_set()) {
-        let figure = kind.name();
-        let base = files.stage(format!("figures/{name}_{figure}.png"))?;
-        files.stage(format!("figures/{name}_{figure}.svg"))?;
+        let stem = format!("{name}_{}", kind.name());
         match kind {
-            FigureKind::Steps => render(&figures::steps_figure(spec, runs), &base)?,
-            FigureKind::Weights => render(&figures::weights_figure(spec, runs, &analysis), &base)?,
-            FigureKind::Cost => render(&figures::cost_figure(spec, runs), &base)?,
-            FigureKind::Path => render(&figures::path_figure(spec, runs, &analysis), &base)?,
-            FigureKind::Ablation => render(&figures::ablation_figure(spec, &analysis), &base)?,
-            FigureKind::Values => render(&figures::values_figure(spec, runs), &base)?,
+            FigureKind::Steps => files.figure(&stem, &figures::steps_figure(spec, runs))?,
+            FigureKind::Weights => {
+                files.figure(&stem, &figures::weights_figure(spec, runs, &analysis))?
+            }
+            FigureKind::Cost => files.figure(&stem, &figures::cost_figure(spec, runs))?,
+            FigureKind::Path => {
+                files.figure(&stem, &figures::path_figure(spec, runs, &analysis))?
+            }
+            FigureKind::Ablation => {
+                files.figure(&stem, &figures::ablation_figure(spec, &analysis))?
+            }
+            FigureKind::Values => files.figure(&stem, &figures::values_figure(spec, runs))?,
             FigureKind::Dynamic => {
                 let figure = figures::drive_figure(spec, &analysis);
-                render(&figure, &base)?;
+                files.figure(&stem, &figure)?;
                 // The same drives, step by step, as a GIF to share (README, slides).
                 animate_drives(&figure, &files.stage(format!("figures/{name}_drive.gif"))?)?;
             }
@@ -198,11 +209,9 @@ pub fn produce_set(
         &files.stage(format!("tables/{name}_efficiency.csv"))?,
     )?;
     if first.draws(FigureKind::Scaling) {
-        let base = files.stage(format!("figures/{name}_scaling.png"))?;
-        files.stage(format!("figures/{name}_scaling.svg"))?;
-        render(
+        files.figure(
+            &format!("{name}_scaling"),
             &figures::scaling_figure(&first.title, &first.labels(), &rows),
-            &base,
         )?;
     }
     if rows.iter().any(|r| r.bay_depth.is_some()) {
@@ -212,23 +221,20 @@ pub fn produce_set(
         )?;
     }
     if first.draws(FigureKind::Depth) {
-        let base = files.stage(format!("figures/{name}_depth.png"))?;
-        files.stage(format!("figures/{name}_depth.svg"))?;
-        render(
+        files.figure(
+            &format!("{name}_depth"),
             &figures::depth_figure(&first.title, &first.labels(), &rows),
-            &base,
         )?;
     }
     if first.draws(FigureKind::Profiles) {
-        let base = files.stage(format!("figures/{name}_profiles.png"))?;
-        files.stage(format!("figures/{name}_profiles.svg"))?;
-        render(
+        files.figure(
+            &format!("{name}_profiles"),
             &figures::profiles_figure(&name, first.seeds.get(), &aggregates.scores),
-            &base,
         )?;
-        let base = files.stage(format!("figures/{name}_iqm.png"))?;
-        files.stage(format!("figures/{name}_iqm.svg"))?;
-        render(&figures::iqm_figure(&name, &aggregates.scores), &base)?;
+        files.figure(
+            &format!("{name}_iqm"),
+            &figures::iqm_figure(&name, &aggregates.scores),
+        )?;
         // Against value updates only where some learner updates more than once per env step.
         let replays = first
             .learners
@@ -240,18 +246,14 @@ pub fn produce_set(
                 Spend::ValueUpdates if replays => "_updates",
                 Spend::ValueUpdates => continue,
             };
-            let base = files.stage(format!("figures/{name}_efficiency{suffix}.png"))?;
-            files.stage(format!("figures/{name}_efficiency{suffix}.svg"))?;
-            render(
+            files.figure(
+                &format!("{name}_efficiency{suffix}"),
                 &figures::efficiency_figure(&name, first.seeds.get(), &aggregates.scores, spend),
-                &base,
             )?;
         }
-        let base = files.stage(format!("figures/{name}_improvement.png"))?;
-        files.stage(format!("figures/{name}_improvement.svg"))?;
-        render(
+        files.figure(
+            &format!("{name}_improvement"),
             &figures::improvement_figure(&name, &first.labels(), &aggregates.improvements),
-            &base,
         )?;
     }
     let weights: f64 = members

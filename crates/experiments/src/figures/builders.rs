@@ -436,6 +436,26 @@ pub fn iqm_figure(name: &str, scores: &[ScoreAggregate]) -> BarFigure {
     }
 }
 
+/// One curve per learner of a map set through the `(x, (centre, low, high))` that `point` gives
+/// for each of its rows (`None` leaves the row out).
+fn learner_curves(
+    labels: &[String],
+    rows: &[ScalingRow],
+    point: impl Fn(&ScalingRow) -> Option<(f64, (f64, f64, f64))>,
+) -> Vec<Curve> {
+    labels
+        .iter()
+        .enumerate()
+        .map(|(learner, label)| {
+            let points = rows
+                .iter()
+                .filter(|r| r.learner == learner)
+                .filter_map(&point);
+            Curve::from_bands(label, points)
+        })
+        .collect()
+}
+
 /// Log-log panels against free cells, one curve per learner over the maps where at least half
 /// the seeds converged: the median env steps to convergence (the fitted quantity), and the
 /// episodes to convergence of the converged seeds with their bootstrap CI.
@@ -456,17 +476,10 @@ pub fn scaling_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pa
         title: title.into(),
         x_label: "log10 free cells".into(),
         y_label: y_label.into(),
-        curves: labels
-            .iter()
-            .enumerate()
-            .map(|(learner, label)| {
-                let points = rows
-                    .iter()
-                    .filter(|r| r.learner == learner && r.converged >= 0.5)
-                    .filter_map(|r| band(r).map(|b| ((r.free_cells as f64).log10(), b)));
-                Curve::from_bands(label, points)
-            })
-            .collect(),
+        curves: learner_curves(labels, rows, |r| {
+            let b = band(r).filter(|_| r.converged >= 0.5)?;
+            Some(((r.free_cells as f64).log10(), b))
+        }),
         reference: None,
         x_range,
     };
@@ -632,17 +645,9 @@ pub fn depth_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pane
         title: title.into(),
         x_label: "bay depth (0 = no bay)".into(),
         y_label: y_label.into(),
-        curves: labels
-            .iter()
-            .enumerate()
-            .map(|(learner, label)| {
-                let points = rows
-                    .iter()
-                    .filter(|r| r.learner == learner)
-                    .filter_map(|r| Some((r.bay_depth? as f64, band(r.time_to_optimal.as_ref()?))));
-                Curve::from_bands(label, points)
-            })
-            .collect(),
+        curves: learner_curves(labels, rows, |r| {
+            Some((r.bay_depth? as f64, band(r.time_to_optimal.as_ref()?)))
+        }),
         reference: None,
         x_range: Some((0.0, x_max.max(1.0))),
     };
