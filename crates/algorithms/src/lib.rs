@@ -9,7 +9,8 @@
 //! - [`train`]: runs one learner ([`Algorithm`]) on an [`Mdp`](qpath_environments::Mdp) for a
 //!   number of episodes from a seed, reporting each episode to an [`Observer`]. Every learner
 //!   shares one hot loop: a flat Q table, the MDP's precomputed transitions, one draw of a
-//!   portable seeded generator (`Xoshiro256PlusPlus`) per step, no allocation per step.
+//!   portable seeded generator (`Xoshiro256PlusPlus`) per step, no allocation per step, and
+//!   Q arithmetic that stays exact but fast when values sink toward zero (`subnormal`).
 //! - [`greedy_path`]: the greedy rollout of a learned [`Policy`], scored against the oracle.
 //! - [`solve`]: the exact fixed point of a learner's objective (value iteration), to tell a
 //!   wrong objective from slow learning.
@@ -39,6 +40,7 @@ mod params;
 mod planners;
 mod rng;
 mod solve;
+mod subnormal;
 pub mod yardstick;
 
 pub use dstar::DStarLite;

@@ -134,6 +134,7 @@ impl Agent for Haql {
     fn begin_episode(&mut self, episode: usize) {
         self.q_learning.begin_episode(episode);
     }
+    #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         let n_actions = self.q_learning.table.n_actions();
         let epsilon = self.q_learning.epsilon;
@@ -145,6 +146,7 @@ impl Agent for Haql {
             |_| true,
         )
     }
+    #[inline(always)]
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, next: usize, rng: &mut Rng) {
         self.q_learning.learn(state, action, outcome, next, rng);
     }
@@ -365,6 +367,7 @@ impl Agent for Improved {
             self.delete_moves_away();
         }
     }
+    #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         if matches!(
             self.config.reduction,
@@ -384,6 +387,7 @@ impl Agent for Improved {
             |a| self.allowed(state, a),
         )
     }
+    #[inline(always)]
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
         let term = if outcome.collided {
             // The robot stayed: on the static map this is the precomputed wall bump, among

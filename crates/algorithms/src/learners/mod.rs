@@ -11,6 +11,7 @@ use qpath_environments::{Environment, Mdp, Outcome};
 
 use crate::params::{Algorithm, Common, Variant};
 use crate::rng::{self, Rng};
+use crate::subnormal::{add, mul, near_zero};
 
 /// What a trained learner exposes: Q values and how it picks its greedy action.
 pub trait Policy {
@@ -438,8 +439,10 @@ impl<A: Agent> Lane<A> {
         let stats = &mut self.stats;
         stats.steps += 1;
         stats.total_reward += outcome.reward;
+        // γᵗ turns subnormal some 6700 steps into an episode at γ = 0.9; its product with the
+        // reward is slow then only on the rare nonzero reward.
         stats.discounted_return += self.discount * outcome.reward;
-        self.discount *= self.gamma;
+        self.discount = mul(self.discount, self.gamma);
         stats.collisions += usize::from(outcome.collided);
         let next_action = if A::ON_POLICY && !outcome.terminal {
             self.agent.select(outcome.next, &mut self.rng)
@@ -528,7 +531,12 @@ impl QTable {
     #[inline]
     pub(crate) fn update(&mut self, state: usize, action: usize, alpha: f64, target: f64) {
         let q = &mut self.values[state * self.n_actions + action];
-        *q += alpha * (target - *q);
+        // Subnormal steps need both ends near zero; a small target is the sign of it.
+        *q = if near_zero(target) {
+            step_near_zero(*q, target, alpha)
+        } else {
+            *q + alpha * (target - *q)
+        };
     }
 }
 
@@ -548,9 +556,19 @@ pub(crate) fn largest(values: &[f64]) -> f64 {
 pub(crate) fn td_target(outcome: &Outcome, gamma: f64, next_value: f64) -> f64 {
     if outcome.terminal {
         outcome.reward
+    } else if near_zero(next_value) {
+        add(outcome.reward, mul(next_value, gamma))
     } else {
         outcome.reward + gamma * next_value
     }
+}
+
+/// [`QTable::update`]'s step in [`subnormal`](crate::subnormal)'s arithmetic: the same result
+/// as the plain one, without the subnormal slow path. Out of line, as most updates are far from
+/// zero.
+#[inline(never)]
+fn step_near_zero(q: f64, target: f64, alpha: f64) -> f64 {
+    add(q, mul(add(target, -q), alpha))
 }
 
 /// For each mask of candidate actions (bit `a` set when action `a` is a candidate), how many

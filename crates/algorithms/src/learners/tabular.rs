@@ -5,6 +5,7 @@ use qpath_environments::{Mdp, Outcome};
 use super::{Agent, Policy, QTable, epsilon_greedy, td_target};
 use crate::params::Common;
 use crate::rng::{self, Rng};
+use crate::subnormal::{add, mul};
 
 /// Watkins' Q-learning (paper Eq. 8): Q(s,a) ← (1−α)Q(s,a) + α(r + γ max Q(s′,·)).
 pub(crate) struct QLearning {
@@ -90,9 +91,11 @@ impl Agent for Sarsa {
     fn begin_episode(&mut self, episode: usize) {
         self.0.begin_episode(episode);
     }
+    #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         self.0.behave(state, rng)
     }
+    #[inline(always)]
     fn learn(
         &mut self,
         state: usize,
@@ -133,16 +136,21 @@ impl Agent for ExpectedSarsa {
     fn begin_episode(&mut self, episode: usize) {
         self.0.begin_episode(episode);
     }
+    #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         self.0.behave(state, rng)
     }
+    #[inline(always)]
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
         let inner = &mut self.0;
         let row = inner.table.row(outcome.next);
         let best = inner.table.max(outcome.next);
         // Exploration spreads ε uniformly; the greedy 1−ε goes to maximisers, all worth `best`.
-        let mean = row.iter().sum::<f64>() / row.len() as f64;
-        let expected = inner.epsilon * mean + (1.0 - inner.epsilon) * best;
+        // `Sum` starts from −0.0, and dividing by the power of two 4 or 8 is multiplying by
+        // its inverse, exactly.
+        let sum = row.iter().fold(-0.0, |sum, &q| add(sum, q));
+        let mean = mul(sum, 1.0 / row.len() as f64);
+        let expected = add(mul(mean, inner.epsilon), mul(best, 1.0 - inner.epsilon));
         let target = td_target(&outcome, inner.common.gamma, expected);
         inner
             .table
@@ -183,10 +191,12 @@ impl Agent for DoubleQ {
     fn begin_episode(&mut self, episode: usize) {
         self.epsilon = self.common.epsilon.at(episode);
     }
+    #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         let (a, b) = (self.first.row(state), self.second.row(state));
-        epsilon_greedy(a.len(), self.epsilon, rng, |i| a[i] + b[i], |_| true)
+        epsilon_greedy(a.len(), self.epsilon, rng, |i| add(a[i], b[i]), |_| true)
     }
+    #[inline(always)]
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, rng: &mut Rng) {
         let (learner, judge) = if rng::draw(rng) & 1 == 0 {
             (&mut self.first, &self.second)
@@ -247,6 +257,9 @@ impl Agent for DynaQ {
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, rng: &mut Rng) {
         self.q_learning.q_update(state, action, &outcome, 0.0);
         let n_actions = self.q_learning.table.n_actions();
+        // 4 or 8 moves: a pair splits into state and action by a shift, not a division.
+        let action_bits = n_actions.trailing_zeros();
+        debug_assert!(n_actions.is_power_of_two());
         let pair = state * n_actions + action;
         if self.model[pair].is_none() {
             self.seen.push(pair as u32);
@@ -258,8 +271,8 @@ impl Agent for DynaQ {
             let index = (((bits >> 11) as u128 * self.seen.len() as u128) >> 53) as usize;
             let pair = self.seen[index] as usize;
             let remembered = self.model[pair].expect("seen pairs have a model entry");
-            self.q_learning
-                .q_update(pair / n_actions, pair % n_actions, &remembered, 0.0);
+            let (state, action) = (pair >> action_bits, pair & (n_actions - 1));
+            self.q_learning.q_update(state, action, &remembered, 0.0);
         }
     }
 }

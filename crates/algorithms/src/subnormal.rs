@@ -1,0 +1,268 @@
+//! `+` and `×` of `f64`, bit for bit IEEE 754, without the CPU's slow path for subnormals.
+//!
+//! A learner that never reaches the goal (SARSA, Double Q, ... on the larger warehouses) keeps
+//! halving small negative Q values toward zero until they are subnormal (below 2⁻¹⁰²²). On x86
+//! a multiplication with a subnormal operand or result, and an addition of normal numbers with
+//! a subnormal result, goes through a microcode assist of about 100 cycles (measured here: 40
+//! ns against 3.5 for the same operation on normal numbers). Those runs spent 50–160 ns per step
+//! instead of ~20. Flushing subnormals to zero (the MXCSR FTZ/DAZ bits) removes the cost but
+//! changes results; these functions compute the exact IEEE result on integers instead, so every
+//! run stays what it was. No crate does this: soft-float crates emulate every operation in
+//! software (rounding modes, flags), and the point here is to pay nothing on normal numbers.
+//!
+//! Numbers are counted in *units* of 2⁻¹⁰⁷⁴, the smallest subnormal: below 2⁻⁹⁶⁹ every double
+//! is an integer number of units below 2¹⁰⁶, and sums and rounding become integer arithmetic.
+
+const SIGN: u64 = 1 << 63;
+const MANTISSA: u64 = (1 << 52) - 1;
+/// Bits of 2⁻⁹⁶⁹. If either addend is at least this large, the sum is zero or normal: that
+/// addend's spacing is at least 2⁻¹⁰²¹, and the other is either smaller than half of it or
+/// itself a multiple of 2⁻¹⁰²².
+const ADD_LIMIT: u64 = (1023 - 969) << 52;
+/// Bits of 2⁻¹⁰²², the smallest normal. An addition with a subnormal operand costs nothing
+/// extra (measured); two normals whose sum is subnormal do.
+const NORMAL: u64 = 1 << 52;
+/// Bits of 2⁻¹⁰⁰⁰. A factor this large times one of at least 2⁻⁶⁰ is normal; below it, the
+/// factor is fewer than 2⁷⁵ units, so its product with a 53-bit mantissa fits in a `u128`.
+const MUL_LIMIT: u64 = (1023 - 1000) << 52;
+/// Exponent fields of the constant factors [`mul`] emulates: 2⁻⁶⁰ ≤ |c| < 2⁵². Outside, the
+/// hardware multiplies (exact, if slow on subnormals).
+const FACTOR_EXPONENTS: std::ops::Range<u64> = (1023 - 60)..(1023 + 52);
+
+/// Bits of 2⁻⁹⁶⁰: [`near_zero`]'s bound, above both limits of the integer paths.
+const NEAR_ZERO: u64 = (1023 - 960) << 52;
+
+/// Whether `bits` (a magnitude) is nonzero and below `limit`: one comparison, as zero wraps.
+#[inline(always)]
+fn small_nonzero(bits: u64, limit: u64) -> bool {
+    bits.wrapping_sub(1) < limit - 1
+}
+
+/// Whether `bits` (a magnitude) is a normal below 2⁻⁹⁶⁹: one comparison, as below 2⁻¹⁰²² it wraps.
+#[inline(always)]
+fn small_normal(bits: u64) -> bool {
+    bits.wrapping_sub(NORMAL) < ADD_LIMIT - NORMAL
+}
+
+/// Whether `x` is nonzero and below 2⁻⁹⁶⁰. Learners test their inputs with this once per
+/// update and use [`add`] and [`mul`] only then: the plain operators are exact too, and on
+/// inputs this far from zero an update has no subnormal step but by a rare cancellation, which
+/// the hardware then handles, slowly.
+#[inline(always)]
+pub(crate) fn near_zero(x: f64) -> bool {
+    small_nonzero(x.to_bits() & !SIGN, NEAR_ZERO)
+}
+
+/// `x + y`, bit for bit.
+#[inline(always)]
+pub(crate) fn add(x: f64, y: f64) -> f64 {
+    let (a, b) = (x.to_bits() & !SIGN, y.to_bits() & !SIGN);
+    // Both normal and below 2⁻⁹⁶⁹, the only case where the hardware's sum can be slow.
+    if small_normal(a) && small_normal(b) {
+        add_small(x, y)
+    } else {
+        x + y
+    }
+}
+
+/// `x × c`, bit for bit; fast for any `x` when `c` is a rate or discount (2⁻⁶⁰ ≤ |c| < 2⁵²).
+#[inline(always)]
+pub(crate) fn mul(x: f64, c: f64) -> f64 {
+    if small_nonzero(x.to_bits() & !SIGN, MUL_LIMIT) {
+        mul_small(x, c)
+    } else {
+        x * c
+    }
+}
+
+/// Two normal addends below 2⁻⁹⁶⁹, each a whole number of units. Their sum in units is what
+/// IEEE addition rounds: exact below 2⁵² units (a sum that lands among the subnormals is always
+/// exact), rounded to 53 bits above, as for the sum itself.
+#[cold]
+#[inline(never)]
+fn add_small(x: f64, y: f64) -> f64 {
+    let signed = |x: f64| in_units(x.to_bits() & !SIGN).copysign(x);
+    let sum = signed(x) + signed(y);
+    from_units(sum.abs(), sum.to_bits() & SIGN)
+}
+
+/// `x × c` for a nonzero `x` below 2⁻¹⁰⁰⁰, computed on its count of units, where every number
+/// involved is normal.
+#[cold]
+#[inline(never)]
+fn mul_small(x: f64, c: f64) -> f64 {
+    let factor = c.to_bits() & !SIGN;
+    let exponent = factor >> 52;
+    if !FACTOR_EXPONENTS.contains(&exponent) {
+        return x * c;
+    }
+    let product = in_units(x.to_bits() & !SIGN) * f64::from_bits(factor);
+    // A product rounded to 53 bits that lies on a half unit may hide on which side of it the
+    // exact product was; the integer path knows. (By a power of two, the product is exact.)
+    let whole = (product + TWO_52) - TWO_52;
+    if product < TWO_52 && (whole - product).abs() == 0.5 && factor & MANTISSA != 0 {
+        return mul_small_exact(x, c, exponent);
+    }
+    from_units(product, (x.to_bits() ^ c.to_bits()) & SIGN)
+}
+
+/// [`mul_small`] in integers, for the products it cannot round from a double.
+fn mul_small_exact(x: f64, c: f64, exponent: u64) -> f64 {
+    // c = mantissa · 2^(exponent − 1075), so |x·c| = product · 2^−shift units, 1 ≤ shift ≤ 112.
+    let mantissa = u128::from((c.to_bits() & MANTISSA) | 1 << 52);
+    let product = units(x).unsigned_abs() * mantissa;
+    let negative = x.is_sign_negative() != c.is_sign_negative();
+    nearest(product, (1075 - exponent) as u32, negative)
+}
+
+/// 2⁵²: a number of units below it plus this is rounded to a whole unit (ties to even) and
+/// leaves the count in the mantissa bits.
+const TWO_52: f64 = (1u64 << 52) as f64;
+/// Added to the exponent field: × 2¹⁰⁷⁴.
+const UNITS: u64 = 1074 << 52;
+
+/// A magnitude below 2⁻⁹⁶⁹ (as bits) as its count of units, exactly: a subnormal's bits are
+/// its count, and a normal's is the same mantissa 1074 binades up.
+fn in_units(bits: u64) -> f64 {
+    if bits < NORMAL {
+        bits as f64
+    } else {
+        f64::from_bits(bits + UNITS)
+    }
+}
+
+/// The double nearest `count` units (count ≥ 0) with sign bit `sign`: below 2⁵² rounded to a
+/// whole unit, above already a double's 53 bits, 1074 binades up.
+fn from_units(count: f64, sign: u64) -> f64 {
+    let bits = if count < TWO_52 {
+        (count + TWO_52).to_bits() - TWO_52.to_bits()
+    } else {
+        count.to_bits() - UNITS
+    };
+    f64::from_bits(bits | sign)
+}
+
+/// `x` in units, signed; exact for |x| < 2⁻⁹⁶⁹.
+fn units(x: f64) -> i128 {
+    let bits = x.to_bits() & !SIGN;
+    let exponent = bits >> 52;
+    let mantissa = bits & MANTISSA;
+    let count = if exponent == 0 {
+        i128::from(mantissa)
+    } else {
+        i128::from(mantissa | 1 << 52) << (exponent - 1)
+    };
+    if x.is_sign_negative() { -count } else { count }
+}
+
+/// The double nearest `value · 2^−shift` units, ties to even, negative if `negative`.
+/// Integer work only: `u128 as f64` is a slow library call.
+fn nearest(value: u128, shift: u32, negative: bool) -> f64 {
+    let length = 128 - value.leading_zeros();
+    // Below 2⁵³ units doubles are one unit apart; above, 53 significant bits are kept.
+    let dropped = shift.max(length.saturating_sub(53));
+    let (kept, remainder) = if dropped == 0 {
+        (value, 0)
+    } else {
+        (value >> dropped, value & ((1 << dropped) - 1))
+    };
+    let half = if dropped == 0 { 1 } else { 1 << (dropped - 1) };
+    let up = remainder > half || (remainder == half && kept & 1 == 1);
+    let kept = (kept + u128::from(up)) as u64;
+    // Up to 2⁵³ units a double's bits are its count of units; each doubling of the spacing
+    // adds one to the exponent field (a carry to 2⁵³ lands on the next binade by itself).
+    let bits = kept + (u64::from(dropped - shift) << 52);
+    f64::from_bits(bits | if negative { SIGN } else { 0 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A double from its magnitude's bits and a sign: covers subnormals, the normals just
+    /// above them and the limits, where the integer paths take over.
+    fn double(bits: u64, negative: bool) -> f64 {
+        f64::from_bits(bits | if negative { SIGN } else { 0 })
+    }
+
+    fn same(got: f64, want: f64) -> Result<(), TestCaseError> {
+        prop_assert_eq!(got.to_bits(), want.to_bits(), "{:e} vs {:e}", got, want);
+        Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+
+        #[test]
+        fn add_is_ieee_addition_near_zero(
+            a in 0..ADD_LIMIT + (4 << 52), b in 0..ADD_LIMIT + (4 << 52),
+            sa: bool, sb: bool,
+        ) {
+            let (x, y) = (double(a, sa), double(b, sb));
+            same(add(x, y), x + y)?;
+        }
+
+        #[test]
+        fn add_is_ieee_addition_on_cancelling_neighbours(a in 1..ADD_LIMIT, d in 0u64..64, sa: bool) {
+            // x and −(x ± a few units of its last place): results deep among the subnormals.
+            let (x, y) = (double(a, sa), double(a.saturating_sub(d) + d / 2, !sa));
+            same(add(x, y), x + y)?;
+        }
+
+        #[test]
+        fn mul_is_ieee_multiplication_near_zero(
+            a in 0..MUL_LIMIT + (4 << 52), sa: bool,
+            c in prop_oneof![
+                Just(0.5), Just(0.01), Just(0.9), Just(0.99), Just(1.0), Just(0.25),
+                Just(0.1), Just(0.0), Just(1e-30), Just(3.0), 1e-18f64..1.0,
+            ],
+            sc: bool,
+        ) {
+            let x = double(a, sa);
+            let c = if sc { -c } else { c };
+            same(mul(x, c), x * c)?;
+        }
+    }
+
+    #[test]
+    fn mul_rounds_ties_to_even_among_the_subnormals() {
+        // 3 units × 0.5 = 1.5 units → 2 (even); 5 units × 0.5 = 2.5 → 2; 7 × 0.5 = 3.5 → 4.
+        for (count, want) in [(3, 2), (5, 2), (7, 4), (1, 0)] {
+            let x = f64::from_bits(count);
+            assert_eq!(mul(x, 0.5).to_bits(), want);
+            assert_eq!(mul(x, 0.5).to_bits(), (x * 0.5).to_bits());
+        }
+        assert_eq!(mul(-f64::from_bits(1), 0.5).to_bits(), (-0.0f64).to_bits());
+    }
+
+    #[test]
+    fn mul_finds_the_side_of_a_half_unit_the_rounded_product_hides() {
+        // Counts of units whose product with 0.1, rounded to 53 bits, lies on a half unit: only
+        // the exact product says which way to round.
+        let mut found = 0;
+        for count in (1u64 << 51)..(1u64 << 51) + 200_000 {
+            let rounded = count as f64 * 0.1;
+            if (rounded - (rounded + TWO_52 - TWO_52)).abs() == 0.5 {
+                let x = f64::from_bits(count);
+                assert_eq!(mul(x, 0.1).to_bits(), (x * 0.1).to_bits(), "{count} units");
+                assert_eq!(
+                    mul(-x, 0.1).to_bits(),
+                    (-x * 0.1).to_bits(),
+                    "-{count} units"
+                );
+                found += 1;
+            }
+        }
+        assert!(found > 10, "only {found} half-unit products");
+        // An exact half unit by a factor that is not a power of two: 2 × 0.75 = 1.5 → 2.
+        assert_eq!(mul(f64::from_bits(2), 0.75).to_bits(), 2);
+    }
+
+    #[test]
+    fn sums_that_cancel_are_positive_zero() {
+        let x = f64::from_bits(12345);
+        assert_eq!(add(x, -x).to_bits(), 0);
+        assert_eq!(add(-0.0, -0.0).to_bits(), (-0.0f64).to_bits());
+    }
+}
