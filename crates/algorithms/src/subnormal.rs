@@ -97,22 +97,28 @@ fn mul_small(x: f64, c: f64) -> f64 {
         return x * c;
     }
     let product = in_units(x.to_bits() & !SIGN) * f64::from_bits(factor);
+    let sign = (x.to_bits() ^ c.to_bits()) & SIGN;
     // A product rounded to 53 bits that lies on a half unit may hide on which side of it the
-    // exact product was; the integer path knows. (By a power of two, the product is exact.)
-    let whole = (product + TWO_52) - TWO_52;
-    if product < TWO_52 && (whole - product).abs() == 0.5 && factor & MANTISSA != 0 {
-        return mul_small_exact(x, c, exponent);
+    // exact product was (by a power of two, the product is exact and the tie is real).
+    let below = product - 0.5;
+    if product < TWO_52 && (below + TWO_52) - TWO_52 == below && factor & MANTISSA != 0 {
+        return half_unit_product(x, factor, below as u64, sign);
     }
-    from_units(product, (x.to_bits() ^ c.to_bits()) & SIGN)
+    from_units(product, sign)
 }
 
-/// [`mul_small`] in integers, for the products it cannot round from a double.
-fn mul_small_exact(x: f64, c: f64, exponent: u64) -> f64 {
-    // c = mantissa · 2^(exponent − 1075), so |x·c| = product · 2^−shift units, 1 ≤ shift ≤ 112.
-    let mantissa = u128::from((c.to_bits() & MANTISSA) | 1 << 52);
-    let product = units(x).unsigned_abs() * mantissa;
-    let negative = x.is_sign_negative() != c.is_sign_negative();
-    nearest(product, (1075 - exponent) as u32, negative)
+/// `x × c` whose product rounded to 53 bits is `whole + ½` units: the exact product, in
+/// integers, says whether it is above, below or on the half (then ties to even).
+#[cold]
+fn half_unit_product(x: f64, factor: u64, whole: u64, sign: u64) -> f64 {
+    // c = mantissa · 2^(exponent − 1075): |x·c| · 2^shift units is `exact`, 53 ≤ shift ≤ 112
+    // here, and below 2¹²⁷ as |x| < 2⁻¹⁰⁰⁰, so the half, next to it, fits too.
+    let mantissa = u128::from((factor & MANTISSA) | 1 << 52);
+    let exact = units(x).unsigned_abs() * mantissa;
+    let shift = 1075 - (factor >> 52);
+    let half = u128::from(2 * whole + 1) << (shift - 1);
+    let up = exact > half || (exact == half && whole & 1 == 1);
+    f64::from_bits((whole + u64::from(up)) | sign)
 }
 
 /// 2⁵²: a number of units below it plus this is rounded to a whole unit (ties to even) and
@@ -153,26 +159,6 @@ fn units(x: f64) -> i128 {
         i128::from(mantissa | 1 << 52) << (exponent - 1)
     };
     if x.is_sign_negative() { -count } else { count }
-}
-
-/// The double nearest `value · 2^−shift` units, ties to even, negative if `negative`.
-/// Integer work only: `u128 as f64` is a slow library call.
-fn nearest(value: u128, shift: u32, negative: bool) -> f64 {
-    let length = 128 - value.leading_zeros();
-    // Below 2⁵³ units doubles are one unit apart; above, 53 significant bits are kept.
-    let dropped = shift.max(length.saturating_sub(53));
-    let (kept, remainder) = if dropped == 0 {
-        (value, 0)
-    } else {
-        (value >> dropped, value & ((1 << dropped) - 1))
-    };
-    let half = if dropped == 0 { 1 } else { 1 << (dropped - 1) };
-    let up = remainder > half || (remainder == half && kept & 1 == 1);
-    let kept = (kept + u128::from(up)) as u64;
-    // Up to 2⁵³ units a double's bits are its count of units; each doubling of the spacing
-    // adds one to the exponent field (a carry to 2⁵³ lands on the next binade by itself).
-    let bits = kept + (u64::from(dropped - shift) << 52);
-    f64::from_bits(bits | if negative { SIGN } else { 0 })
 }
 
 #[cfg(test)]
@@ -225,6 +211,20 @@ mod tests {
         }
     }
 
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+
+        #[test]
+        fn mul_is_ieee_multiplication_on_few_units(
+            count in 1u64..100_000, sx: bool,
+            c in prop_oneof![Just(0.9), Just(0.99), Just(0.1), Just(0.3), Just(0.7), 0.01f64..1.0],
+        ) {
+            // Few units times a rate: where products on a half unit are common.
+            let x = double(count, sx);
+            same(mul(x, c), x * c)?;
+        }
+    }
+
     #[test]
     fn mul_rounds_ties_to_even_among_the_subnormals() {
         // 3 units × 0.5 = 1.5 units → 2 (even); 5 units × 0.5 = 2.5 → 2; 7 × 0.5 = 3.5 → 4.
@@ -255,8 +255,15 @@ mod tests {
             }
         }
         assert!(found > 10, "only {found} half-unit products");
-        // An exact half unit by a factor that is not a power of two: 2 × 0.75 = 1.5 → 2.
-        assert_eq!(mul(f64::from_bits(2), 0.75).to_bits(), 2);
+        // Exact half units by a factor that is not a power of two, to the even neighbour:
+        // 2 × 0.75 = 1.5 → 2, 6 × 0.75 = 4.5 → 4, 14 × 0.75 = 10.5 → 10.
+        for (count, want) in [(2, 2), (6, 4), (14, 10)] {
+            assert_eq!(
+                mul(f64::from_bits(count), 0.75).to_bits(),
+                want,
+                "{count} × 0.75"
+            );
+        }
     }
 
     #[test]
