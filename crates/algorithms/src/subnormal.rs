@@ -6,12 +6,14 @@
 //! a subnormal result, goes through a microcode assist of about 100 cycles (measured here: 40
 //! ns against 3.5 for the same operation on normal numbers). Those runs spent 50–160 ns per step
 //! instead of ~20. Flushing subnormals to zero (the MXCSR FTZ/DAZ bits) removes the cost but
-//! changes results; these functions compute the exact IEEE result on integers instead, so every
-//! run stays what it was. No crate does this: soft-float crates emulate every operation in
-//! software (rounding modes, flags), and the point here is to pay nothing on normal numbers.
+//! changes results. These functions give the IEEE result instead, so every run stays what it
+//! was, and cost one comparison on normal numbers. No crate does this: soft-float crates emulate
+//! all of IEEE 754 in software, slower than the assist (`rustc_apfloat` 0.2: 53 ns per
+//! multiply-and-add of subnormals, against 40 ns for the hardware with its assist).
 //!
-//! Numbers are counted in *units* of 2⁻¹⁰⁷⁴, the smallest subnormal: below 2⁻⁹⁶⁹ every double
-//! is an integer number of units below 2¹⁰⁶, and sums and rounding become integer arithmetic.
+//! Numbers near zero are counted in *units* of 2⁻¹⁰⁷⁴, the smallest subnormal. A count is a
+//! normal double, so sums and products of counts are fast and round as the operation itself
+//! would; what is left is to bring the count back, rounded to a whole unit below 2⁵² units.
 
 const SIGN: u64 = 1 << 63;
 const MANTISSA: u64 = (1 << 52) - 1;
@@ -29,7 +31,7 @@ const MUL_LIMIT: u64 = (1023 - 1000) << 52;
 /// hardware multiplies (exact, if slow on subnormals).
 const FACTOR_EXPONENTS: std::ops::Range<u64> = (1023 - 60)..(1023 + 52);
 
-/// Bits of 2⁻⁹⁶⁰: [`near_zero`]'s bound, above both limits of the integer paths.
+/// Bits of 2⁻⁹⁶⁰: [`near_zero`]'s bound, above the limits of [`add`]'s and [`mul`]'s exact paths.
 const NEAR_ZERO: u64 = (1023 - 960) << 52;
 
 /// Whether `bits` (a magnitude) is nonzero and below `limit`: one comparison, as zero wraps.
@@ -111,10 +113,10 @@ fn mul_small(x: f64, c: f64) -> f64 {
 /// integers, says whether it is above, below or on the half (then ties to even).
 #[cold]
 fn half_unit_product(x: f64, factor: u64, whole: u64, sign: u64) -> f64 {
-    // c = mantissa · 2^(exponent − 1075): |x·c| · 2^shift units is `exact`, 53 ≤ shift ≤ 112
-    // here, and below 2¹²⁷ as |x| < 2⁻¹⁰⁰⁰, so the half, next to it, fits too.
+    // c = mantissa · 2^(exponent − 1075): |x·c| · 2^shift units is `exact`, 1 ≤ shift ≤ 112,
+    // and below 2¹²⁷ as |x| < 2⁻¹⁰⁰⁰, so the half, next to it, fits too.
     let mantissa = u128::from((factor & MANTISSA) | 1 << 52);
-    let exact = units(x).unsigned_abs() * mantissa;
+    let exact = units(x.to_bits() & !SIGN) * mantissa;
     let shift = 1075 - (factor >> 52);
     let half = u128::from(2 * whole + 1) << (shift - 1);
     let up = exact > half || (exact == half && whole & 1 == 1);
@@ -148,17 +150,15 @@ fn from_units(count: f64, sign: u64) -> f64 {
     f64::from_bits(bits | sign)
 }
 
-/// `x` in units, signed; exact for |x| < 2⁻⁹⁶⁹.
-fn units(x: f64) -> i128 {
-    let bits = x.to_bits() & !SIGN;
+/// [`in_units`] as an integer, for |x| < 2⁻⁹⁶⁹ (as bits).
+fn units(bits: u64) -> u128 {
     let exponent = bits >> 52;
-    let mantissa = bits & MANTISSA;
-    let count = if exponent == 0 {
-        i128::from(mantissa)
+    let mantissa = u128::from(bits & MANTISSA);
+    if exponent == 0 {
+        mantissa
     } else {
-        i128::from(mantissa | 1 << 52) << (exponent - 1)
-    };
-    if x.is_sign_negative() { -count } else { count }
+        (mantissa | 1 << 52) << (exponent - 1)
+    }
 }
 
 #[cfg(test)]
