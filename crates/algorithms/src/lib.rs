@@ -58,4 +58,4 @@ pub use params::{
 pub use planners::{
     PlannedPath, Planner, ScenarioCheck, ScenarioSizeError, check_scenarios, path_length, plan,
 };
-pub use solve::{Solution, solve};
+pub use solve::{Objective, Solution, solve, solve_objective};

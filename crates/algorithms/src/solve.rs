@@ -4,8 +4,9 @@
 
 use qpath_environments::Mdp;
 
+use crate::heuristic::Heuristic;
 use crate::learners::{heuristic_terms, reduced_moves};
-use crate::params::{Algorithm, HeuristicUse, Variant};
+use crate::params::{Algorithm, HeuristicUse, ImprovedConfig, Variant};
 use crate::{GreedyPath, Policy, greedy_path};
 
 /// The exact fixed point of a learner's update rule and the greedy path it implies.
@@ -141,22 +142,91 @@ fn iterate(
 /// path; for SARSA and Expected SARSA it is the value of the ε-greedy policy at the final ε; for
 /// the literal Eq. 11 it is Q = H (the update never bootstraps).
 pub fn solve(mdp: &Mdp, algorithm: &Algorithm) -> Solution {
+    solve_objective(mdp, Objective::of(algorithm))
+}
+
+/// What [`solve`] solves for a learner. Learners with equal objectives have the same
+/// [`Solution`], so a caller with several learners solves each objective once (a map set's
+/// learners share two or three).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Objective {
+    /// The MDP's reward with greedy backups: Q-learning, Double Q, Dyna-Q, and RNH-QL, whose
+    /// shaping is potential-based.
+    Greedy {
+        /// The discount.
+        gamma: f64,
+    },
+    /// The value of the ε-greedy policy at the final ε: SARSA and Expected SARSA.
+    EpsilonGreedy {
+        /// The discount.
+        gamma: f64,
+        /// The final exploration rate.
+        epsilon: f64,
+    },
+    /// The MDP's reward, with HAQL's bias on the preferred move when choosing.
+    Haql {
+        /// The discount.
+        gamma: f64,
+        /// The distance that picks the preferred move.
+        heuristic: Heuristic,
+        /// The bias's scale ξ.
+        xi: f64,
+        /// The bias's margin η.
+        eta: f64,
+    },
+    /// `improved-ql`'s reading: its heuristic term and its search-space reduction.
+    Improved {
+        /// The discount.
+        gamma: f64,
+        /// The reading.
+        config: ImprovedConfig,
+    },
+}
+
+impl Objective {
+    /// The objective `algorithm` optimises.
+    pub fn of(algorithm: &Algorithm) -> Self {
+        let gamma = algorithm.common.gamma;
+        match algorithm.variant {
+            Variant::QLearning | Variant::DoubleQ | Variant::DynaQ { .. } | Variant::RnhQl(_) => {
+                Self::Greedy { gamma }
+            }
+            Variant::Sarsa | Variant::ExpectedSarsa => Self::EpsilonGreedy {
+                gamma,
+                epsilon: algorithm.common.epsilon.at(usize::MAX),
+            },
+            Variant::Haql { heuristic, xi, eta } => Self::Haql {
+                gamma,
+                heuristic,
+                xi,
+                eta,
+            },
+            Variant::Improved(config) => Self::Improved { gamma, config },
+        }
+    }
+}
+
+/// [`solve`] for an [`Objective`].
+pub fn solve_objective(mdp: &Mdp, objective: Objective) -> Solution {
     let n_pairs = mdp.n_states() * mdp.n_actions();
-    let gamma = algorithm.common.gamma;
     let zeros = vec![0.0; n_pairs];
     let everything = vec![true; n_pairs];
-    let final_epsilon = algorithm.common.epsilon.at(usize::MAX);
-    let (q, bias, allowed, sweeps) = match algorithm.variant {
-        Variant::QLearning | Variant::DoubleQ | Variant::DynaQ { .. } | Variant::RnhQl(_) => {
+    let (q, bias, allowed, sweeps) = match objective {
+        Objective::Greedy { gamma } => {
             let (q, sweeps) = iterate(mdp, gamma, &zeros, &everything, Backup::Greedy);
             (q, zeros, everything, sweeps)
         }
-        Variant::Sarsa | Variant::ExpectedSarsa => {
-            let backup = Backup::EpsilonGreedy(final_epsilon);
+        Objective::EpsilonGreedy { gamma, epsilon } => {
+            let backup = Backup::EpsilonGreedy(epsilon);
             let (q, sweeps) = iterate(mdp, gamma, &zeros, &everything, backup);
             (q, zeros, everything, sweeps)
         }
-        Variant::Haql { heuristic, xi, eta } => {
+        Objective::Haql {
+            gamma,
+            heuristic,
+            xi,
+            eta,
+        } => {
             let (q, sweeps) = iterate(mdp, gamma, &zeros, &everything, Backup::Greedy);
             let preferred = crate::learners::haql_preferred(mdp, heuristic);
             let n_actions = mdp.n_actions();
@@ -174,7 +244,7 @@ pub fn solve(mdp: &Mdp, algorithm: &Algorithm) -> Solution {
                 .collect();
             (q, bias, everything, sweeps)
         }
-        Variant::Improved(config) => {
+        Objective::Improved { gamma, config } => {
             let distances = config.heuristic.distances(mdp);
             let terms =
                 heuristic_terms(mdp, &distances, config.heuristic_use, config.weight, gamma);

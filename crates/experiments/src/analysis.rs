@@ -9,14 +9,14 @@
 use std::time::Instant;
 
 use qpath_algorithms::{
-    Avoidance, Execution, HeuristicUse, PlannedPath, Planner, Variant, dstar_moves, execute,
-    path_moves, plan, solve,
+    Avoidance, Execution, HeuristicUse, Objective, PlannedPath, Planner, Variant, dstar_moves,
+    execute, path_moves, plan, solve_objective,
 };
-use qpath_environments::Traffic;
+use qpath_environments::{Mdp, Traffic};
 use rayon::prelude::*;
 
 use crate::runner::RunResult;
-use crate::spec::{DrivePlanner, Spec};
+use crate::spec::{DrivePlanner, Learner, Spec};
 use crate::stats::{
     CensoredSummary, Comparison, Summary, compare_censored, summarize, summarize_censored,
     tail_mean,
@@ -220,7 +220,7 @@ pub struct Analysis {
     /// Per learner in spec order.
     pub learners: Vec<LearnerSummary>,
     /// Per learner in spec order: the greedy path length at the exact optimum of its objective
-    /// on the static map ([`solve`]); `None` when that optimum does not reach the goal.
+    /// on the static map ([`solve_objective`]); `None` when that optimum does not reach the goal.
     pub objectives: Vec<Option<f64>>,
     /// Per learner, per seed: env steps to convergence, `None` for a seed that did not
     /// converge (the scaling fit needs the censored ones too).
@@ -442,11 +442,7 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
                 compare_censored(&converged(x), &converged(y), budget as f64).map(|c| (x, y, c))
             })
             .collect(),
-        objectives: spec
-            .learners
-            .par_iter()
-            .map(|l| solve(&spec.mdp, &l.algorithm).path.length)
-            .collect(),
+        objectives: objective_lengths(&spec.mdp, &spec.learners),
         convergence_steps: (0..n)
             .map(|a| {
                 runs_of(runs, a)
@@ -489,6 +485,35 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
 
 /// Every planner baseline of a dynamic spec on every seed's traffic, in (planner, seed) order;
 /// empty for a static spec. `path` is the static optimal path the A* baselines drive.
+/// The greedy path length at the exact optimum of each learner's objective, in learner order.
+/// Each distinct objective is solved once (in parallel): QL, Double Q, Dyna-Q and RNH-QL share
+/// one, SARSA and Expected SARSA another, and each was solved once per learner before.
+fn objective_lengths(mdp: &Mdp, learners: &[Learner]) -> Vec<Option<f64>> {
+    let objectives: Vec<Objective> = learners
+        .iter()
+        .map(|l| Objective::of(&l.algorithm))
+        .collect();
+    let mut distinct: Vec<Objective> = Vec::new();
+    for objective in &objectives {
+        if !distinct.contains(objective) {
+            distinct.push(*objective);
+        }
+    }
+    let lengths: Vec<Option<f64>> = distinct
+        .par_iter()
+        .map(|&objective| solve_objective(mdp, objective).path.length)
+        .collect();
+    objectives
+        .iter()
+        .map(|objective| {
+            lengths[distinct
+                .iter()
+                .position(|d| d == objective)
+                .expect("listed")]
+        })
+        .collect()
+}
+
 fn planner_drives(spec: &Spec, path: &PlannedPath) -> Vec<Drive> {
     let Some(dynamic) = &spec.dynamic else {
         return Vec::new();
