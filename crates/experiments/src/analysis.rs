@@ -489,29 +489,25 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
 /// Each distinct objective is solved once (in parallel): QL, Double Q, Dyna-Q and RNH-QL share
 /// one, SARSA and Expected SARSA another, and each was solved once per learner before.
 fn objective_lengths(mdp: &Mdp, learners: &[Learner]) -> Vec<Option<f64>> {
-    let objectives: Vec<Objective> = learners
-        .iter()
-        .map(|l| Objective::of(&l.algorithm))
-        .collect();
     let mut distinct: Vec<Objective> = Vec::new();
-    for objective in &objectives {
-        if !distinct.contains(objective) {
-            distinct.push(*objective);
-        }
-    }
+    let slots: Vec<usize> = learners
+        .iter()
+        .map(|learner| {
+            let objective = Objective::of(&learner.algorithm);
+            distinct
+                .iter()
+                .position(|d| *d == objective)
+                .unwrap_or_else(|| {
+                    distinct.push(objective);
+                    distinct.len() - 1
+                })
+        })
+        .collect();
     let lengths: Vec<Option<f64>> = distinct
         .par_iter()
         .map(|&objective| solve_objective(mdp, objective).path.length)
         .collect();
-    objectives
-        .iter()
-        .map(|objective| {
-            lengths[distinct
-                .iter()
-                .position(|d| d == objective)
-                .expect("listed")]
-        })
-        .collect()
+    slots.iter().map(|&slot| lengths[slot]).collect()
 }
 
 fn planner_drives(spec: &Spec, path: &PlannedPath) -> Vec<Drive> {
