@@ -2,7 +2,7 @@
 //! MDP: tells "the objective is wrong" (its optimum does not reach the goal) from "the learning
 //! is slow" (the optimum does, the learner does not, yet).
 
-use qpath_environments::Mdp;
+use qpath_environments::{Mdp, Outcome};
 
 use crate::heuristic::Heuristic;
 use crate::learners::{heuristic_terms, reduced_moves};
@@ -12,7 +12,9 @@ use crate::{GreedyPath, Policy, greedy_path};
 /// The exact fixed point of a learner's update rule and the greedy path it implies.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution {
-    /// Q(s, a) at the fixed point, row-major by state; `-inf` where a reduction deleted the move.
+    /// Q(s, a) at the fixed point, row-major by state, for the states the start can reach
+    /// through the allowed moves (no other state's value enters the start's); `-inf` where a
+    /// reduction deleted the move, NaN for the other moves of states the start cannot reach.
     pub q: Vec<f64>,
     /// The greedy rollout from the start on the learner's preference at that fixed point.
     pub path: GreedyPath,
@@ -93,10 +95,17 @@ fn iterate(
     // states connected to the goal are swept: no move leads from them to the others (obstacle
     // cells, closed-off pockets), whose values, left at 0, would otherwise creep geometrically
     // toward the fixed point of a wall bump, −1/(1 − γ), for hundreds of sweeps after every
-    // value that matters had stopped changing.
+    // value that matters had stopped changing. Of those, only the states the start reaches
+    // through allowed moves: a state's update reads only its successors' values, so theirs
+    // change exactly as in a sweep of every state, and the start's value with them. The others
+    // can be most of the map (a reduction that cuts the start off from it, or traps whose values
+    // creep for hundreds of sweeps toward a cycle's fixed point): improved-QL's objective on
+    // maze512-32-9 took 5.8 s, against 0.3 s for Q-learning's.
+    let reached = reachable_from_start(mdp, &outcomes, allowed);
     let grid = mdp.grid();
     let distance = |s: usize| mdp.oracle().distance(grid.cell(s));
     let mut order: Vec<(f64, usize)> = (0..n_states)
+        .filter(|&s| reached[s])
         .filter_map(|s| distance(s).map(|d| (d, s)))
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
@@ -129,10 +138,41 @@ fn iterate(
             }
         }
         if !changed {
-            return (q, sweep);
+            return (unreached_as_nan(q, &reached, n_actions), sweep);
         }
     }
-    (q, MAX_SWEEPS)
+    (unreached_as_nan(q, &reached, n_actions), MAX_SWEEPS)
+}
+
+/// Which states the start reaches through allowed, non-terminal moves.
+fn reachable_from_start(mdp: &Mdp, outcomes: &[Outcome], allowed: &[bool]) -> Vec<bool> {
+    let n_actions = mdp.n_actions();
+    let mut reached = vec![false; mdp.n_states()];
+    reached[mdp.start()] = true;
+    let mut stack = vec![mdp.start()];
+    while let Some(state) = stack.pop() {
+        for pair in state * n_actions..(state + 1) * n_actions {
+            let outcome = &outcomes[pair];
+            if allowed[pair] && !outcome.terminal && !reached[outcome.next] {
+                reached[outcome.next] = true;
+                stack.push(outcome.next);
+            }
+        }
+    }
+    reached
+}
+
+/// `q` with NaN in the rows of the states that were not solved (a deleted move's −∞ is set
+/// after).
+fn unreached_as_nan(mut q: Vec<f64>, reached: &[bool], n_actions: usize) -> Vec<f64> {
+    for (row, _) in q
+        .chunks_exact_mut(n_actions)
+        .zip(reached)
+        .filter(|(_, reached)| !**reached)
+    {
+        row.fill(f64::NAN);
+    }
+    q
 }
 
 /// Solves the objective of `algorithm` on `mdp`: its reward plus its heuristic term, over the

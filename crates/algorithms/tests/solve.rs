@@ -220,8 +220,10 @@ fn value_iteration_agrees_with_a_brute_force_over_policies() {
                     .iter()
                     .copied()
                     .fold(f64::NEG_INFINITY, f64::max);
-                // The moves the reduction left are the ones with a finite Q.
-                let allowed: Vec<bool> = solution.q.iter().map(|q| q.is_finite()).collect();
+                // The moves the reduction deleted are the ones at −∞ (the rows of states the
+                // start cannot reach, NaN, do not enter its value).
+                let allowed: Vec<bool> =
+                    solution.q.iter().map(|q| *q != f64::NEG_INFINITY).collect();
                 let rewards = objective_rewards(&mdp, objective, gamma);
                 let exhaustive = brute_force(&mdp, &rewards, gamma, &allowed);
                 assert!(
@@ -405,4 +407,46 @@ fn a_bay_in_front_of_the_open_workshops_start_sets_the_trap_from_depth_one() {
         ..bay
     };
     assert!(with_bay(open.grid(), edge, 1).is_err());
+}
+
+#[test]
+fn only_the_states_the_start_reaches_are_solved() {
+    // The paper's reduction cuts the start off from part of each workshop (on the walled one
+    // from the goal too: a trap). Those states' values cannot enter the start's, so they are not
+    // solved (NaN); every state the start reaches through the allowed (finite) moves is.
+    let algorithm = algorithm(
+        "improved-ql",
+        &[("heuristic_use", "penalty"), ("reduction", "paper")],
+    );
+    for (map, length, reached_at_most) in [
+        ("workshop.map", None, 40),
+        ("workshop-open.map", Some(33.0), 400),
+    ] {
+        let mdp = workshop(map);
+        let solution = solve(&mdp, &algorithm);
+        let n_actions = mdp.n_actions();
+        let row = |s: usize| &solution.q[s * n_actions..(s + 1) * n_actions];
+        let mut reached = vec![false; mdp.n_states()];
+        reached[mdp.start()] = true;
+        let mut stack = vec![mdp.start()];
+        while let Some(state) = stack.pop() {
+            for action in 0..n_actions {
+                let outcome = mdp.step(state, action);
+                if row(state)[action].is_finite() && !outcome.terminal && !reached[outcome.next] {
+                    reached[outcome.next] = true;
+                    stack.push(outcome.next);
+                }
+            }
+        }
+        let solved = reached.iter().filter(|r| **r).count();
+        assert!(
+            solved > 10 && solved <= reached_at_most,
+            "{map}: {solved} states solved"
+        );
+        for (state, reached) in reached.iter().enumerate() {
+            let nan = row(state).iter().any(|q| q.is_nan());
+            assert_eq!(nan, !reached, "{map}: state {state}");
+        }
+        assert_eq!(solution.path.length, length, "{map}");
+    }
 }

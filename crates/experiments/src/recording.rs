@@ -148,7 +148,15 @@ pub fn record(
         .enabled(true)
         .with_blueprint(blueprint(spec, &methods));
     let rec = match sink {
-        Sink::File(path) => builder.save(path),
+        // Chunks cut by size only, not also every 200 ms of wall clock: two runs then write the
+        // same chunks, and `rerun rrd compare` can check that they hold the same data (the row
+        // ids, time-based, still differ). A viewer gets the default, for latency.
+        Sink::File(path) => builder
+            .batcher_config(rerun::log::ChunkBatcherConfig {
+                flush_tick: std::time::Duration::MAX,
+                ..rerun::log::ChunkBatcherConfig::DEFAULT
+            })
+            .save(path),
         Sink::Connect => builder.connect_grpc(),
         Sink::Spawn => builder.spawn(),
     }

@@ -7,8 +7,9 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use qpath_environments::{Cell, Grid};
+use rayon::prelude::*;
 
-use crate::output::OutputError;
+use crate::output::{OutputError, io_at};
 
 mod builders;
 
@@ -495,6 +496,11 @@ const ANIMATION_HOLD: usize = 8;
 /// robot (red on a step it collided) with its trail, and the movers where they are at that step.
 /// It runs until the slowest drive that reaches the goal has arrived (trapped drives are shown
 /// for that long), so the file stays small enough to share.
+///
+/// The frames are drawn and reduced to 256 colours in parallel (a batch at a time, to bound the
+/// memory), then written in order: the colour reduction (`gif`'s NeuQuant, as in plotters' own
+/// GIF backend) took two thirds of the dynamic spec's outputs when it ran frame by frame. The
+/// file is byte for byte the one plotters wrote.
 pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputError> {
     register_font();
     let arrival = figure
@@ -510,57 +516,106 @@ pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputErr
         ANIMATION_PANEL * ANIMATION_COLUMNS as u32,
         40 + ANIMATION_PANEL * rows as u32,
     );
-    let root = BitMapBackend::gif(path, size, 120)
-        .map_err(plot_error)?
-        .into_drawing_area();
-    for t in 0..=last {
-        root.fill(&WHITE).map_err(plot_error)?;
-        let body = root
-            .titled(
-                &format!(
-                    "{}, seed 0, step {t}: robot blue (red on a collision), movers orange",
-                    figure.title_short()
-                ),
-                ("sans-serif", 16),
-            )
-            .map_err(plot_error)?;
-        for (i, (panel, area)) in figure
-            .panels
-            .iter()
-            .zip(body.split_evenly((rows, ANIMATION_COLUMNS)))
-            .enumerate()
-        {
-            let method = panel.title.split(':').next().unwrap_or(&panel.title);
-            let mut chart = map_chart(&area, &figure.grid, method, 12)?;
-            let movers = figure.movers_at.get(t).map_or(&[][..], Vec::as_slice);
-            chart
-                .draw_series(movers.iter().map(|c| {
-                    let (x, y) = (c.x as f64, c.y as f64);
-                    Rectangle::new(
-                        [(x, y), (x + 1.0, y + 1.0)],
-                        RGBColor(245, 150, 30).filled(),
-                    )
-                }))
-                .map_err(plot_error)?;
-            let now = t.min(panel.cells.len() - 1);
-            chart
-                .draw_series(LineSeries::new(
-                    panel.cells[..=now].iter().map(centre),
-                    color(i).stroke_width(2),
-                ))
-                .map_err(plot_error)?;
-            draw_endpoints(&mut chart, figure.start, figure.goal, 4)?;
-            let hit = t > 0 && now == t && panel.collision_steps.contains(&(t - 1));
-            let robot = if hit { RED } else { RGBColor(40, 90, 220) };
-            chart
-                .draw_series(std::iter::once(Circle::new(
-                    centre(&panel.cells[now]),
-                    5,
-                    robot.filled(),
-                )))
-                .map_err(plot_error)?;
+    let (width, height) = (size.0 as u16, size.1 as u16);
+    let file = std::fs::File::create(path).map_err(io_at(path))?;
+    let mut encoder =
+        gif::Encoder::new(std::io::BufWriter::new(file), width, height, &[]).map_err(plot_error)?;
+    encoder
+        .set_repeat(gif::Repeat::Infinite)
+        .map_err(plot_error)?;
+    let steps: Vec<usize> = (0..=last).collect();
+    for batch in steps.chunks(ANIMATION_BATCH) {
+        let frames: Vec<gif::Frame<'static>> = batch
+            .par_iter()
+            .map(|&t| {
+                let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+                {
+                    let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+                    draw_frame(&root, figure, t, rows)?;
+                    root.present().map_err(plot_error)?;
+                }
+                let mut frame = gif::Frame::from_rgb_speed(width, height, &rgb, GIF_SPEED);
+                frame.delay = ANIMATION_DELAY_CS;
+                Ok(frame)
+            })
+            .collect::<Result<_, OutputError>>()?;
+        for frame in &frames {
+            encoder.write_frame(frame).map_err(plot_error)?;
         }
-        root.present().map_err(plot_error)?;
+    }
+    encoder
+        .into_inner()
+        .map_err(plot_error)?
+        .into_inner()
+        .map_err(|e| OutputError::Io {
+            path: path.to_path_buf(),
+            source: e.into_error(),
+        })?;
+    Ok(())
+}
+
+/// Frames drawn and reduced at a time: ~2.4 MB of RGB each.
+const ANIMATION_BATCH: usize = 32;
+/// Hundredths of a second per frame.
+const ANIMATION_DELAY_CS: u16 = 12;
+/// NeuQuant's sampling factor (1 best, 30 fastest); plotters' GIF backend uses 10.
+const GIF_SPEED: i32 = 10;
+
+/// Frame `t` of [`animate_drives`].
+fn draw_frame<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    figure: &DriveFigure,
+    t: usize,
+    rows: usize,
+) -> Result<(), OutputError>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(plot_error)?;
+    let body = root
+        .titled(
+            &format!(
+                "{}, seed 0, step {t}: robot blue (red on a collision), movers orange",
+                figure.title_short()
+            ),
+            ("sans-serif", 16),
+        )
+        .map_err(plot_error)?;
+    for (i, (panel, area)) in figure
+        .panels
+        .iter()
+        .zip(body.split_evenly((rows, ANIMATION_COLUMNS)))
+        .enumerate()
+    {
+        let method = panel.title.split(':').next().unwrap_or(&panel.title);
+        let mut chart = map_chart(&area, &figure.grid, method, 12)?;
+        let movers = figure.movers_at.get(t).map_or(&[][..], Vec::as_slice);
+        chart
+            .draw_series(movers.iter().map(|c| {
+                let (x, y) = (c.x as f64, c.y as f64);
+                Rectangle::new(
+                    [(x, y), (x + 1.0, y + 1.0)],
+                    RGBColor(245, 150, 30).filled(),
+                )
+            }))
+            .map_err(plot_error)?;
+        let now = t.min(panel.cells.len() - 1);
+        chart
+            .draw_series(LineSeries::new(
+                panel.cells[..=now].iter().map(centre),
+                color(i).stroke_width(2),
+            ))
+            .map_err(plot_error)?;
+        draw_endpoints(&mut chart, figure.start, figure.goal, 4)?;
+        let hit = t > 0 && now == t && panel.collision_steps.contains(&(t - 1));
+        let robot = if hit { RED } else { RGBColor(40, 90, 220) };
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                centre(&panel.cells[now]),
+                5,
+                robot.filled(),
+            )))
+            .map_err(plot_error)?;
     }
     Ok(())
 }
