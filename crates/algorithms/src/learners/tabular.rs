@@ -220,20 +220,48 @@ impl Agent for DoubleQ {
 pub(crate) struct DynaQ {
     q_learning: QLearning,
     planning_steps: usize,
-    /// Last outcome seen for each (state, action); `None` until tried.
-    model: Vec<Option<Outcome>>,
-    /// The (state, action) indices tried so far, for uniform replay.
-    seen: Vec<u32>,
+    /// The (state, action) pairs tried so far, each with its last outcome, for uniform replay.
+    /// The outcome is kept beside the pair, not in a table by pair: a replay then reads one
+    /// random entry instead of two (on the scaling spec's largest maps, where Dyna-Q spent
+    /// ~230 ns per step in its ten replays, the table by pair was 8 MB).
+    seen: Vec<Remembered>,
+    /// Where each pair is in `seen`; `UNSEEN` until tried.
+    slot: Vec<u32>,
+}
+
+const UNSEEN: u32 = u32::MAX;
+
+/// A tried pair and its last outcome, in 24 bytes.
+#[derive(Clone, Copy)]
+struct Remembered {
+    pair: u32,
+    next: u32,
+    reward: f64,
+    terminal: bool,
+    collided: bool,
+}
+
+impl Remembered {
+    fn outcome(&self) -> Outcome {
+        Outcome {
+            next: self.next as usize,
+            reward: self.reward,
+            terminal: self.terminal,
+            collided: self.collided,
+        }
+    }
 }
 
 impl DynaQ {
     pub(crate) fn new(mdp: &Mdp, common: Common, planning_steps: usize) -> Self {
         let n_pairs = mdp.n_states() * mdp.n_actions();
+        // The transition table is `u32` per pair, so pairs and states fit too.
+        debug_assert!(n_pairs < UNSEEN as usize);
         Self {
             q_learning: QLearning::new(mdp, common),
             planning_steps,
-            model: vec![None; n_pairs],
             seen: Vec::with_capacity(n_pairs),
+            slot: vec![UNSEEN; n_pairs],
         }
     }
 }
@@ -261,18 +289,29 @@ impl Agent for DynaQ {
         let action_bits = n_actions.trailing_zeros();
         debug_assert!(n_actions.is_power_of_two());
         let pair = state * n_actions + action;
-        if self.model[pair].is_none() {
-            self.seen.push(pair as u32);
+        let remembered = Remembered {
+            pair: pair as u32,
+            next: outcome.next as u32,
+            reward: outcome.reward,
+            terminal: outcome.terminal,
+            collided: outcome.collided,
+        };
+        match self.slot[pair] {
+            UNSEEN => {
+                self.slot[pair] = self.seen.len() as u32;
+                self.seen.push(remembered);
+            }
+            slot => self.seen[slot as usize] = remembered,
         }
-        self.model[pair] = Some(outcome);
         for _ in 0..self.planning_steps {
             let bits = rng::draw(rng);
             // `pick` is exact only for 16-bit ranges; the seen list can be longer.
             let index = (((bits >> 11) as u128 * self.seen.len() as u128) >> 53) as usize;
-            let pair = self.seen[index] as usize;
-            let remembered = self.model[pair].expect("seen pairs have a model entry");
+            let remembered = self.seen[index];
+            let pair = remembered.pair as usize;
             let (state, action) = (pair >> action_bits, pair & (n_actions - 1));
-            self.q_learning.q_update(state, action, &remembered, 0.0);
+            self.q_learning
+                .q_update(state, action, &remembered.outcome(), 0.0);
         }
     }
 }
