@@ -283,38 +283,30 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
     let commit = report::describe_commit();
     #[expect(clippy::disallowed_methods, reason = "the report's elapsed-time line")]
     let started = std::time::Instant::now();
-    // Where the time goes, per spec file: training (and the per-episode greedy checks), and
-    // everything after it (analysis, exact objectives, tables, figures, recordings). The files
-    // run at once in one pool, so one file's outputs, mostly serial, and the tail of its last
-    // jobs overlap other files' training instead of leaving a core idle; their times overlap.
-    let produced: Vec<Result<(Staging, FileOutcome, f64, f64), CliError>> = pool.install(|| {
-        use rayon::prelude::*;
-        files
-            .par_iter()
-            .map(|specs| {
-                let mut staging = Staging::new(&args.out, file_name(specs))?;
-                #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
-                let file_started = std::time::Instant::now();
-                let runs = run_file(&pool, specs, Shard::ALL);
-                let training_s = file_started.elapsed().as_secs_f64();
-                let runs = runs.into_iter().map(Ok);
-                let outcome = produce_file(specs, runs, &mut staging, ProduceOptions::default())?;
-                let outputs_s = file_started.elapsed().as_secs_f64() - training_s;
-                eprintln!(
-                    "{}: {training_s:.1} s training, {outputs_s:.1} s outputs",
-                    file_name(specs)
-                );
-                Ok((staging, outcome, training_s, outputs_s))
-            })
-            .collect()
-    });
-    let mut timing = String::from("spec_file,training_s,outputs_s\n");
     let mut staged: Vec<(Staging, FileOutcome)> = Vec::new();
-    for (specs, produced) in files.iter().zip(produced) {
-        let (staging, outcome, training_s, outputs_s) = produced?;
+    // Where the time goes, per spec file: training (and the per-episode greedy checks), and
+    // everything after it (analysis, exact objectives, tables, figures, recordings).
+    let mut timing = String::from("spec_file,training_s,outputs_s\n");
+    for specs in &files {
+        let mut staging = Staging::new(&args.out, file_name(specs))?;
+        #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
+        let file_started = std::time::Instant::now();
+        let runs = run_file(&pool, specs, Shard::ALL);
+        let training_s = file_started.elapsed().as_secs_f64();
+        let runs = runs.into_iter().map(Ok);
+        let outcome =
+            pool.install(|| produce_file(specs, runs, &mut staging, ProduceOptions::default()))?;
+        let total_s = file_started.elapsed().as_secs_f64();
+        let name = file_name(specs);
+        eprintln!(
+            "{name}: {:.1} s training, {:.1} s outputs",
+            training_s,
+            total_s - training_s
+        );
         timing.push_str(&format!(
-            "{},{training_s:.2},{outputs_s:.2}\n",
-            file_name(specs)
+            "{name},{:.2},{:.2}\n",
+            training_s,
+            total_s - training_s
         ));
         staged.push((staging, outcome));
     }
