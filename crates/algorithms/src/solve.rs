@@ -165,12 +165,10 @@ fn reachable_from_start(mdp: &Mdp, outcomes: &[Outcome], allowed: &[bool]) -> Ve
 /// `q` with NaN in the rows of the states that were not solved (a deleted move's −∞ is set
 /// after).
 fn unreached_as_nan(mut q: Vec<f64>, reached: &[bool], n_actions: usize) -> Vec<f64> {
-    for (row, _) in q
-        .chunks_exact_mut(n_actions)
-        .zip(reached)
-        .filter(|(_, reached)| !**reached)
-    {
-        row.fill(f64::NAN);
+    for (row, &reached) in q.chunks_exact_mut(n_actions).zip(reached) {
+        if !reached {
+            row.fill(f64::NAN);
+        }
     }
     q
 }

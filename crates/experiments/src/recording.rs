@@ -148,11 +148,9 @@ pub fn record(
         .enabled(true)
         .with_blueprint(blueprint(spec, &methods));
     let rec = match sink {
-        // Chunks cut by size, not also every 200 ms of wall clock: two `qpath run`s of a spec
-        // then write the same chunks, so `rerun rrd compare` checks that they hold the same
-        // data (row ids are time-based and always differ). Under `reproduce`, where other specs
-        // run at once, it can still fail: the rows inspected were equal, in chunks cut
-        // differently. A viewer gets the default, for latency.
+        // Chunks cut by size, not also every 200 ms of wall clock: two runs of a spec then write
+        // the same chunks, so `rerun rrd compare` checks that they hold the same data (row ids
+        // are time-based and always differ). A viewer gets the default, for latency.
         Sink::File(path) => builder
             .batcher_config(rerun::log::ChunkBatcherConfig {
                 flush_tick: std::time::Duration::MAX,

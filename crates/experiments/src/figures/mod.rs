@@ -558,10 +558,7 @@ pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputErr
         .into_inner()
         .map_err(plot_error)?
         .into_inner()
-        .map_err(|e| OutputError::Io {
-            path: path.to_path_buf(),
-            source: e.into_error(),
-        })?;
+        .map_err(|e| io_at(path)(e.into_error()))?;
     Ok(())
 }
 
