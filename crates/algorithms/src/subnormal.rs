@@ -98,8 +98,12 @@ fn mul_small(x: f64, c: f64) -> f64 {
     if !FACTOR_EXPONENTS.contains(&exponent) {
         return x * c;
     }
-    let product = in_units(x.to_bits() & !SIGN) * f64::from_bits(factor);
+    let magnitude = x.to_bits() & !SIGN;
     let sign = (x.to_bits() ^ c.to_bits()) & SIGN;
+    if magnitude < NORMAL && exponent < 1023 {
+        return f64::from_bits(subnormal_times_fraction(magnitude, factor) | sign);
+    }
+    let product = in_units(magnitude) * f64::from_bits(factor);
     // A product rounded to 53 bits that lies on a half unit may hide on which side of it the
     // exact product was (by a power of two, the product is exact and the tie is real).
     let below = product - 0.5;
@@ -107,6 +111,27 @@ fn mul_small(x: f64, c: f64) -> f64 {
         return half_unit_product(x, factor, below as u64, sign);
     }
     from_units(product, sign)
+}
+
+/// |x × c| for a subnormal |x| (as bits, which are its count of units) and 2⁻⁶⁰ ≤ |c| < 1 (as
+/// bits): the product is subnormal or zero, so it is the exact product in units rounded once to
+/// a whole unit, ties to even. In integers, without a branch on the data: in the runs that never
+/// reach the goal most products are of this kind, and a product on a half unit is common there
+/// (5 units × 0.9), where the rounded-float path needs the exact product anyway.
+#[inline(always)]
+fn subnormal_times_fraction(units: u64, factor: u64) -> u64 {
+    // c = mantissa · 2^−shift with 53 ≤ shift ≤ 112, and units · mantissa < 2¹⁰⁵.
+    let exact = u128::from(units) * u128::from((factor & MANTISSA) | 1 << 52);
+    // The product over 2⁵¹, its lost bits kept as one sticky bit, rounds as the product does
+    // at any shift of 53 or more: the half unit is then at bit 1 or above, and whether
+    // anything lies below it is all the lost bits can say. So the rest is in 64 bits.
+    let sticky = u64::from(exact as u64 & ((1 << 51) - 1) != 0);
+    let reduced = (exact >> 51) as u64 | sticky;
+    let shift = 1075 - 51 - (factor >> 52);
+    // Adding just under a half rounds up what lies above it; the quotient's parity bit adds
+    // the last bit of the half when it is odd, so a tie goes to the even neighbour.
+    let odd = (reduced >> shift) & 1;
+    (reduced + (1 << (shift - 1)) - 1 + odd) >> shift
 }
 
 /// `x × c` whose product rounded to 53 bits is `whole + ½` units: the exact product, in
@@ -221,6 +246,20 @@ mod tests {
         ) {
             // Few units times a rate: where products on a half unit are common.
             let x = double(count, sx);
+            same(mul(x, c), x * c)?;
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(50_000))]
+
+        #[test]
+        fn mul_is_ieee_multiplication_of_subnormals_by_any_fraction(
+            units in 1..NORMAL, sx: bool,
+            factor in ((1023 - 60) << 52)..(1023u64 << 52), sc: bool,
+        ) {
+            // Every factor of the integer path, 2⁻⁶⁰ ≤ |c| < 1, with a random mantissa.
+            let (x, c) = (double(units, sx), double(factor, sc));
             same(mul(x, c), x * c)?;
         }
     }

@@ -134,15 +134,22 @@ impl Agent for Haql {
     fn begin_episode(&mut self, episode: usize) {
         self.q_learning.begin_episode(episode);
     }
+    /// [`Policy::preference`], with the preferred action's biased value computed once, before
+    /// the row is scanned: each action's preference is then a select, not a branch on whether
+    /// it is the preferred one (which changes with the state and was mispredicted).
     #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
-        let n_actions = self.q_learning.table.n_actions();
-        let epsilon = self.q_learning.epsilon;
+        let table = &self.q_learning.table;
+        let row = table.row(state);
+        let preferred = usize::from(self.preferred[state]);
+        // Any value serves where no action is preferred (`NONE`): no action then equals it.
+        let q = row[preferred.min(row.len() - 1)];
+        let biased = q + self.xi * (table.max(state) - q + self.eta);
         epsilon_greedy(
-            n_actions,
-            epsilon,
+            row.len(),
+            self.q_learning.epsilon,
             rng,
-            |a| self.preference(state, a),
+            |a| if a == preferred { biased } else { row[a] },
             |_| true,
         )
     }

@@ -231,23 +231,41 @@ pub(crate) struct DynaQ {
 
 const UNSEEN: u32 = u32::MAX;
 
-/// A tried pair and its last outcome, in 24 bytes.
+/// Replays drawn and read ahead at a time (the default ten planning steps in one batch).
+const REPLAY_BATCH: usize = 16;
+
+/// A tried pair and its last outcome, in 16 bytes: four to a cache line, none across two, and
+/// on the scaling spec's 256×256 map the whole list (4 MB, 6 MB at 24 bytes) and the Q table
+/// within the reach of the TLB's 4 KB pages.
 #[derive(Clone, Copy)]
 struct Remembered {
     pair: u32,
-    next: u32,
+    /// The next state, with the outcome's `terminal` and `collided` in the top two bits: a
+    /// state is below 2³⁰, as its 4 or 8 pairs fit in a `u32`.
+    next_and_flags: u32,
     reward: f64,
-    terminal: bool,
-    collided: bool,
 }
 
+const TERMINAL: u32 = 1 << 31;
+const COLLIDED: u32 = 1 << 30;
+
 impl Remembered {
+    fn new(pair: usize, outcome: &Outcome) -> Self {
+        let flags = if outcome.terminal { TERMINAL } else { 0 }
+            | if outcome.collided { COLLIDED } else { 0 };
+        Self {
+            pair: pair as u32,
+            next_and_flags: outcome.next as u32 | flags,
+            reward: outcome.reward,
+        }
+    }
+
     fn outcome(&self) -> Outcome {
         Outcome {
-            next: self.next as usize,
+            next: (self.next_and_flags & !(TERMINAL | COLLIDED)) as usize,
             reward: self.reward,
-            terminal: self.terminal,
-            collided: self.collided,
+            terminal: self.next_and_flags & TERMINAL != 0,
+            collided: self.next_and_flags & COLLIDED != 0,
         }
     }
 }
@@ -255,7 +273,7 @@ impl Remembered {
 impl DynaQ {
     pub(crate) fn new(mdp: &Mdp, common: Common, planning_steps: usize) -> Self {
         let n_pairs = mdp.n_states() * mdp.n_actions();
-        // The transition table is `u32` per pair, so pairs and states fit too.
+        // The transition table is `u32` per pair, so pairs fit too, and states below 2³⁰.
         debug_assert!(n_pairs < UNSEEN as usize);
         Self {
             q_learning: QLearning::new(mdp, common),
@@ -289,13 +307,7 @@ impl Agent for DynaQ {
         let action_bits = n_actions.trailing_zeros();
         debug_assert!(n_actions.is_power_of_two());
         let pair = state * n_actions + action;
-        let remembered = Remembered {
-            pair: pair as u32,
-            next: outcome.next as u32,
-            reward: outcome.reward,
-            terminal: outcome.terminal,
-            collided: outcome.collided,
-        };
+        let remembered = Remembered::new(pair, &outcome);
         match self.slot[pair] {
             UNSEEN => {
                 self.slot[pair] = self.seen.len() as u32;
@@ -303,15 +315,26 @@ impl Agent for DynaQ {
             }
             slot => self.seen[slot as usize] = remembered,
         }
-        for _ in 0..self.planning_steps {
-            let bits = rng::draw(rng);
-            // `pick` is exact only for 16-bit ranges; the seen list can be longer.
-            let index = (((bits >> 11) as u128 * self.seen.len() as u128) >> 53) as usize;
-            let remembered = self.seen[index];
-            let pair = remembered.pair as usize;
-            let (state, action) = (pair >> action_bits, pair & (n_actions - 1));
-            self.q_learning
-                .q_update(state, action, &remembered.outcome(), 0.0);
+        // The replays' picks depend only on the generator and the list's length, which
+        // planning does not change: so a batch of them is drawn first and its entries read
+        // together, and the reads overlap instead of each waiting on the last update.
+        let len = self.seen.len() as u128;
+        let mut remaining = self.planning_steps;
+        while remaining > 0 {
+            let batch = remaining.min(REPLAY_BATCH);
+            remaining -= batch;
+            let mut picked = [self.seen[0]; REPLAY_BATCH];
+            for slot in &mut picked[..batch] {
+                let bits = rng::draw(rng);
+                // `pick` is exact only for 16-bit ranges; the seen list can be longer.
+                *slot = self.seen[(((bits >> 11) as u128 * len) >> 53) as usize];
+            }
+            for remembered in &picked[..batch] {
+                let pair = remembered.pair as usize;
+                let (state, action) = (pair >> action_bits, pair & (n_actions - 1));
+                self.q_learning
+                    .q_update(state, action, &remembered.outcome(), 0.0);
+            }
         }
     }
 }
