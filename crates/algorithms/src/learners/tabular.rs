@@ -194,7 +194,10 @@ impl Agent for DoubleQ {
     #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         let (a, b) = (self.first.row(state), self.second.row(state));
-        epsilon_greedy(a.len(), self.epsilon, rng, |i| add(a[i], b[i]), |_| true)
+        // The plain sum, not `subnormal::add`: the same bits, and the assist it could cost
+        // needs two normals below 2⁻⁹⁶⁹ of opposite signs, while a run that never reaches the
+        // goal (the only one with values that small) has no positive values.
+        epsilon_greedy(a.len(), self.epsilon, rng, |i| a[i] + b[i], |_| true)
     }
     #[inline(always)]
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, rng: &mut Rng) {
@@ -227,6 +230,8 @@ pub(crate) struct DynaQ {
     seen: Vec<Remembered>,
     /// Where each pair is in `seen`; `UNSEEN` until tried.
     slot: Vec<u32>,
+    /// The batch of replays being learnt from, kept here so it is not filled anew each step.
+    replays: [Remembered; REPLAY_BATCH],
 }
 
 const UNSEEN: u32 = u32::MAX;
@@ -237,7 +242,7 @@ const REPLAY_BATCH: usize = 16;
 /// A tried pair and its last outcome, in 16 bytes: four to a cache line, none across two, and
 /// on the scaling spec's 256×256 map the whole list (4 MB, 6 MB at 24 bytes) and the Q table
 /// within the reach of the TLB's 4 KB pages.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct Remembered {
     pair: u32,
     /// The next state, with the outcome's `terminal` and `collided` in the top two bits: a
@@ -280,6 +285,7 @@ impl DynaQ {
             planning_steps,
             seen: Vec::with_capacity(n_pairs),
             slot: vec![UNSEEN; n_pairs],
+            replays: [Remembered::default(); REPLAY_BATCH],
         }
     }
 }
@@ -323,13 +329,12 @@ impl Agent for DynaQ {
         while remaining > 0 {
             let batch = remaining.min(REPLAY_BATCH);
             remaining -= batch;
-            let mut picked = [self.seen[0]; REPLAY_BATCH];
-            for slot in &mut picked[..batch] {
+            for replay in &mut self.replays[..batch] {
                 let bits = rng::draw(rng);
                 // `pick` is exact only for 16-bit ranges; the seen list can be longer.
-                *slot = self.seen[(((bits >> 11) as u128 * len) >> 53) as usize];
+                *replay = self.seen[(((bits >> 11) as u128 * len) >> 53) as usize];
             }
-            for remembered in &picked[..batch] {
+            for remembered in &self.replays[..batch] {
                 let pair = remembered.pair as usize;
                 let (state, action) = (pair >> action_bits, pair & (n_actions - 1));
                 self.q_learning
