@@ -4,8 +4,8 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qpath_algorithms::{
-    EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, Trained, execute, greedy_path,
-    policy_moves, train_in, train_lanes,
+    EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, Trained, Variant, execute,
+    greedy_path, policy_moves, train_in, train_lanes,
 };
 use qpath_environments::{DynamicMdp, Mdp};
 use rayon::prelude::*;
@@ -149,11 +149,20 @@ impl Shard {
 /// lanes of Q-learning step 1.65× as fast as the bare loop, 8 no faster (README, speed).
 const LANES: usize = 4;
 
-/// Lanes pay only while their Q tables stay in cache: on the 96×96 to 256×256 warehouses a step
-/// waits on memory either way, and lanes there lost time (the scaling spec's training went
-/// from 854 to 845 thread-seconds, with worse balance over the cores). One lane above this size
-/// of one Q table.
+/// Above this size of one Q table, lanes only for [`lanes_pay_on_large_tables`].
 const LANE_TABLE_BYTES: usize = 64 * 1024;
+
+/// Whether `variant` gains from lanes on tables far beyond the cache. On the 128×128 and
+/// 256×256 warehouses, where these learners never reach the goal and step on subnormal values,
+/// 4 lanes took Q-learning from 24–27 to 16–19 ns per env step and SARSA from 23–24 to 15–17
+/// (`qpath bench`, session 9); in the scaling spec, beside the other jobs, their runs went from
+/// 52 to 36 and from 93 to 68 thread-seconds. The others gained nothing there: Expected SARSA
+/// (−13% alone, −2% in the spec), Double Q (41–44 → 41–45 ns; two tables and three draws per
+/// step), Dyna-Q (132–182 → 182–230 ns; its replays read at random over the whole table, four
+/// tables with four lanes) and shaped-QL (22–23 → 22–24 ns).
+fn lanes_pay_on_large_tables(variant: &Variant) -> bool {
+    matches!(variant, Variant::QLearning | Variant::Sarsa)
+}
 
 /// Runs the spec's jobs of `shard` in parallel (rayon) and returns them in job order
 /// (algorithm-major, then seed), so the result does not depend on the thread count.
@@ -161,8 +170,9 @@ const LANE_TABLE_BYTES: usize = 64 * 1024;
 ///
 /// Consecutive seeds of one learner are trained as lanes of one job, up to [`LANES`] at a time;
 /// a lane's run is bit for bit the run it would be alone, so neither the lanes nor the shards
-/// change a result. Learners that train among movers, and maps whose Q table exceeds
-/// [`LANE_TABLE_BYTES`], run one seed per job.
+/// change a result. Learners that train among movers run one seed per job, and so do the
+/// others on maps whose Q table exceeds [`LANE_TABLE_BYTES`], but for
+/// [`lanes_pay_on_large_tables`].
 pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
     let runs: Vec<(usize, usize)> = (0..spec.learners.len())
         .flat_map(|a| (0..spec.seeds.get()).map(move |s| (a, s)))
@@ -175,12 +185,14 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
         .flat_map(|group| {
             let learner = &spec.learners[group[0].0];
             let table_bytes = spec.mdp.n_states() * spec.mdp.n_actions() * 8;
-            let lanes =
-                if (spec.dynamic.is_some() && learner.online) || table_bytes > LANE_TABLE_BYTES {
-                    1
-                } else {
-                    LANES
-                };
+            let lanes = if (spec.dynamic.is_some() && learner.online)
+                || (table_bytes > LANE_TABLE_BYTES
+                    && !lanes_pay_on_large_tables(&learner.algorithm.variant))
+            {
+                1
+            } else {
+                LANES
+            };
             group.chunks(lanes)
         })
         .collect();
