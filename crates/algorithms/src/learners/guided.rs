@@ -136,7 +136,7 @@ impl Agent for Haql {
     }
     /// [`Policy::preference`], with the preferred action's biased value computed once, before
     /// the row is scanned: each action's preference is then a select, not a branch on whether
-    /// it is the preferred one (which changes with the state and was mispredicted).
+    /// it is the preferred one, which changes from state to state (30.3 → 26.5 ns per step).
     #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         let table = &self.q_learning.table;

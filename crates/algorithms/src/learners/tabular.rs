@@ -240,8 +240,8 @@ const UNSEEN: u32 = u32::MAX;
 const REPLAY_BATCH: usize = 16;
 
 /// A tried pair and its last outcome, in 16 bytes: four to a cache line, none across two, and
-/// on the scaling spec's 256×256 map the whole list (4 MB, 6 MB at 24 bytes) and the Q table
-/// within the reach of the TLB's 4 KB pages.
+/// on the scaling spec's 256×256 map the whole list in 4 MB instead of 6 (replays there went
+/// from 120 to 109 ns per step, README, session 9).
 #[derive(Clone, Copy, Default)]
 struct Remembered {
     pair: u32,
