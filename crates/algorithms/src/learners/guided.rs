@@ -111,6 +111,12 @@ impl Haql {
             preferred,
         }
     }
+
+    /// The preferred action's preference, from its Q value `q`: Q + ξ·(max Q(s,·) − Q + η).
+    #[inline(always)]
+    fn biased(&self, state: usize, q: f64) -> f64 {
+        q + self.xi * (self.q_learning.table.max(state) - q + self.eta)
+    }
 }
 
 impl Policy for Haql {
@@ -120,7 +126,7 @@ impl Policy for Haql {
     fn preference(&self, state: usize, action: usize) -> f64 {
         let q = self.q(state, action);
         if self.preferred[state] as usize == action {
-            q + self.xi * (self.q_learning.table.max(state) - q + self.eta)
+            self.biased(state, q)
         } else {
             q
         }
@@ -139,12 +145,10 @@ impl Agent for Haql {
     /// it is the preferred one, which changes from state to state (30.3 → 26.5 ns per step).
     #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
-        let table = &self.q_learning.table;
-        let row = table.row(state);
+        let row = self.q_learning.table.row(state);
         let preferred = usize::from(self.preferred[state]);
         // Any value serves where no action is preferred (`NONE`): no action then equals it.
-        let q = row[preferred.min(row.len() - 1)];
-        let biased = q + self.xi * (table.max(state) - q + self.eta);
+        let biased = self.biased(state, row[preferred.min(row.len() - 1)]);
         epsilon_greedy(
             row.len(),
             self.q_learning.epsilon,
