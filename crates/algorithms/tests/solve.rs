@@ -19,8 +19,14 @@ fn algorithm(name: &str, params: &[(&str, &str)]) -> Algorithm {
     Algorithm::from_params(name, params).unwrap()
 }
 
+/// Read when the test runs, not baked in when it compiles: a build reused from another checkout
+/// of the repository would look for the maps there.
+fn manifest_dir() -> String {
+    std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo")
+}
+
 fn workshop(map: &str) -> Mdp {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/maps");
+    let path = std::path::Path::new(&manifest_dir()).join("../../experiments/maps");
     let grid = load_map(&path.join(map)).unwrap();
     let config = config(Connectivity::Four, CollisionMode::Stay);
     Mdp::new(grid, Cell::new(23, 22), Cell::new(9, 3), config).unwrap()

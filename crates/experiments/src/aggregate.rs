@@ -7,9 +7,10 @@
 //! path does not reach the goal: 1 is optimal, and it is comparable across maps of any size.
 
 use rand::{RngExt, SeedableRng};
+use rayon::prelude::*;
 
 use crate::analysis::SpecOutcome;
-use crate::stats::{RESAMPLES, iqm, probability_greater, quantile};
+use crate::stats::{RESAMPLES, iqm_in_place, probability_greater, quantile};
 
 /// The seed of the stratified bootstrap, fixed so that CIs are reproducible.
 const BOOTSTRAP_SEED: u64 = 0x5eed_a99e;
@@ -84,47 +85,54 @@ pub struct MapRuns<'a> {
 type Group<'a> = Vec<MapRuns<'a>>;
 
 /// The statistics of one group for one resample (`picks[map]` = the seeds drawn on that map).
+/// `pooled`, `x` and `y` are reused for every learner, so a resample allocates only its output.
 fn statistics(
     group: &Group<'_>,
     picks: &[Vec<usize>],
     learners: usize,
     budgets: usize,
 ) -> Vec<Vec<f64>> {
+    let (mut pooled, mut x, mut y) = (Vec::new(), Vec::new(), Vec::new());
     (0..learners)
         .map(|l| {
-            let runs: Vec<f64> = group
-                .iter()
-                .zip(picks)
-                .flat_map(|(map, seeds)| seeds.iter().map(move |&s| map.scores[l][s]))
-                .collect();
-            let mut out = vec![iqm(&runs), runs.iter().sum::<f64>() / runs.len() as f64];
-            out.extend(
-                THRESHOLDS
+            let mut out = Vec::with_capacity(2 + THRESHOLDS.len() + learners - 1 + budgets);
+            pooled.clear();
+            pooled.extend(
+                group
                     .iter()
-                    .map(|&t| runs.iter().filter(|&&v| v > t).count() as f64 / runs.len() as f64),
+                    .zip(picks)
+                    .flat_map(|(map, seeds)| seeds.iter().map(move |&s| map.scores[l][s])),
+            );
+            // The mean sums in the runs' order, before the IQM sorts them.
+            let mean = pooled.iter().sum::<f64>() / pooled.len() as f64;
+            out.push(iqm_in_place(&mut pooled));
+            out.push(mean);
+            out.extend(
+                THRESHOLDS.iter().map(|&t| {
+                    pooled.iter().filter(|&&v| v > t).count() as f64 / pooled.len() as f64
+                }),
             );
             // Then P(l beats m) for every other learner m.
             for m in (0..learners).filter(|&m| m != l) {
-                let p = group
-                    .iter()
-                    .zip(picks)
-                    .map(|(map, seeds)| {
-                        let x: Vec<f64> = seeds.iter().map(|&s| map.scores[l][s]).collect();
-                        let y: Vec<f64> = seeds.iter().map(|&s| map.scores[m][s]).collect();
-                        probability_greater(&x, &y)
-                    })
-                    .sum::<f64>()
-                    / group.len() as f64;
-                out.push(p);
+                let mut p = 0.0;
+                for (map, seeds) in group.iter().zip(picks) {
+                    x.clear();
+                    x.extend(seeds.iter().map(|&s| map.scores[l][s]));
+                    y.clear();
+                    y.extend(seeds.iter().map(|&s| map.scores[m][s]));
+                    p += probability_greater(&x, &y);
+                }
+                out.push(p / group.len() as f64);
             }
             // Then the IQM within each budget.
             for k in 0..budgets {
-                let within: Vec<f64> = group
-                    .iter()
-                    .zip(picks)
-                    .flat_map(|(map, seeds)| seeds.iter().map(move |&s| map.efficiency[l][s][k]))
-                    .collect();
-                out.push(iqm(&within));
+                pooled.clear();
+                pooled.extend(
+                    group.iter().zip(picks).flat_map(|(map, seeds)| {
+                        seeds.iter().map(move |&s| map.efficiency[l][s][k])
+                    }),
+                );
+                out.push(iqm_in_place(&mut pooled));
             }
             out
         })
@@ -143,17 +151,23 @@ pub fn aggregate(groups: &[(String, Group<'_>)], labels: &[String]) -> SetAggreg
             .map(|m| (0..m.scores[0].len()).collect())
             .collect();
         let point = statistics(group, &all, learners, budgets);
-        let mut draws: Vec<Vec<Vec<f64>>> = Vec::with_capacity(RESAMPLES);
-        for _ in 0..RESAMPLES {
-            let picks: Vec<Vec<usize>> = group
-                .iter()
-                .map(|m| {
-                    let n = m.scores[0].len();
-                    (0..n).map(|_| rng.random_range(0..n)).collect()
-                })
-                .collect();
-            draws.push(statistics(group, &picks, learners, budgets));
-        }
+        // Drawn in order from the one generator, then computed in parallel: the same resamples
+        // and statistics as one at a time.
+        let resamples: Vec<Vec<Vec<usize>>> = (0..RESAMPLES)
+            .map(|_| {
+                group
+                    .iter()
+                    .map(|m| {
+                        let n = m.scores[0].len();
+                        (0..n).map(|_| rng.random_range(0..n)).collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        let draws: Vec<Vec<Vec<f64>>> = resamples
+            .par_iter()
+            .map(|picks| statistics(group, picks, learners, budgets))
+            .collect();
         let estimate = |l: usize, k: usize| -> Estimate {
             let mut values: Vec<f64> = draws.iter().map(|d| d[l][k]).collect();
             values.sort_by(f64::total_cmp);
@@ -232,6 +246,7 @@ fn map_runs(member: &SpecOutcome) -> MapRuns<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::stats::iqm;
 
     #[test]
     fn iqm_and_improvement_of_known_samples() {

@@ -105,18 +105,33 @@ struct FileOutcome {
 }
 
 /// Writes the outputs of a spec file's specs from their runs; a map set also gets its own.
+///
+/// The specs of a map set are written as many at a time as the pool has threads: their analyses
+/// (the exact objectives, the statistics) and files are independent, and one at a time they left
+/// a core idle for most of a set's outputs. `runs` is read only as far as the specs being written,
+/// so a merge holds as many specs' runs in memory as there are threads, not the whole set's.
 fn produce_file(
     specs: &[Spec],
-    runs: impl Iterator<Item = Result<Vec<RunResult>, CliError>>,
-    staging: &mut Staging,
+    mut runs: impl Iterator<Item = Result<Vec<RunResult>, CliError>>,
+    staging: &Staging,
     options: ProduceOptions,
 ) -> Result<FileOutcome, CliError> {
+    use rayon::prelude::*;
     let mut files = Vec::new();
     let mut outcomes = Vec::new();
-    for (spec, runs) in specs.iter().zip(runs) {
-        let outcome = produce(spec, &runs?, staging, options)?;
-        files.extend(outcome.files.iter().cloned());
-        outcomes.push(outcome);
+    for batch in specs.chunks(rayon::current_num_threads()) {
+        let batch_runs = (&mut runs)
+            .take(batch.len())
+            .collect::<Result<Vec<_>, _>>()?;
+        let produced = batch
+            .par_iter()
+            .zip(&batch_runs)
+            .map(|(spec, runs)| produce(spec, runs, staging, options))
+            .collect::<Result<Vec<_>, _>>()?;
+        for outcome in produced {
+            files.extend(outcome.files.iter().cloned());
+            outcomes.push(outcome);
+        }
     }
     let set = match specs[0].set {
         Some(_) => {
@@ -165,19 +180,19 @@ pub fn run(args: &RunArgs) -> Result<(), CliError> {
         Some(shard) => format!("{}-{}-of-{}", file_name(&specs), shard.index, shard.count),
         None => file_name(&specs).to_string(),
     };
-    let mut staging = Staging::new(&args.out, &stage_name)?;
+    let staging = Staging::new(&args.out, &stage_name)?;
     let runs = run_file(&pool, &specs, args.shard.unwrap_or(Shard::ALL));
     let files = match args.shard {
         Some(shard) => {
             let mut files = Vec::new();
             for (spec, runs) in specs.iter().zip(&runs) {
-                files.extend(write_shard(spec, args.quick, shard, runs, &mut staging)?);
+                files.extend(write_shard(spec, args.quick, shard, runs, &staging)?);
             }
             files
         }
         None => {
             let runs = runs.into_iter().map(Ok);
-            pool.install(|| produce_file(&specs, runs, &mut staging, ProduceOptions { live }))?
+            pool.install(|| produce_file(&specs, runs, &staging, ProduceOptions { live }))?
                 .files
         }
     };
@@ -228,7 +243,7 @@ pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
             stray.spec
         )));
     }
-    let mut staging = Staging::new(&args.out, file_name(&specs))?;
+    let staging = Staging::new(&args.out, file_name(&specs))?;
     let runs = specs.iter().map(|spec| {
         let (_, folders) = groups
             .iter()
@@ -238,7 +253,7 @@ pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
     });
     let pool = pool(None)?;
     let files = pool
-        .install(|| produce_file(&specs, runs, &mut staging, ProduceOptions::default()))?
+        .install(|| produce_file(&specs, runs, &staging, ProduceOptions::default()))?
         .files;
     staging.commit()?;
     report_written(&args.out, &files);
@@ -285,29 +300,41 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
     let started = std::time::Instant::now();
     let mut staged: Vec<(Staging, FileOutcome)> = Vec::new();
     // Where the time goes, per spec file: training (and the per-episode greedy checks), and
-    // everything after it (analysis, exact objectives, tables, figures, recordings).
+    // everything after it (analysis, exact objectives, tables, figures, recordings). A file's
+    // outputs are written while the next file trains, in the same pool: much of the writing
+    // is one thread's work, and the training fills the other cores. So the two columns of
+    // consecutive files overlap, and their sum is more than the wall time.
     let mut timing = String::from("spec_file,training_s,outputs_s\n");
-    for specs in &files {
-        let mut staging = Staging::new(&args.out, file_name(specs))?;
+    let train = |specs: &[Spec]| {
         #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
-        let file_started = std::time::Instant::now();
+        let started = std::time::Instant::now();
         let runs = run_file(&pool, specs, Shard::ALL);
-        let training_s = file_started.elapsed().as_secs_f64();
-        let runs = runs.into_iter().map(Ok);
-        let outcome =
-            pool.install(|| produce_file(specs, runs, &mut staging, ProduceOptions::default()))?;
-        let total_s = file_started.elapsed().as_secs_f64();
+        (runs, started.elapsed().as_secs_f64())
+    };
+    let mut trained = files.first().map(|specs| train(specs));
+    for (i, specs) in files.iter().enumerate() {
+        let (runs, training_s) = trained
+            .take()
+            .expect("each file is trained before its outputs");
+        let staging = Staging::new(&args.out, file_name(specs))?;
+        let (outcome, next) = pool.install(|| {
+            rayon::join(
+                || {
+                    #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
+                    let started = std::time::Instant::now();
+                    let runs = runs.into_iter().map(Ok);
+                    let outcome = produce_file(specs, runs, &staging, ProduceOptions::default());
+                    (outcome, started.elapsed().as_secs_f64())
+                },
+                || files.get(i + 1).map(|next| train(next)),
+            )
+        });
+        trained = next;
+        let (outcome, outputs_s) = outcome;
+        let outcome = outcome?;
         let name = file_name(specs);
-        eprintln!(
-            "{name}: {:.1} s training, {:.1} s outputs",
-            training_s,
-            total_s - training_s
-        );
-        timing.push_str(&format!(
-            "{name},{:.2},{:.2}\n",
-            training_s,
-            total_s - training_s
-        ));
+        eprintln!("{name}: {training_s:.1} s training, {outputs_s:.1} s outputs");
+        timing.push_str(&format!("{name},{training_s:.2},{outputs_s:.2}\n"));
         staged.push((staging, outcome));
     }
     let elapsed_s = started.elapsed().as_secs_f64();

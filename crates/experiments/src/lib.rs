@@ -40,7 +40,8 @@ mod tests {
 
     /// The modules of this crate and, per module, the modules its code names (`crate::m`).
     fn imports() -> BTreeMap<String, Vec<String>> {
-        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        let src =
+            Path::new(&std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo")).join("src");
         let mut files = vec![src.clone()];
         let mut graph: BTreeMap<String, Vec<String>> = BTreeMap::new();
         while let Some(path) = files.pop() {

@@ -2,6 +2,7 @@
 //! to a staging folder first and is renamed into the output folder only when all succeeded.
 
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 /// Why an output could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -37,11 +38,12 @@ pub(crate) fn io_at(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError +
 }
 
 /// A staging folder inside the output folder (same file system, so renames are atomic).
+/// Shared by the specs of a file whose outputs are written in parallel.
 #[derive(Debug)]
 pub struct Staging {
     out: PathBuf,
     stage: PathBuf,
-    files: Vec<PathBuf>,
+    files: Mutex<Vec<PathBuf>>,
     committed: bool,
 }
 
@@ -56,25 +58,33 @@ impl Staging {
         Ok(Self {
             out: out.to_path_buf(),
             stage,
-            files: Vec::new(),
+            files: Mutex::new(Vec::new()),
             committed: false,
         })
     }
 
     /// The staging path for the output `relative` (e.g. `tables/fig1_runs.csv`).
-    pub fn file(&mut self, relative: &str) -> Result<PathBuf, OutputError> {
+    pub fn file(&self, relative: &str) -> Result<PathBuf, OutputError> {
         let path = self.stage.join(relative);
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent).map_err(io_at(parent))?;
         }
-        self.files.push(PathBuf::from(relative));
+        self.files
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .push(PathBuf::from(relative));
         Ok(path)
     }
 
     /// Moves every staged file into place and removes the staging folder.
     pub fn commit(mut self) -> Result<Vec<PathBuf>, OutputError> {
         let mut placed = Vec::new();
-        for relative in &self.files {
+        let files = std::mem::take(
+            self.files
+                .get_mut()
+                .unwrap_or_else(std::sync::PoisonError::into_inner),
+        );
+        for relative in &files {
             let from = self.stage.join(relative);
             let to = self.out.join(relative);
             if let Some(parent) = to.parent() {

@@ -31,7 +31,7 @@ pub enum LiveViewer {
 
 /// Stages files and remembers their relative paths, in the order written.
 struct Files<'a> {
-    staging: &'a mut Staging,
+    staging: &'a Staging,
     written: Vec<String>,
 }
 
@@ -54,7 +54,7 @@ impl Files<'_> {
 pub fn produce(
     spec: &Spec,
     runs: &[RunResult],
-    staging: &mut Staging,
+    staging: &Staging,
     options: ProduceOptions,
 ) -> Result<SpecOutcome, OutputError> {
     let analysis = analyze(spec, runs);
@@ -163,10 +163,7 @@ pub fn produce(
 
 /// Writes a map set's own outputs from its members' outcomes: the scaling table, the growth
 /// exponents, their timing, and the `scaling` figure when asked for.
-pub fn produce_set(
-    members: &[SpecOutcome],
-    staging: &mut Staging,
-) -> Result<SetOutcome, OutputError> {
+pub fn produce_set(members: &[SpecOutcome], staging: &Staging) -> Result<SetOutcome, OutputError> {
     let first = &members[0].spec;
     let name = first.file_name().to_string();
     let rows = scaling::scaling_rows(members);

@@ -319,7 +319,7 @@ mod tests {
 
     /// The `QL` learner of a spec file in `experiments/`, alone.
     fn plain_q_learning(file: &str) -> Spec {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        let path = Path::new(&std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo"))
             .join("../../experiments")
             .join(file);
         let mut spec = load_specs(&path, false).unwrap().remove(0);

@@ -253,7 +253,7 @@ pub fn write_shard(
     quick: bool,
     shard: Shard,
     runs: &[RunResult],
-    staging: &mut Staging,
+    staging: &Staging,
 ) -> Result<Vec<String>, OutputError> {
     let folder = shard_folder(&spec.name, shard);
     let manifest = ShardManifest {

@@ -508,10 +508,13 @@ const ANIMATION_HOLD: usize = 8;
 /// It runs until the slowest drive that reaches the goal has arrived (trapped drives are shown
 /// for that long), so the file stays small enough to share.
 ///
-/// The frames are drawn and reduced to 256 colours in parallel (a batch at a time, to bound the
-/// memory), then written in order: the colour reduction (`gif`'s NeuQuant, as in plotters' own
-/// GIF backend) took two thirds of the dynamic spec's outputs when it ran frame by frame. The
-/// file is byte for byte the one plotters wrote.
+/// Every frame shares one 256-colour palette, learnt once (`color_quant`'s NeuQuant, which `gif`
+/// uses too) from the first, middle and last frames: the frames are drawn from the same few
+/// colours and their anti-aliased blends, so one palette fits all of them, colours do not shift
+/// from frame to frame, and the palette is in the file once. Learning a palette for each frame,
+/// as `gif::Frame::from_rgb_speed` does, was 9% of a `reproduce --quick`'s CPU time (perf). The
+/// frames are drawn and mapped to the palette in parallel, a batch at a time to bound the memory,
+/// then written in order.
 pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputError> {
     register_font();
     let arrival = figure
@@ -527,31 +530,38 @@ pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputErr
         ANIMATION_PANEL * ANIMATION_COLUMNS as u32,
         40 + ANIMATION_PANEL * rows as u32,
     );
+    let draw = |t: usize| -> Result<Vec<u8>, OutputError> {
+        let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+            draw_frame(&root, figure, t, rows)?;
+            root.present().map_err(plot_error)?;
+        }
+        Ok(rgb)
+    };
+    let samples = [0, last / 2, last]
+        .into_par_iter()
+        .map(draw)
+        .collect::<Result<Vec<_>, _>>()?;
+    let palette = Palette::learn(&samples.concat());
     let (width, height) = (size.0 as u16, size.1 as u16);
     let file = std::fs::File::create(path).map_err(io_at(path))?;
     let mut encoder =
-        gif::Encoder::new(std::io::BufWriter::new(file), width, height, &[]).map_err(plot_error)?;
+        gif::Encoder::new(std::io::BufWriter::new(file), width, height, &palette.rgb())
+            .map_err(plot_error)?;
     encoder
         .set_repeat(gif::Repeat::Infinite)
         .map_err(plot_error)?;
     let steps: Vec<usize> = (0..=last).collect();
     for batch in steps.chunks(ANIMATION_BATCH) {
-        let frames: Vec<gif::Frame<'static>> = batch
+        let frames = batch
             .par_iter()
-            .map(|&t| {
-                let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
-                {
-                    let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-                    draw_frame(&root, figure, t, rows)?;
-                    root.present().map_err(plot_error)?;
-                }
-                let mut frame = gif::Frame::from_rgb_speed(width, height, &rgb, GIF_SPEED);
-                frame.delay = ANIMATION_DELAY_CS;
-                Ok(frame)
-            })
-            .collect::<Result<_, OutputError>>()?;
-        for frame in &frames {
-            encoder.write_frame(frame).map_err(plot_error)?;
+            .map(|&t| draw(t).map(|rgb| palette.indices(&rgb)))
+            .collect::<Result<Vec<_>, _>>()?;
+        for indices in &frames {
+            let mut frame = gif::Frame::from_indexed_pixels(width, height, indices, None);
+            frame.delay = ANIMATION_DELAY_CS;
+            encoder.write_frame(&frame).map_err(plot_error)?;
         }
     }
     encoder
@@ -562,12 +572,54 @@ pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputErr
     Ok(())
 }
 
-/// Frames drawn and reduced at a time: ~2.4 MB of RGB each.
+/// Frames drawn and mapped at a time: ~2.4 MB of RGB each.
 const ANIMATION_BATCH: usize = 32;
 /// Hundredths of a second per frame.
 const ANIMATION_DELAY_CS: u16 = 12;
 /// NeuQuant's sampling factor (1 best, 30 fastest); plotters' GIF backend uses 10.
 const GIF_SPEED: i32 = 10;
+
+/// The animation's shared palette.
+struct Palette(color_quant::NeuQuant);
+
+impl Palette {
+    /// Learns 256 colours from `rgb` pixels.
+    fn learn(rgb: &[u8]) -> Self {
+        let rgba: Vec<u8> = rgb
+            .chunks_exact(3)
+            .flat_map(|p| [p[0], p[1], p[2], 0xFF])
+            .collect();
+        Self(color_quant::NeuQuant::new(GIF_SPEED, 256, &rgba))
+    }
+
+    /// The palette as the GIF's global colour table.
+    fn rgb(&self) -> Vec<u8> {
+        self.0.color_map_rgb()
+    }
+
+    /// Each of the `rgb` pixels' nearest palette entry. A frame has a few thousand distinct
+    /// colours among its ~800 000 pixels, most of them in runs of one colour, so each colour is
+    /// searched for once and a run repeats the last answer.
+    fn indices(&self, rgb: &[u8]) -> Vec<u8> {
+        let mut known = std::collections::BTreeMap::new();
+        let mut last = None;
+        rgb.chunks_exact(3)
+            .map(|p| {
+                let colour = [p[0], p[1], p[2]];
+                match last {
+                    Some((seen, index)) if seen == colour => index,
+                    _ => {
+                        let index = *known.entry(colour).or_insert_with(|| {
+                            self.0.index_of(&[colour[0], colour[1], colour[2], 0xFF]) as u8
+                        });
+                        last = Some((colour, index));
+                        index
+                    }
+                }
+            })
+            .collect()
+    }
+}
 
 /// Frame `t` of [`animate_drives`].
 fn draw_frame<DB: DrawingBackend>(
@@ -983,7 +1035,9 @@ fn diverging(p: f64) -> RGBColor {
 
 #[cfg(test)]
 mod tests {
-    use super::{Curve, coincides};
+    use qpath_environments::{Cell, Grid};
+
+    use super::{ANIMATION_HOLD, Curve, DriveFigure, DrivePanel, animate_drives, coincides};
 
     fn curve(points: &[(f64, f64)]) -> Curve {
         Curve {
@@ -1014,5 +1068,60 @@ mod tests {
         assert!(!shuffled(&b).xs.is_sorted());
         assert!(coincides(&a, &shuffled(&b)));
         assert!(!coincides(&a, &shuffled(&c)));
+    }
+
+    #[test]
+    fn the_animation_runs_until_the_last_arrival_on_one_palette() {
+        let cell = |x, y| Cell { x, y };
+        let arriving = DrivePanel {
+            title: "arrives: 5 steps".to_string(),
+            cells: (0..6).map(|x| cell(x, 0)).collect(),
+            collision_steps: vec![2],
+        };
+        let trapped = DrivePanel {
+            title: "trapped".to_string(),
+            cells: vec![cell(0, 0); 30],
+            collision_steps: Vec::new(),
+        };
+        let figure = DriveFigure {
+            title: "test".to_string(),
+            grid: Grid::open(6, 6),
+            start: cell(0, 0),
+            goal: cell(5, 0),
+            tracks: vec![(0..6).map(|y| cell(3, y)).collect()],
+            movers_at: (0..30).map(|t| vec![cell(3, t % 6)]).collect(),
+            panels: vec![arriving, trapped],
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("drive.gif");
+        animate_drives(&figure, &path).unwrap();
+        let mut options = gif::DecodeOptions::new();
+        options.set_color_output(gif::ColorOutput::Indexed);
+        let mut decoder = options
+            .read_info(std::fs::File::open(&path).unwrap())
+            .unwrap();
+        let palette = decoder.global_palette().unwrap().to_vec();
+        assert_eq!(palette.len(), 256 * 3);
+        assert_eq!((decoder.width(), decoder.height()), (1000, 290));
+        let mut frames = Vec::new();
+        while let Some(frame) = decoder.read_next_frame().unwrap() {
+            assert!(
+                frame.palette.is_none(),
+                "every frame uses the global palette"
+            );
+            frames.push(frame.buffer.to_vec());
+        }
+        // Frames 0 to the arrival at step 5, then the hold.
+        assert_eq!(frames.len(), 5 + ANIMATION_HOLD + 1);
+        // The background is white, and the drives change the picture from step to step.
+        let mut counts = [0usize; 256];
+        frames[0].iter().for_each(|&i| counts[usize::from(i)] += 1);
+        let background = (0..256).max_by_key(|&i| counts[i]).unwrap();
+        assert!(
+            palette[3 * background..3 * background + 3]
+                .iter()
+                .all(|&c| c >= 250)
+        );
+        assert_ne!(frames[0], frames[5]);
     }
 }

@@ -36,6 +36,7 @@ impl SpecFile {
         self.episodes = self.quick.episodes.unwrap_or(self.episodes);
         self.seeds = self.quick.seeds.unwrap_or(self.seeds);
         self.eval_every = self.quick.eval_every.unwrap_or(self.eval_every);
+        self.environment.step_cap = self.quick.step_cap.unwrap_or(self.environment.step_cap);
         self
     }
 }
@@ -145,6 +146,9 @@ pub(super) struct QuickFile {
     pub(super) episodes: Option<usize>,
     pub(super) seeds: Option<usize>,
     pub(super) eval_every: Option<usize>,
+    /// A smoke run's episodes that never reach the goal need not be as long as the full run's:
+    /// on the large maps they are most of its time.
+    pub(super) step_cap: Option<usize>,
 }
 
 fn default_connectivity() -> u8 {

@@ -159,11 +159,16 @@ fn the_base_specs_load_with_typed_fields() {
     );
     let quick = parse_specs(
         &path,
-        &edit(SPEC, "[report]", "[quick]\nseeds = 1\n\n[report]"),
+        &edit(
+            SPEC,
+            "[report]",
+            "[quick]\nseeds = 1\nstep_cap = 50\n\n[report]",
+        ),
         true,
     )
     .unwrap();
     assert_eq!(quick[0].seeds.get(), 1);
+    assert_eq!(quick[0].mdp.config().step_cap, 50);
     let dynamic = edit(SPEC, "step_cap = 200", DYNAMIC);
     let spec = &parse_specs(&path, &dynamic, false).unwrap()[0];
     assert_eq!(spec.dynamic.as_ref().unwrap().movers.len(), 2);
