@@ -300,38 +300,21 @@ pub fn reproduce(args: &ReproduceArgs) -> Result<(), CliError> {
     let started = std::time::Instant::now();
     let mut staged: Vec<(Staging, FileOutcome)> = Vec::new();
     // Where the time goes, per spec file: training (and the per-episode greedy checks), and
-    // everything after it (analysis, exact objectives, tables, figures, recordings). A file's
-    // outputs are written while the next file trains, in the same pool: much of the writing
-    // is one thread's work, and the training fills the other cores. So the two columns of
-    // consecutive files overlap, and their sum is more than the wall time.
+    // everything after it (analysis, exact objectives, tables, figures, recordings). One file's
+    // outputs are not overlapped with the next file's training: that won nothing measurable in
+    // a full run (sessions 8 and 10, docs/speed-history.md), and the stages' threads then steal
+    // each other's work, so that these two columns stop saying where the time went.
     let mut timing = String::from("spec_file,training_s,outputs_s\n");
-    let train = |specs: &[Spec]| {
-        #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
-        let started = std::time::Instant::now();
-        let runs = run_file(&pool, specs, Shard::ALL);
-        (runs, started.elapsed().as_secs_f64())
-    };
-    let mut trained = files.first().map(|specs| train(specs));
-    for (i, specs) in files.iter().enumerate() {
-        let (runs, training_s) = trained
-            .take()
-            .expect("each file is trained before its outputs");
+    for specs in &files {
         let staging = Staging::new(&args.out, file_name(specs))?;
-        let (outcome, next) = pool.install(|| {
-            rayon::join(
-                || {
-                    #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
-                    let started = std::time::Instant::now();
-                    let runs = runs.into_iter().map(Ok);
-                    let outcome = produce_file(specs, runs, &staging, ProduceOptions::default());
-                    (outcome, started.elapsed().as_secs_f64())
-                },
-                || files.get(i + 1).map(|next| train(next)),
-            )
-        });
-        trained = next;
-        let (outcome, outputs_s) = outcome;
-        let outcome = outcome?;
+        #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
+        let file_started = std::time::Instant::now();
+        let runs = run_file(&pool, specs, Shard::ALL);
+        let training_s = file_started.elapsed().as_secs_f64();
+        let runs = runs.into_iter().map(Ok);
+        let outcome =
+            pool.install(|| produce_file(specs, runs, &staging, ProduceOptions::default()))?;
+        let outputs_s = file_started.elapsed().as_secs_f64() - training_s;
         let name = file_name(specs);
         eprintln!("{name}: {training_s:.1} s training, {outputs_s:.1} s outputs");
         timing.push_str(&format!("{name},{training_s:.2},{outputs_s:.2}\n"));
