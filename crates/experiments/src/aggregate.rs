@@ -95,7 +95,7 @@ fn statistics(
     let (mut pooled, mut x, mut y) = (Vec::new(), Vec::new(), Vec::new());
     (0..learners)
         .map(|l| {
-            let mut out = Vec::with_capacity(2 + THRESHOLDS.len() + learners - 1 + budgets);
+            let mut out = Vec::new();
             pooled.clear();
             pooled.extend(
                 group
@@ -114,15 +114,19 @@ fn statistics(
             );
             // Then P(l beats m) for every other learner m.
             for m in (0..learners).filter(|&m| m != l) {
-                let mut p = 0.0;
-                for (map, seeds) in group.iter().zip(picks) {
-                    x.clear();
-                    x.extend(seeds.iter().map(|&s| map.scores[l][s]));
-                    y.clear();
-                    y.extend(seeds.iter().map(|&s| map.scores[m][s]));
-                    p += probability_greater(&x, &y);
-                }
-                out.push(p / group.len() as f64);
+                let p = group
+                    .iter()
+                    .zip(picks)
+                    .map(|(map, seeds)| {
+                        x.clear();
+                        x.extend(seeds.iter().map(|&s| map.scores[l][s]));
+                        y.clear();
+                        y.extend(seeds.iter().map(|&s| map.scores[m][s]));
+                        probability_greater(&x, &y)
+                    })
+                    .sum::<f64>()
+                    / group.len() as f64;
+                out.push(p);
             }
             // Then the IQM within each budget.
             for k in 0..budgets {

@@ -119,16 +119,24 @@ fn produce_file(
     use rayon::prelude::*;
     let mut files = Vec::new();
     let mut outcomes = Vec::new();
-    for batch in specs.chunks(rayon::current_num_threads()) {
-        let batch_runs = (&mut runs)
+    // A live viewer gets the specs' recordings one at a time: two at once could each start one.
+    let at_a_time = match options.live {
+        Some(_) => 1,
+        None => rayon::current_num_threads(),
+    };
+    for batch in specs.chunks(at_a_time) {
+        let batch_runs = runs
+            .by_ref()
             .take(batch.len())
             .collect::<Result<Vec<_>, _>>()?;
-        let produced = batch
+        let produced: Vec<Result<SpecOutcome, _>> = batch
             .par_iter()
             .zip(&batch_runs)
             .map(|(spec, runs)| produce(spec, runs, staging, options))
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect();
+        // The first failing spec in file order, whichever failed first in time.
         for outcome in produced {
+            let outcome = outcome?;
             files.extend(outcome.files.iter().cloned());
             outcomes.push(outcome);
         }

@@ -511,7 +511,8 @@ const ANIMATION_HOLD: usize = 8;
 /// Every frame shares one 256-colour palette, learnt once (`color_quant`'s NeuQuant, which `gif`
 /// uses too) from the first, middle and last frames: the frames are drawn from the same few
 /// colours and their anti-aliased blends, so one palette fits all of them, colours do not shift
-/// from frame to frame, and the palette is in the file once. Learning a palette for each frame,
+/// from frame to frame, and the palette is in the file once. A colour none of the three shows
+/// (a collision's red, if no robot collides on them) takes its nearest entry. Learning a palette for each frame,
 /// as `gif::Frame::from_rgb_speed` does, was 9% of a `reproduce --quick`'s CPU time (perf). The
 /// frames are drawn and mapped to the palette in parallel, a batch at a time to bound the memory,
 /// then written in order.
@@ -539,7 +540,9 @@ pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputErr
         }
         Ok(rgb)
     };
-    let samples = [0, last / 2, last]
+    let mut sampled = vec![0, last / 2, last];
+    sampled.dedup();
+    let samples = sampled
         .into_par_iter()
         .map(draw)
         .collect::<Result<Vec<_>, _>>()?;
@@ -1037,7 +1040,9 @@ fn diverging(p: f64) -> RGBColor {
 mod tests {
     use qpath_environments::{Cell, Grid};
 
-    use super::{ANIMATION_HOLD, Curve, DriveFigure, DrivePanel, animate_drives, coincides};
+    use super::{
+        ANIMATION_HOLD, Curve, DriveFigure, DrivePanel, Palette, animate_drives, coincides,
+    };
 
     fn curve(points: &[(f64, f64)]) -> Curve {
         Curve {
@@ -1068,6 +1073,40 @@ mod tests {
         assert!(!shuffled(&b).xs.is_sorted());
         assert!(coincides(&a, &shuffled(&b)));
         assert!(!coincides(&a, &shuffled(&c)));
+    }
+
+    #[test]
+    fn each_pixel_takes_its_nearest_palette_entry() {
+        // Runs of one colour and colours that come back after others: the cache of the last
+        // colour and of every colour seen must give what a search for each pixel gives.
+        let colours = [
+            [255, 255, 255],
+            [0, 0, 0],
+            [40, 90, 220],
+            [230, 140, 30],
+            [128, 128, 128],
+        ];
+        let rgb: Vec<u8> = (0..4000)
+            .map(|i| colours[(i / 7 + i % 3) % colours.len()])
+            .chain((0..200).map(|i| [i as u8, 255 - i as u8, 77]))
+            .flatten()
+            .collect();
+        let palette = Palette::learn(&rgb);
+        let indices = palette.indices(&rgb);
+        assert_eq!(indices.len(), rgb.len() / 3);
+        for (pixel, &index) in rgb.chunks_exact(3).zip(&indices) {
+            let searched = palette.0.index_of(&[pixel[0], pixel[1], pixel[2], 0xFF]);
+            assert_eq!(usize::from(index), searched, "pixel {pixel:?}");
+        }
+        // Five flat colours among 256 entries: each is in the palette as drawn, or within a few
+        // levels of it.
+        let table = palette.rgb();
+        for colour in colours {
+            let i = usize::from(palette.indices(&colour)[0]);
+            let entry = &table[3 * i..3 * i + 3];
+            let off = entry.iter().zip(colour).map(|(&a, b)| a.abs_diff(b)).max();
+            assert!(off <= Some(8), "{colour:?} drawn as {entry:?}");
+        }
     }
 
     #[test]
@@ -1113,7 +1152,7 @@ mod tests {
         }
         // Frames 0 to the arrival at step 5, then the hold.
         assert_eq!(frames.len(), 5 + ANIMATION_HOLD + 1);
-        // The background is white, and the drives change the picture from step to step.
+        // The background is white.
         let mut counts = [0usize; 256];
         frames[0].iter().for_each(|&i| counts[usize::from(i)] += 1);
         let background = (0..256).max_by_key(|&i| counts[i]).unwrap();
@@ -1122,6 +1161,17 @@ mod tests {
                 .iter()
                 .all(|&c| c >= 250)
         );
-        assert_ne!(frames[0], frames[5]);
+        // Blue (the robot) in every frame; reddish pixels (the collision mark and the red
+        // robot) added once the robot has collided, on step 2.
+        let count = |frame: &[u8], hue: fn(&[u8]) -> bool| {
+            frame
+                .iter()
+                .filter(|&&i| hue(&palette[3 * usize::from(i)..][..3]))
+                .count()
+        };
+        let red: fn(&[u8]) -> bool = |c| c[0] > 180 && c[1] < 80 && c[2] < 80;
+        let blue: fn(&[u8]) -> bool = |c| c[2] > 180 && c[0] < 100;
+        assert!(frames.iter().all(|f| count(f, blue) > 0));
+        assert!(count(&frames[3], red) > count(&frames[0], red));
     }
 }
