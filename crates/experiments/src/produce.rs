@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use crate::aggregate;
-use crate::analysis::{SpecOutcome, Spend, analyze, updates_per_step};
+use crate::analysis::{Analysis, SpecOutcome, Spend, analyze, updates_per_step};
 use crate::figures::{self, Figure, animate_drives, render};
 use crate::output::{OutputError, Staging};
 use crate::recording;
@@ -51,6 +51,10 @@ impl Files<'_> {
 }
 
 /// Analyses `runs` of `spec` and writes its tables, figures and recording into `staging`.
+///
+/// The recording is written beside the tables and figures, in parallel: it needs only the
+/// analysis, and on the specs that record (20 seeds of up to 20 000 episodes) it was over half
+/// of their outputs on one thread (perf).
 pub fn produce(
     spec: &Spec,
     runs: &[RunResult],
@@ -58,6 +62,26 @@ pub fn produce(
     options: ProduceOptions,
 ) -> Result<SpecOutcome, OutputError> {
     let analysis = analyze(spec, runs);
+    let (tables_and_figures, recordings) = rayon::join(
+        || tables_and_figures(spec, runs, &analysis, staging),
+        || recordings(spec, runs, &analysis, staging, options),
+    );
+    let mut files = tables_and_figures?;
+    files.extend(recordings?);
+    Ok(SpecOutcome {
+        spec: spec.clone(),
+        analysis,
+        files,
+    })
+}
+
+/// Writes `spec`'s tables and figures; returns their relative paths in the order written.
+fn tables_and_figures(
+    spec: &Spec,
+    runs: &[RunResult],
+    analysis: &Analysis,
+    staging: &Staging,
+) -> Result<Vec<String>, OutputError> {
     let name = &spec.name;
     let labels = spec.labels();
     let optimal = spec.mdp.optimal_length();
@@ -120,18 +144,18 @@ pub fn produce(
         match kind {
             FigureKind::Steps => files.figure(&stem, &figures::steps_figure(spec, runs))?,
             FigureKind::Weights => {
-                files.figure(&stem, &figures::weights_figure(spec, runs, &analysis))?
+                files.figure(&stem, &figures::weights_figure(spec, runs, analysis))?
             }
             FigureKind::Cost => files.figure(&stem, &figures::cost_figure(spec, runs))?,
             FigureKind::Path => {
-                files.figure(&stem, &figures::path_figure(spec, runs, &analysis))?
+                files.figure(&stem, &figures::path_figure(spec, runs, analysis))?
             }
             FigureKind::Ablation => {
-                files.figure(&stem, &figures::ablation_figure(spec, &analysis))?
+                files.figure(&stem, &figures::ablation_figure(spec, analysis))?
             }
             FigureKind::Values => files.figure(&stem, &figures::values_figure(spec, runs))?,
             FigureKind::Dynamic => {
-                let figure = figures::drive_figure(spec, &analysis);
+                let figure = figures::drive_figure(spec, analysis);
                 files.figure(&stem, &figure)?;
                 // The same drives, step by step, as a GIF to share (README, slides).
                 animate_drives(&figure, &files.stage(format!("figures/{name}_drive.gif"))?)?;
@@ -141,24 +165,36 @@ pub fn produce(
             }
         }
     }
+    Ok(files.written)
+}
+
+/// Writes `spec`'s recording, if it records, and streams it to a live viewer if asked; returns
+/// the recording's relative path.
+fn recordings(
+    spec: &Spec,
+    runs: &[RunResult],
+    analysis: &Analysis,
+    staging: &Staging,
+    options: ProduceOptions,
+) -> Result<Vec<String>, OutputError> {
+    let mut files = Files {
+        staging,
+        written: Vec::new(),
+    };
     if spec.recording {
-        let path = files.stage(format!("recordings/{name}.rrd"))?;
-        recording::record(spec, runs, &analysis, recording::Sink::File(&path))?;
+        let path = files.stage(format!("recordings/{}.rrd", spec.name))?;
+        recording::record(spec, runs, analysis, recording::Sink::File(&path))?;
         match options.live {
             Some(LiveViewer::Connect) => {
-                recording::record(spec, runs, &analysis, recording::Sink::Connect)?
+                recording::record(spec, runs, analysis, recording::Sink::Connect)?
             }
             Some(LiveViewer::Spawn) => {
-                recording::record(spec, runs, &analysis, recording::Sink::Spawn)?
+                recording::record(spec, runs, analysis, recording::Sink::Spawn)?
             }
             None => {}
         }
     }
-    Ok(SpecOutcome {
-        spec: spec.clone(),
-        analysis,
-        files: files.written,
-    })
+    Ok(files.written)
 }
 
 /// Writes a map set's own outputs from its members' outcomes: the scaling table, the growth

@@ -514,8 +514,8 @@ const ANIMATION_HOLD: usize = 8;
 /// from frame to frame, and the palette is in the file once. A colour none of the three shows
 /// (a collision's red, if no robot collides on them) takes its nearest entry. Learning a palette for each frame,
 /// as `gif::Frame::from_rgb_speed` does, was 9% of a `reproduce --quick`'s CPU time (perf). The
-/// frames are drawn and mapped to the palette in parallel, a batch at a time to bound the memory,
-/// then written in order.
+/// frames are drawn, mapped to the palette and compressed in parallel, a batch at a time to bound
+/// the memory, then written in order.
 pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputError> {
     register_font();
     let arrival = figure
@@ -557,14 +557,21 @@ pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputErr
         .map_err(plot_error)?;
     let steps: Vec<usize> = (0..=last).collect();
     for batch in steps.chunks(ANIMATION_BATCH) {
+        // Compressed in parallel too: LZW was a third of what was left on one thread.
         let frames = batch
             .par_iter()
-            .map(|&t| draw(t).map(|rgb| palette.indices(&rgb)))
-            .collect::<Result<Vec<_>, _>>()?;
-        for indices in &frames {
-            let mut frame = gif::Frame::from_indexed_pixels(width, height, indices, None);
-            frame.delay = ANIMATION_DELAY_CS;
-            encoder.write_frame(&frame).map_err(plot_error)?;
+            .map(|&t| {
+                let indices = palette.indices(&draw(t)?);
+                let mut frame = gif::Frame::from_indexed_pixels(width, height, &indices, None);
+                frame.delay = ANIMATION_DELAY_CS;
+                frame.make_lzw_pre_encoded();
+                Ok(frame)
+            })
+            .collect::<Result<Vec<_>, OutputError>>()?;
+        for frame in &frames {
+            encoder
+                .write_lzw_pre_encoded_frame(frame)
+                .map_err(plot_error)?;
         }
     }
     encoder
