@@ -10,7 +10,7 @@ use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
 
 use crate::analysis::SpecOutcome;
-use crate::stats::{RESAMPLES, iqm_in_place, probability_greater, quantile};
+use crate::stats::{RESAMPLES, probability_greater, quantile};
 
 /// The seed of the stratified bootstrap, fixed so that CIs are reproducible.
 const BOOTSTRAP_SEED: u64 = 0x5eed_a99e;
@@ -84,34 +84,120 @@ pub struct MapRuns<'a> {
 /// The maps of a group.
 type Group<'a> = Vec<MapRuns<'a>>;
 
+/// One column of scores over a group, `[map][seed]`, as ranks among its distinct values: a
+/// resample's sorted values are then the levels, each repeated as often as the resample drew
+/// it, and the IQM needs a count per level instead of a sort.
+struct Ranked {
+    /// The distinct values, ascending in `f64::total_cmp` order (which `stats::iqm` sorts by).
+    levels: Vec<f64>,
+    /// `rank[map][seed]`: the run's value is `levels[rank]`.
+    rank: Vec<Vec<u32>>,
+}
+
+impl Ranked {
+    fn new(column: impl Fn(&MapRuns<'_>, usize) -> f64, group: &Group<'_>) -> Self {
+        let values: Vec<Vec<f64>> = group
+            .iter()
+            .map(|map| (0..map.scores[0].len()).map(|s| column(map, s)).collect())
+            .collect();
+        let mut levels: Vec<f64> = values.iter().flatten().copied().collect();
+        levels.sort_by(f64::total_cmp);
+        levels.dedup_by(|a, b| a.total_cmp(b).is_eq());
+        let rank = values
+            .iter()
+            .map(|seeds| {
+                seeds
+                    .iter()
+                    .map(|v| levels.partition_point(|l| l.total_cmp(v).is_lt()) as u32)
+                    .collect()
+            })
+            .collect();
+        Self { levels, rank }
+    }
+
+    /// How often `picks` drew each level, into `counts`; returns how many runs it drew.
+    fn count(&self, picks: &[Vec<usize>], counts: &mut Vec<u32>) -> usize {
+        counts.clear();
+        counts.resize(self.levels.len(), 0);
+        for (rank, seeds) in self.rank.iter().zip(picks) {
+            for &s in seeds {
+                counts[rank[s] as usize] += 1;
+            }
+        }
+        picks.iter().map(Vec::len).sum()
+    }
+
+    /// [`stats::iqm`](crate::stats::iqm) of the `n` drawn runs: the same middle, summed in the
+    /// same ascending order, so the same bits.
+    fn iqm(&self, counts: &[u32], n: usize) -> f64 {
+        let cut = n / 4;
+        let middle = n - 2 * cut;
+        let sum = self
+            .levels
+            .iter()
+            .zip(counts)
+            .flat_map(|(&v, &c)| std::iter::repeat_n(v, c as usize))
+            .skip(cut)
+            .take(middle)
+            .sum::<f64>();
+        sum / middle.max(1) as f64
+    }
+}
+
+/// A group's scores ranked per learner: the final scores, then each budget's.
+struct RankedGroup {
+    finals: Vec<Ranked>,
+    budgets: Vec<Vec<Ranked>>,
+}
+
+impl RankedGroup {
+    fn new(group: &Group<'_>, learners: usize, budgets: usize) -> Self {
+        Self {
+            finals: (0..learners)
+                .map(|l| Ranked::new(|map, s| map.scores[l][s], group))
+                .collect(),
+            budgets: (0..learners)
+                .map(|l| {
+                    (0..budgets)
+                        .map(|k| Ranked::new(|map, s| map.efficiency[l][s][k], group))
+                        .collect()
+                })
+                .collect(),
+        }
+    }
+}
+
 /// The statistics of one group for one resample (`picks[map]` = the seeds drawn on that map).
-/// `pooled`, `x` and `y` are reused for every learner, so a resample allocates only its output.
+/// `counts`, `x` and `y` are reused for every learner, so a resample allocates only its output.
 fn statistics(
     group: &Group<'_>,
+    ranked: &RankedGroup,
     picks: &[Vec<usize>],
     learners: usize,
-    budgets: usize,
 ) -> Vec<Vec<f64>> {
-    let (mut pooled, mut x, mut y) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut counts, mut x, mut y) = (Vec::new(), Vec::new(), Vec::new());
     (0..learners)
         .map(|l| {
-            let mut out = Vec::new();
-            pooled.clear();
-            pooled.extend(
-                group
+            let finals = &ranked.finals[l];
+            let n = finals.count(picks, &mut counts);
+            // The mean sums the runs in the order drawn.
+            let mean = group
+                .iter()
+                .zip(picks)
+                .flat_map(|(map, seeds)| seeds.iter().map(move |&s| map.scores[l][s]))
+                .sum::<f64>()
+                / n as f64;
+            let mut out = vec![finals.iqm(&counts, n), mean];
+            out.extend(THRESHOLDS.iter().map(|&t| {
+                let above: u32 = finals
+                    .levels
                     .iter()
-                    .zip(picks)
-                    .flat_map(|(map, seeds)| seeds.iter().map(move |&s| map.scores[l][s])),
-            );
-            // The mean sums in the runs' order, before the IQM sorts them.
-            let mean = pooled.iter().sum::<f64>() / pooled.len() as f64;
-            out.push(iqm_in_place(&mut pooled));
-            out.push(mean);
-            out.extend(
-                THRESHOLDS.iter().map(|&t| {
-                    pooled.iter().filter(|&&v| v > t).count() as f64 / pooled.len() as f64
-                }),
-            );
+                    .zip(&counts)
+                    .filter(|&(&v, _)| v > t)
+                    .map(|(_, &c)| c)
+                    .sum();
+                f64::from(above) / n as f64
+            }));
             // Then P(l beats m) for every other learner m.
             for m in (0..learners).filter(|&m| m != l) {
                 let p = group
@@ -129,14 +215,9 @@ fn statistics(
                 out.push(p);
             }
             // Then the IQM within each budget.
-            for k in 0..budgets {
-                pooled.clear();
-                pooled.extend(
-                    group.iter().zip(picks).flat_map(|(map, seeds)| {
-                        seeds.iter().map(move |&s| map.efficiency[l][s][k])
-                    }),
-                );
-                out.push(iqm_in_place(&mut pooled));
+            for budget in &ranked.budgets[l] {
+                let n = budget.count(picks, &mut counts);
+                out.push(budget.iqm(&counts, n));
             }
             out
         })
@@ -154,7 +235,8 @@ pub fn aggregate(groups: &[(String, Group<'_>)], labels: &[String]) -> SetAggreg
             .iter()
             .map(|m| (0..m.scores[0].len()).collect())
             .collect();
-        let point = statistics(group, &all, learners, budgets);
+        let ranked = RankedGroup::new(group, learners, budgets);
+        let point = statistics(group, &ranked, &all, learners);
         // Drawn in order from the one generator, then computed in parallel: the same resamples
         // and statistics as one at a time.
         let resamples: Vec<Vec<Vec<usize>>> = (0..RESAMPLES)
@@ -170,7 +252,7 @@ pub fn aggregate(groups: &[(String, Group<'_>)], labels: &[String]) -> SetAggreg
             .collect();
         let draws: Vec<Vec<Vec<f64>>> = resamples
             .par_iter()
-            .map(|picks| statistics(group, picks, learners, budgets))
+            .map(|picks| statistics(group, &ranked, picks, learners))
             .collect();
         let estimate = |l: usize, k: usize| -> Estimate {
             let mut values: Vec<f64> = draws.iter().map(|d| d[l][k]).collect();
@@ -311,5 +393,55 @@ mod tests {
         assert_eq!(b.efficiency[0].0, 0.0);
         // Within the last budget the curves end at the final scores' IQM.
         assert_eq!((a.efficiency[1].0, b.efficiency[1].0), (a.iqm.0, b.iqm.0));
+    }
+
+    proptest::proptest! {
+        /// The IQM from counts per level is `stats::iqm` of the drawn runs, bit for bit, with
+        /// ties, signed zeros and values that need their exact order to sum the same.
+        #[test]
+        fn ranked_iqm_is_the_sorted_iqm(
+            values in proptest::collection::vec(
+                proptest::collection::vec(
+                    proptest::prop_oneof![
+                        proptest::sample::select(vec![0.0, -0.0, 1.0, 0.5, 0.1, 1.0 / 3.0]),
+                        0.0..1.0f64,
+                    ],
+                    1..8,
+                ),
+                1..6,
+            ),
+            seed in 0u64..1000,
+        ) {
+            let scores: Vec<Vec<Vec<f64>>> = values.iter().map(|seeds| vec![seeds.clone()]).collect();
+            let efficiency: Vec<Vec<Vec<Vec<f64>>>> = values
+                .iter()
+                .map(|seeds| vec![seeds.iter().map(|&v| vec![v]).collect()])
+                .collect();
+            let group: Group<'_> = scores
+                .iter()
+                .zip(&efficiency)
+                .map(|(scores, efficiency)| MapRuns { scores, efficiency })
+                .collect();
+            let ranked = Ranked::new(|map, s| map.scores[0][s], &group);
+            let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+            let picks: Vec<Vec<usize>> = values
+                .iter()
+                .map(|seeds| (0..seeds.len()).map(|_| rng.random_range(0..seeds.len())).collect())
+                .collect();
+            let drawn: Vec<f64> = values
+                .iter()
+                .zip(&picks)
+                .flat_map(|(seeds, picks)| picks.iter().map(|&s| seeds[s]))
+                .collect();
+            let mut counts = Vec::new();
+            let n = ranked.count(&picks, &mut counts);
+            proptest::prop_assert_eq!(n, drawn.len());
+            proptest::prop_assert_eq!(ranked.iqm(&counts, n).to_bits(), iqm(&drawn).to_bits());
+            let point = statistics(&group, &RankedGroup::new(&group, 1, 1), &picks, 1);
+            proptest::prop_assert_eq!(point[0][0].to_bits(), iqm(&drawn).to_bits());
+            let above = drawn.iter().filter(|&&v| v > 0.5).count() as f64 / n as f64;
+            proptest::prop_assert_eq!(point[0][2 + 10], above);
+            proptest::prop_assert_eq!(point[0].last().unwrap().to_bits(), iqm(&drawn).to_bits());
+        }
     }
 }

@@ -147,9 +147,7 @@ fn tables_and_figures(
                 files.figure(&stem, &figures::weights_figure(spec, runs, analysis))?
             }
             FigureKind::Cost => files.figure(&stem, &figures::cost_figure(spec, runs))?,
-            FigureKind::Path => {
-                files.figure(&stem, &figures::path_figure(spec, runs, analysis))?
-            }
+            FigureKind::Path => files.figure(&stem, &figures::path_figure(spec, runs, analysis))?,
             FigureKind::Ablation => {
                 files.figure(&stem, &figures::ablation_figure(spec, analysis))?
             }

@@ -235,14 +235,10 @@ pub fn compare_censored(x: &[Option<f64>], y: &[Option<f64>], budget: f64) -> Op
 /// The interquartile mean: the mean of the middle half, dropping ⌊n/4⌋ from each end (as
 /// `scipy.stats.trim_mean(x, 0.25)`, which rliable uses).
 pub fn iqm(values: &[f64]) -> f64 {
-    iqm_in_place(&mut values.to_vec())
-}
-
-/// [`iqm`] of `values`, which it leaves sorted: the bootstrap's resamples reuse one buffer.
-pub(crate) fn iqm_in_place(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    let cut = values.len() / 4;
-    let middle = &values[cut..values.len() - cut];
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let cut = sorted.len() / 4;
+    let middle = &sorted[cut..sorted.len() - cut];
     middle.iter().sum::<f64>() / middle.len().max(1) as f64
 }
 
