@@ -530,7 +530,13 @@ impl QTable {
     /// Moves Q(s, a) a step α toward `target`.
     #[inline]
     pub(crate) fn update(&mut self, state: usize, action: usize, alpha: f64, target: f64) {
-        let q = &mut self.values[state * self.n_actions + action];
+        self.update_pair(state * self.n_actions + action, alpha, target);
+    }
+
+    /// [`QTable::update`] of the pair `state · n_actions + action`.
+    #[inline]
+    pub(crate) fn update_pair(&mut self, pair: usize, alpha: f64, target: f64) {
+        let q = &mut self.values[pair];
         // Subnormal steps need both ends near zero; a small target is the sign of it.
         *q = if near_zero(target) {
             step_near_zero(*q, target, alpha)

@@ -308,11 +308,7 @@ impl Agent for DynaQ {
     }
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, rng: &mut Rng) {
         self.q_learning.q_update(state, action, &outcome, 0.0);
-        let n_actions = self.q_learning.table.n_actions();
-        // 4 or 8 moves: a pair splits into state and action by a shift, not a division.
-        let action_bits = n_actions.trailing_zeros();
-        debug_assert!(n_actions.is_power_of_two());
-        let pair = state * n_actions + action;
+        let pair = state * self.q_learning.table.n_actions() + action;
         let remembered = Remembered::new(pair, &outcome);
         match self.slot[pair] {
             UNSEEN => {
@@ -334,11 +330,16 @@ impl Agent for DynaQ {
                 // `pick` is exact only for 16-bit ranges; the seen list can be longer.
                 *replay = self.seen[(((bits >> 11) as u128 * len) >> 53) as usize];
             }
+            let q_learning = &mut self.q_learning;
             for remembered in &self.replays[..batch] {
-                let pair = remembered.pair as usize;
-                let (state, action) = (pair >> action_bits, pair & (n_actions - 1));
-                self.q_learning
-                    .q_update(state, action, &remembered.outcome(), 0.0);
+                let outcome = remembered.outcome();
+                let next_value = q_learning.table.max(outcome.next);
+                let target = td_target(&outcome, q_learning.common.gamma, next_value);
+                q_learning.table.update_pair(
+                    remembered.pair as usize,
+                    q_learning.common.alpha,
+                    target,
+                );
             }
         }
     }
