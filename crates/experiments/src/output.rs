@@ -79,12 +79,11 @@ impl Staging {
     /// Moves every staged file into place and removes the staging folder.
     pub fn commit(mut self) -> Result<Vec<PathBuf>, OutputError> {
         let mut placed = Vec::new();
-        let files = std::mem::take(
-            self.files
-                .get_mut()
-                .unwrap_or_else(std::sync::PoisonError::into_inner),
-        );
-        for relative in &files {
+        let files = self
+            .files
+            .get_mut()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        for relative in files.iter() {
             let from = self.stage.join(relative);
             let to = self.out.join(relative);
             if let Some(parent) = to.parent() {

@@ -39,9 +39,16 @@ impl QLearning {
         outcome: &Outcome,
         extra_reward: f64,
     ) {
+        let pair = state * self.table.n_actions() + action;
+        self.q_update_pair(pair, outcome, extra_reward);
+    }
+
+    /// [`QLearning::q_update`] of the pair `state · n_actions + action`.
+    #[inline(always)]
+    fn q_update_pair(&mut self, pair: usize, outcome: &Outcome, extra_reward: f64) {
         let target =
             td_target(outcome, self.common.gamma, self.table.max(outcome.next)) + extra_reward;
-        self.table.update(state, action, self.common.alpha, target);
+        self.table.update_pair(pair, self.common.alpha, target);
     }
 }
 
@@ -330,16 +337,9 @@ impl Agent for DynaQ {
                 // `pick` is exact only for 16-bit ranges; the seen list can be longer.
                 *replay = self.seen[(((bits >> 11) as u128 * len) >> 53) as usize];
             }
-            let q_learning = &mut self.q_learning;
             for remembered in &self.replays[..batch] {
-                let outcome = remembered.outcome();
-                let next_value = q_learning.table.max(outcome.next);
-                let target = td_target(&outcome, q_learning.common.gamma, next_value);
-                q_learning.table.update_pair(
-                    remembered.pair as usize,
-                    q_learning.common.alpha,
-                    target,
-                );
+                self.q_learning
+                    .q_update_pair(remembered.pair as usize, &remembered.outcome(), 0.0);
             }
         }
     }

@@ -512,10 +512,10 @@ const ANIMATION_HOLD: usize = 8;
 /// uses too) from the first, middle and last frames: the frames are drawn from the same few
 /// colours and their anti-aliased blends, so one palette fits all of them, colours do not shift
 /// from frame to frame, and the palette is in the file once. A colour none of the three shows
-/// (a collision's red, if no robot collides on them) takes its nearest entry. Learning a palette for each frame,
-/// as `gif::Frame::from_rgb_speed` does, was 9% of a `reproduce --quick`'s CPU time (perf). The
-/// frames are drawn, mapped to the palette and compressed in parallel, a batch at a time to bound
-/// the memory, then written in order.
+/// (a collision's red, if no robot collides on them) takes its nearest entry. Learning a
+/// palette for each frame, as `gif::Frame::from_rgb_speed` does, was 9% of a `reproduce
+/// --quick`'s CPU time (perf). The frames are drawn, mapped to the palette and compressed in
+/// parallel, a batch at a time to bound the memory, then written in order.
 pub fn animate_drives(figure: &DriveFigure, path: &Path) -> Result<(), OutputError> {
     register_font();
     let arrival = figure
