@@ -72,8 +72,30 @@ fn iterate(
     let outcomes: Vec<_> = (0..n_states * n_actions)
         .map(|pair| mdp.step(pair / n_actions, pair % n_actions))
         .collect();
+    let reached = reachable_from_start(mdp, &outcomes, allowed);
+    // Each pair as the sweep reads it, in 12 bytes instead of an `Outcome`'s 24 and the term's
+    // 8: the reward and the term summed once (`r + extra + γ·v` adds them first), and the
+    // successor, a sink whose value stays +0 after a terminal step (γ·(+0) is what no future
+    // adds). With the division below, SARSA's objective on the 256×256 warehouse went from
+    // 0.30 to 0.23 s (the best of 10 alternating runs, on a noisy hour).
+    let sink = n_states as u32;
+    let base: Vec<f64> = outcomes
+        .iter()
+        .zip(extra)
+        .map(|(outcome, &extra)| outcome.reward + extra)
+        .collect();
+    let next: Vec<u32> = outcomes
+        .iter()
+        .map(|outcome| {
+            if outcome.terminal {
+                sink
+            } else {
+                outcome.next as u32
+            }
+        })
+        .collect();
     let mut q = vec![0.0; outcomes.len()];
-    let mut values = vec![0.0; n_states];
+    let mut values = vec![0.0; n_states + 1];
     let value_of = |row: &[f64], allowed: &[bool]| -> f64 {
         let (mut best, mut sum, mut open) = (f64::NEG_INFINITY, 0.0, 0usize);
         for (&v, _) in row.iter().zip(allowed).filter(|(_, ok)| **ok) {
@@ -84,7 +106,16 @@ fn iterate(
         let value = match backup {
             Backup::Greedy => best,
             Backup::EpsilonGreedy(epsilon) => {
-                (1.0 - epsilon) * best + epsilon * sum / open.max(1) as f64
+                // Dividing by a power of two is multiplying by its inverse, bit for bit, and a
+                // multiplication is a third of a division's latency on the sweep's chain.
+                let open = open.max(1);
+                let share = epsilon * sum;
+                let share = if open.is_power_of_two() {
+                    share * (1.0 / open as f64)
+                } else {
+                    share / open as f64
+                };
+                (1.0 - epsilon) * best + share
             }
         };
         if value.is_finite() { value } else { 0.0 }
@@ -101,7 +132,6 @@ fn iterate(
     // can be most of the map (a reduction that cuts the start off from it, or traps whose values
     // creep for hundreds of sweeps toward a cycle's fixed point): improved-QL's objective on
     // maze512-32-9 took 5.8 s, against 0.3 s for Q-learning's.
-    let reached = reachable_from_start(mdp, &outcomes, allowed);
     let grid = mdp.grid();
     let distance = |s: usize| mdp.oracle().distance(grid.cell(s));
     let mut order: Vec<(f64, usize)> = (0..n_states)
@@ -120,13 +150,7 @@ fn iterate(
             };
             let row = state * n_actions..(state + 1) * n_actions;
             for pair in row.clone() {
-                let outcome = &outcomes[pair];
-                let future = if outcome.terminal {
-                    0.0
-                } else {
-                    values[outcome.next]
-                };
-                q[pair] = outcome.reward + extra[pair] + gamma * future;
+                q[pair] = base[pair] + gamma * values[next[pair] as usize];
             }
             let new = value_of(&q[row.clone()], &allowed[row]);
             // Not a tolerance: the goal's reward is worth γ^L at distance L (1e-23 at L = 500),

@@ -5,8 +5,8 @@ use ordered_float::OrderedFloat;
 use crate::{Cell, Connectivity, Grid};
 
 /// The exact optimal path length from every cell to one goal: BFS depth for 4-connected grids,
-/// Dijkstra with √2 diagonals for 8-connected ones (both through `pathfinding::dijkstra_all`;
-/// with unit costs Dijkstra visits in BFS order). Every learned policy is scored against it.
+/// Dijkstra with √2 diagonals for 8-connected ones (`pathfinding::dijkstra_all`). Every learned
+/// policy is scored against it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DistanceField {
     width: usize,
@@ -22,12 +22,17 @@ impl DistanceField {
         let mut lengths = vec![f64::INFINITY; grid.n_cells()];
         if grid.is_free(goal) {
             lengths[grid.index(goal)] = 0.0;
-            let reached = pathfinding::directed::dijkstra::dijkstra_all(&goal, |&cell| {
-                grid.neighbours(cell, connectivity)
-                    .map(|(next, cost)| (next, OrderedFloat(cost)))
-            });
-            for (cell, (_, length)) in reached {
-                lengths[grid.index(cell)] = length.0;
+            match connectivity {
+                Connectivity::Four => breadth_first(grid, goal, &mut lengths),
+                Connectivity::Eight => {
+                    let reached = pathfinding::directed::dijkstra::dijkstra_all(&goal, |&cell| {
+                        grid.neighbours(cell, connectivity)
+                            .map(|(next, cost)| (next, OrderedFloat(cost)))
+                    });
+                    for (cell, (_, length)) in reached {
+                        lengths[grid.index(cell)] = length.0;
+                    }
+                }
             }
         }
         Self {
@@ -59,10 +64,61 @@ impl DistanceField {
     }
 }
 
+/// BFS depths from `goal` over 4-connected moves into `lengths` (the goal's 0 already set), in a
+/// flat array: every move costs 1, so the depths are exact whatever the order of the search.
+/// `pathfinding`'s searches keep their nodes in hash maps, and the oracles of one `reproduce`
+/// (every map of every spec, validated before anything runs) took 0.24 s of one core that way,
+/// against 0.02 s here.
+fn breadth_first(grid: &Grid, goal: Cell, lengths: &mut [f64]) {
+    let mut queue = std::collections::VecDeque::from([goal]);
+    while let Some(cell) = queue.pop_front() {
+        let depth = lengths[grid.index(cell)] + 1.0;
+        for (next, _) in grid.neighbours(cell, Connectivity::Four) {
+            let length = &mut lengths[grid.index(next)];
+            if *length == f64::INFINITY {
+                *length = depth;
+                queue.push_back(next);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::parse_map;
+    use crate::{Family, generate, parse_map};
+
+    /// The BFS depths are the unit-cost Dijkstra's lengths, bit for bit, on every family of map
+    /// (blocked cells and closed-off pockets included, where both leave +∞).
+    #[test]
+    fn four_connected_depths_are_the_unit_cost_dijkstra() {
+        let families = [
+            Family::Random { density: 0.3 },
+            Family::Maze,
+            Family::Rooms,
+            Family::Warehouse,
+        ];
+        for (seed, family) in families.into_iter().enumerate() {
+            let grid = generate(family, 40, 30, seed as u64).unwrap();
+            let goal = (0..grid.n_cells())
+                .map(|i| grid.cell(i))
+                .find(|&c| grid.is_free(c))
+                .unwrap();
+            let field = DistanceField::to_goal(&grid, goal, Connectivity::Four);
+            let mut expected = vec![f64::INFINITY; grid.n_cells()];
+            expected[grid.index(goal)] = 0.0;
+            let reached = pathfinding::directed::dijkstra::dijkstra_all(&goal, |&cell| {
+                grid.neighbours(cell, Connectivity::Four)
+                    .map(|(next, cost)| (next, OrderedFloat(cost)))
+            });
+            for (cell, (_, length)) in reached {
+                expected[grid.index(cell)] = length.0;
+            }
+            let unreachable = expected.iter().filter(|d| d.is_infinite()).count();
+            assert!(unreachable > 0, "{family:?} has blocked cells");
+            assert_eq!(field.lengths(), expected, "{family:?}");
+        }
+    }
 
     #[test]
     fn eight_connected_distances_go_around_corners() {
