@@ -10,7 +10,7 @@ use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
 
 use crate::analysis::SpecOutcome;
-use crate::stats::{RESAMPLES, probability_greater, quantile};
+use crate::stats::{RESAMPLES, quantile};
 
 /// The seed of the stratified bootstrap, fixed so that CIs are reproducible.
 const BOOTSTRAP_SEED: u64 = 0x5eed_a99e;
@@ -144,15 +144,67 @@ impl Ranked {
     }
 }
 
-/// A group's scores ranked per learner: the final scores, then each budget's.
+/// One map's final scores compared run by run for every ordered pair of learners, in halves of a
+/// win (2 greater, 1 equal, 0 less): a resample's probability of improvement then adds table
+/// entries instead of gathering and comparing its drawn scores (in the quick run's families set,
+/// that was 0.46 s of the bootstrap's 1.17 s of CPU).
+struct Wins {
+    learners: usize,
+    seeds: usize,
+    /// `halves[((l · learners + m) · seeds + s) · seeds + t]`: run `s` of `l` against run `t` of `m`.
+    halves: Vec<u8>,
+}
+
+impl Wins {
+    fn new(map: &MapRuns<'_>, learners: usize) -> Self {
+        let seeds = map.scores[0].len();
+        let mut halves = Vec::with_capacity(learners * learners * seeds * seeds);
+        for l in 0..learners {
+            for m in 0..learners {
+                for s in 0..seeds {
+                    halves.extend((0..seeds).map(|t| {
+                        match map.scores[l][s].total_cmp(&map.scores[m][t]) {
+                            std::cmp::Ordering::Greater => 2,
+                            std::cmp::Ordering::Equal => 1,
+                            std::cmp::Ordering::Less => 0,
+                        }
+                    }));
+                }
+            }
+        }
+        Self {
+            learners,
+            seeds,
+            halves,
+        }
+    }
+
+    /// [`probability_greater`](crate::stats::probability_greater) of `l`'s and `m`'s runs of the seeds `picks`, bit for bit: its sum
+    /// of ones and halves is exact, so it is this count of halves over two.
+    fn probability(&self, l: usize, m: usize, picks: &[usize]) -> f64 {
+        let n = self.seeds;
+        let table = &self.halves[(l * self.learners + m) * n * n..][..n * n];
+        let mut halves = 0u32;
+        for &s in picks {
+            let row = &table[s * n..][..n];
+            halves += picks.iter().map(|&t| u32::from(row[t])).sum::<u32>();
+        }
+        f64::from(halves) * 0.5 / (picks.len() * picks.len()).max(1) as f64
+    }
+}
+
+/// A group's scores ranked per learner: the final scores, then each budget's; and each map's
+/// [`Wins`].
 struct RankedGroup {
     finals: Vec<Ranked>,
     budgets: Vec<Vec<Ranked>>,
+    wins: Vec<Wins>,
 }
 
 impl RankedGroup {
     fn new(group: &Group<'_>, learners: usize, budgets: usize) -> Self {
         Self {
+            wins: group.iter().map(|map| Wins::new(map, learners)).collect(),
             finals: (0..learners)
                 .map(|l| Ranked::new(|map, s| map.scores[l][s], group))
                 .collect(),
@@ -168,14 +220,14 @@ impl RankedGroup {
 }
 
 /// The statistics of one group for one resample (`picks[map]` = the seeds drawn on that map).
-/// `counts`, `x` and `y` are reused for every learner, so a resample allocates only its output.
+/// `counts` is reused for every learner, so a resample allocates only its output.
 fn statistics(
     group: &Group<'_>,
     ranked: &RankedGroup,
     picks: &[Vec<usize>],
     learners: usize,
 ) -> Vec<Vec<f64>> {
-    let (mut counts, mut x, mut y) = (Vec::new(), Vec::new(), Vec::new());
+    let mut counts = Vec::new();
     (0..learners)
         .map(|l| {
             let finals = &ranked.finals[l];
@@ -200,16 +252,11 @@ fn statistics(
             }));
             // Then P(l beats m) for every other learner m.
             for m in (0..learners).filter(|&m| m != l) {
-                let p = group
+                let p = ranked
+                    .wins
                     .iter()
                     .zip(picks)
-                    .map(|(map, seeds)| {
-                        x.clear();
-                        x.extend(seeds.iter().map(|&s| map.scores[l][s]));
-                        y.clear();
-                        y.extend(seeds.iter().map(|&s| map.scores[m][s]));
-                        probability_greater(&x, &y)
-                    })
+                    .map(|(wins, seeds)| wins.probability(l, m, seeds))
                     .sum::<f64>()
                     / group.len() as f64;
                 out.push(p);
@@ -332,7 +379,7 @@ fn map_runs(member: &SpecOutcome) -> MapRuns<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stats::iqm;
+    use crate::stats::{iqm, probability_greater};
 
     #[test]
     fn iqm_and_improvement_of_known_samples() {
@@ -442,6 +489,38 @@ mod tests {
             let above = drawn.iter().filter(|&&v| v > 0.5).count() as f64 / n as f64;
             proptest::prop_assert_eq!(point[0][2 + 10], above);
             proptest::prop_assert_eq!(point[0].last().unwrap().to_bits(), iqm(&drawn).to_bits());
+        }
+
+        /// The probability of improvement from the table of halves is `probability_greater` of
+        /// the drawn runs, bit for bit, for every ordered pair (ties and signed zeros included).
+        #[test]
+        fn wins_are_the_probability_of_the_drawn_runs(
+            scores in proptest::strategy::Strategy::prop_flat_map(1..6usize, |seeds| proptest::collection::vec(
+                proptest::collection::vec(
+                    proptest::prop_oneof![
+                        proptest::sample::select(vec![0.0, -0.0, 1.0, 0.5]),
+                        0.0..1.0f64,
+                    ],
+                    seeds,
+                ),
+                3,
+            )),
+            seed in 0u64..1000,
+        ) {
+            let efficiency: Vec<Vec<Vec<f64>>> = vec![vec![vec![]; scores[0].len()]; 3];
+            let wins = Wins::new(&MapRuns { scores: &scores, efficiency: &efficiency }, 3);
+            let seeds = scores[0].len();
+            let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+            let picks: Vec<usize> = (0..seeds).map(|_| rng.random_range(0..seeds)).collect();
+            for l in 0..3 {
+                for m in 0..3 {
+                    let drawn = |k: usize| -> Vec<f64> { picks.iter().map(|&s| scores[k][s]).collect() };
+                    proptest::prop_assert_eq!(
+                        wins.probability(l, m, &picks).to_bits(),
+                        probability_greater(&drawn(l), &drawn(m)).to_bits()
+                    );
+                }
+            }
         }
     }
 }
