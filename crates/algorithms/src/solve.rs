@@ -73,11 +73,11 @@ fn iterate(
         .map(|pair| mdp.step(pair / n_actions, pair % n_actions))
         .collect();
     let reached = reachable_from_start(mdp, &outcomes, allowed);
-    // Each pair as the sweep reads it, in 12 bytes instead of an `Outcome`'s 24 and the term's
-    // 8: the reward and the term summed once (`r + extra + γ·v` adds them first), and the
-    // successor, a sink whose value stays +0 after a terminal step (γ·(+0) is what no future
-    // adds). With the division below, SARSA's objective on the 256×256 warehouse went from
-    // 0.30 to 0.23 s (the best of 10 alternating runs, on a noisy hour).
+    // Each pair as the sweep reads it: the reward and the term summed once (`r + extra + γ·v`
+    // adds them first), and the successor, or a sink whose value stays +0 after a terminal step
+    // (γ·(+0) is what no future adds). With the sweep-order layout and the masked rows of
+    // `sweep_to_fixed_point`, SARSA's objective on the 256×256 warehouse went from 0.30 to
+    // 0.12 s (the best of 8–10 alternating runs).
     let sink = n_states as u32;
     let base: Vec<f64> = outcomes
         .iter()
@@ -94,32 +94,6 @@ fn iterate(
             }
         })
         .collect();
-    let mut q = vec![0.0; outcomes.len()];
-    let mut values = vec![0.0; n_states + 1];
-    let value_of = |row: &[f64], allowed: &[bool]| -> f64 {
-        let (mut best, mut sum, mut open) = (f64::NEG_INFINITY, 0.0, 0usize);
-        for (&v, _) in row.iter().zip(allowed).filter(|(_, ok)| **ok) {
-            best = best.max(v);
-            sum += v;
-            open += 1;
-        }
-        let value = match backup {
-            Backup::Greedy => best,
-            Backup::EpsilonGreedy(epsilon) => {
-                // Dividing by a power of two is multiplying by its inverse, bit for bit, and a
-                // multiplication is a third of a division's latency on the sweep's chain.
-                let open = open.max(1);
-                let share = epsilon * sum;
-                let share = if open.is_power_of_two() {
-                    share * (1.0 / open as f64)
-                } else {
-                    share / open as f64
-                };
-                (1.0 - epsilon) * best + share
-            }
-        };
-        if value.is_finite() { value } else { 0.0 }
-    };
     // Gauss–Seidel in order of the distance to the goal, alternating outward and inward: a value
     // updated early in a sweep is used by the states after it, so the goal's reward crosses the
     // map, maze corridors included, in a few sweeps instead of one cell per sweep. Only the
@@ -140,32 +114,129 @@ fn iterate(
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let order: Vec<usize> = order.into_iter().map(|(_, s)| s).collect();
+    let table = Successors {
+        base: &base,
+        next: &next,
+        allowed,
+    };
+    let (q, sweeps) = match n_actions {
+        4 => sweep_to_fixed_point::<4>(&table, &order, n_states, gamma, backup),
+        8 => sweep_to_fixed_point::<8>(&table, &order, n_states, gamma, backup),
+        _ => unreachable!("grids have 4 or 8 moves"),
+    };
+    (unreached_as_nan(q, &reached, n_actions), sweeps)
+}
+
+/// Each pair by state: the reward plus the term, the successor (or the sink), and whether the
+/// move is allowed.
+struct Successors<'a> {
+    base: &'a [f64],
+    next: &'a [u32],
+    allowed: &'a [bool],
+}
+
+/// Gauss–Seidel sweeps over `order`, outward then inward, until one changes no value (or
+/// [`MAX_SWEEPS`]); returns Q by state and the number of sweeps. `N` moves per state, as a
+/// constant, so that a row is unrolled without a branch per move.
+///
+/// The sweep reads its tables in sweep order: rows by position in `order`, successors as
+/// positions, and every successor that is not swept (a value that stays 0) as the sink. A
+/// sweep then streams through memory, forward or backward, where rows by state had it jump
+/// across tables larger than this machine's L2 (on the 256×256 warehouse, 3.7 MB). The
+/// arithmetic is the same, in the same order.
+fn sweep_to_fixed_point<const N: usize>(
+    table: &Successors<'_>,
+    order: &[usize],
+    n_states: usize,
+    gamma: f64,
+    backup: Backup,
+) -> (Vec<f64>, usize) {
+    let sink = order.len() as u32;
+    let mut position = vec![sink; n_states + 1];
+    for (p, &state) in order.iter().enumerate() {
+        position[state] = p as u32;
+    }
+    let pairs = |state: usize| state * N..(state + 1) * N;
+    let base: Vec<f64> = order
+        .iter()
+        .flat_map(|&s| &table.base[pairs(s)])
+        .copied()
+        .collect();
+    let next: Vec<u32> = order
+        .iter()
+        .flat_map(|&s| &table.next[pairs(s)])
+        .map(|&next| position[next as usize])
+        .collect();
+    let allowed: Vec<bool> = order
+        .iter()
+        .flat_map(|&s| &table.allowed[pairs(s)])
+        .copied()
+        .collect();
+    let mut q = vec![0.0; order.len() * N];
+    let mut values = vec![0.0; order.len() + 1];
+    let mut sweeps = MAX_SWEEPS;
     for sweep in 1..=MAX_SWEEPS {
         let mut changed = false;
         for i in 0..order.len() {
-            let state = if sweep % 2 == 1 {
-                order[i]
+            let p = if sweep % 2 == 1 {
+                i
             } else {
-                order[order.len() - 1 - i]
+                order.len() - 1 - i
             };
-            let row = state * n_actions..(state + 1) * n_actions;
-            for pair in row.clone() {
-                q[pair] = base[pair] + gamma * values[next[pair] as usize];
+            let row: &mut [f64; N] = (&mut q[p * N..][..N]).try_into().expect("N moves");
+            for (a, value) in row.iter_mut().enumerate() {
+                *value = base[p * N + a] + gamma * values[next[p * N + a] as usize];
             }
-            let new = value_of(&q[row.clone()], &allowed[row]);
+            let allowed: &[bool; N] = allowed[p * N..][..N].try_into().expect("N moves");
+            let new = backed_up(row, allowed, backup);
             // Not a tolerance: the goal's reward is worth γ^L at distance L (1e-23 at L = 500),
             // so any absolute threshold would stop before it reached a far start. A sweep that
             // changes nothing also leaves `q` consistent with `values`.
-            if new != values[state] {
-                values[state] = new;
+            if new != values[p] {
+                values[p] = new;
                 changed = true;
             }
         }
         if !changed {
-            return (unreached_as_nan(q, &reached, n_actions), sweep);
+            sweeps = sweep;
+            break;
         }
     }
-    (unreached_as_nan(q, &reached, n_actions), MAX_SWEEPS)
+    // Rows of states that were not swept keep Q = 0, as they always have.
+    let mut by_state = vec![0.0; n_states * N];
+    for (row, &state) in q.chunks_exact(N).zip(order) {
+        by_state[pairs(state)].copy_from_slice(row);
+    }
+    (by_state, sweeps)
+}
+
+/// The value a state backs up from its row of Q, over the allowed moves; 0 when none is allowed.
+#[inline(always)]
+fn backed_up<const N: usize>(row: &[f64; N], allowed: &[bool; N], backup: Backup) -> f64 {
+    let (mut best, mut sum, mut open) = (f64::NEG_INFINITY, 0.0, 0usize);
+    for (&v, &ok) in row.iter().zip(allowed) {
+        // A masked move instead of a skipped one, with the same bits: the max with −∞ keeps
+        // `best`, and `sum`, which starts at +0 and so is never −0, is unchanged by +0.
+        best = best.max(if ok { v } else { f64::NEG_INFINITY });
+        sum += if ok { v } else { 0.0 };
+        open += usize::from(ok);
+    }
+    let value = match backup {
+        Backup::Greedy => best,
+        Backup::EpsilonGreedy(epsilon) => {
+            // Dividing by a power of two is multiplying by its inverse, bit for bit, and a
+            // multiplication costs a third of a division.
+            let open = open.max(1);
+            let share = epsilon * sum;
+            let share = if open.is_power_of_two() {
+                share * (1.0 / open as f64)
+            } else {
+                share / open as f64
+            };
+            (1.0 - epsilon) * best + share
+        }
+    };
+    if value.is_finite() { value } else { 0.0 }
 }
 
 /// Which states the start reaches through allowed, non-terminal moves.
