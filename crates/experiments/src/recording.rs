@@ -221,18 +221,23 @@ fn log_all(
             format!("metrics/cost/{part}"),
             &rerun::SeriesLines::new().with_names([label.as_str()]),
         )?;
-        rec.reset_time();
-        for (episode, stats) in run.episodes.iter().enumerate() {
-            rec.set_time_sequence("episode", episode as i64);
-            rec.log(
-                format!("metrics/steps/{part}"),
-                &rerun::Scalars::single(stats.steps as f64),
-            )?;
-            rec.log(
-                format!("metrics/cost/{part}"),
-                &rerun::Scalars::single(stats.discounted_return),
-            )?;
-        }
+        // One value per episode, sent as columns: logged row by row, the SDK's batcher spent
+        // more time on these (and the agent's steps) than the rest of the recording.
+        let episodes = || rerun::TimeColumn::new_sequence("episode", 0..run.episodes.len() as i64);
+        rec.send_columns(
+            format!("metrics/steps/{part}"),
+            [episodes()],
+            rerun::Scalars::update_fields()
+                .with_scalars(run.episodes.iter().map(|stats| stats.steps as f64))
+                .columns_of_unit_batches()?,
+        )?;
+        rec.send_columns(
+            format!("metrics/cost/{part}"),
+            [episodes()],
+            rerun::Scalars::update_fields()
+                .with_scalars(run.episodes.iter().map(|stats| stats.discounted_return))
+                .columns_of_unit_batches()?,
+        )?;
         for snapshot in &run.snapshots {
             rec.reset_time();
             rec.set_time_sequence("episode", snapshot.episode as i64);
@@ -273,16 +278,25 @@ fn log_all(
                     .with_radii([0.12f32])
                     .with_colors([rerun::Color::from_rgb(255, 140, 0)]),
             )?;
-            for (step, &state) in snapshot.trajectory.iter().enumerate() {
-                rec.set_time_sequence("step", step as i64);
-                rec.log(
-                    format!("world/{part}/agent"),
-                    &rerun::Points2D::new([centre(state)])
-                        .with_radii([0.35f32])
-                        .with_colors([rerun::Color::from_rgb(255, 60, 200)]),
-                )?;
-            }
-            rec.disable_timeline("step");
+            let steps = snapshot.trajectory.len();
+            rec.send_columns(
+                format!("world/{part}/agent"),
+                [
+                    rerun::TimeColumn::new_sequence(
+                        "episode",
+                        std::iter::repeat_n(snapshot.episode as i64, steps),
+                    ),
+                    rerun::TimeColumn::new_sequence("step", 0..steps as i64),
+                ],
+                rerun::Points2D::update_fields()
+                    .with_positions(snapshot.trajectory.iter().map(|&s| centre(s)))
+                    .with_radii(std::iter::repeat_n(0.35f32, steps))
+                    .with_colors(std::iter::repeat_n(
+                        rerun::Color::from_rgb(255, 60, 200),
+                        steps,
+                    ))
+                    .columns_of_unit_batches()?,
+            )?;
         }
         rec.reset_time();
         rec.set_time_sequence("episode", run.episodes.len() as i64);
@@ -319,38 +333,53 @@ fn log_drives(
         .map(|d| d.execution.steps())
         .max()
         .unwrap_or(0);
-    rec.reset_time();
-    for step in 0..=last {
-        rec.set_time_sequence("step", step as i64);
-        rec.log(
-            "drives/movers",
-            &rerun::Boxes2D::from_centers_and_sizes(
-                traffic.at(step).iter().map(|&c| point(c)),
-                [[0.9f32, 0.9]],
-            )
+    // Sent as columns, a row per step; what stays the same at every step is logged once, static.
+    let steps = last + 1;
+    let step_column = || rerun::TimeColumn::new_sequence("step", 0..steps as i64);
+    rec.log_static(
+        "drives/movers",
+        &rerun::Boxes2D::update_fields()
             .with_colors([rerun::Color::from_rgb(255, 170, 0)])
             .with_draw_order(15.0),
+    )?;
+    let movers: Vec<[f32; 2]> = (0..steps)
+        .flat_map(|step| traffic.at(step).iter().map(|&c| point(c)))
+        .collect();
+    rec.send_columns(
+        "drives/movers",
+        [step_column()],
+        rerun::Boxes2D::update_fields()
+            .with_centers(movers.iter().copied())
+            .with_half_sizes(std::iter::repeat_n([0.45f32, 0.45], movers.len()))
+            .columns((0..steps).map(|step| traffic.at(step).len()))?,
+    )?;
+    for (index, drive) in drives.iter().enumerate() {
+        let cells = &drive.execution.cells;
+        let entity = drive_entity(index, &drive.method);
+        rec.log_static(
+            format!("{entity}/robot"),
+            &rerun::Points2D::update_fields()
+                .with_radii([0.4f32])
+                .with_draw_order(16.0),
         )?;
-        for (index, drive) in drives.iter().enumerate() {
-            let cells = &drive.execution.cells;
-            let at = cells[step.min(cells.len() - 1)];
+        let colors = (0..steps).map(|step| {
             let hit = step > 0
                 && step < cells.len()
                 && traffic.collides(cells[step - 1], cells[step], step - 1);
-            let color = if hit {
+            if hit {
                 rerun::Color::from_rgb(255, 0, 0)
             } else {
                 rerun::Color::from_rgb(0, 120, 255)
-            };
-            let entity = drive_entity(index, &drive.method);
-            rec.log(
-                format!("{entity}/robot"),
-                &rerun::Points2D::new([point(at)])
-                    .with_radii([0.4f32])
-                    .with_colors([color])
-                    .with_draw_order(16.0),
-            )?;
-        }
+            }
+        });
+        rec.send_columns(
+            format!("{entity}/robot"),
+            [step_column()],
+            rerun::Points2D::update_fields()
+                .with_positions((0..steps).map(|step| point(cells[step.min(cells.len() - 1)])))
+                .with_colors(colors)
+                .columns_of_unit_batches()?,
+        )?;
     }
     // The whole path once per method (a growing strip per step would be quadratic in the
     // drive's length); the robot's dot moves along it on the `step` timeline.
