@@ -89,7 +89,7 @@ mod tests {
     use crate::{Family, generate, parse_map};
 
     /// The BFS depths are the unit-cost Dijkstra's lengths, bit for bit, on every family of map
-    /// (blocked cells and closed-off pockets included, where both leave +∞).
+    /// (blocked cells included, where both leave +∞).
     #[test]
     fn four_connected_depths_are_the_unit_cost_dijkstra() {
         let families = [

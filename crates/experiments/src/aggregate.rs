@@ -179,8 +179,9 @@ impl Wins {
         }
     }
 
-    /// [`probability_greater`](crate::stats::probability_greater) of `l`'s and `m`'s runs of the seeds `picks`, bit for bit: its sum
-    /// of ones and halves is exact, so it is this count of halves over two.
+    /// [`probability_greater`](crate::stats::probability_greater) of `l`'s and `m`'s runs of the
+    /// seeds `picks`, bit for bit: its sum of ones and halves is exact, so it is this count of
+    /// halves over two.
     fn probability(&self, l: usize, m: usize, picks: &[usize]) -> f64 {
         let n = self.seeds;
         let table = &self.halves[(l * self.learners + m) * n * n..][..n * n];

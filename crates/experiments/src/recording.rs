@@ -239,7 +239,6 @@ fn log_all(
                 .columns_of_unit_batches()?,
         )?;
         for snapshot in &run.snapshots {
-            rec.reset_time();
             rec.set_time_sequence("episode", snapshot.episode as i64);
             let finite = snapshot.values.iter().copied().filter(|v| v.is_finite());
             let (low, high) = finite.fold((f32::INFINITY, f32::NEG_INFINITY), |(l, h), v| {
@@ -298,7 +297,6 @@ fn log_all(
                     .columns_of_unit_batches()?,
             )?;
         }
-        rec.reset_time();
         rec.set_time_sequence("episode", run.episodes.len() as i64);
         let path: Vec<[f32; 2]> = run.final_path.iter().map(|&s| centre(s)).collect();
         let color = if run.final_length.is_some() {
@@ -383,7 +381,6 @@ fn log_drives(
     }
     // The whole path once per method (a growing strip per step would be quadratic in the
     // drive's length); the robot's dot moves along it on the `step` timeline.
-    rec.reset_time();
     for (index, drive) in drives.iter().enumerate() {
         rec.log_static(
             format!("{}/path", drive_entity(index, &drive.method)),
@@ -397,7 +394,6 @@ fn log_drives(
             .with_colors([rerun::Color::from_rgb(0, 120, 255)]),
         )?;
     }
-    rec.reset_time();
     Ok(())
 }
 
