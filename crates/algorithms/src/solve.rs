@@ -73,27 +73,6 @@ fn iterate(
         .map(|pair| mdp.step(pair / n_actions, pair % n_actions))
         .collect();
     let reached = reachable_from_start(mdp, &outcomes, allowed);
-    // Each pair as the sweep reads it: the reward and the term summed once (`r + extra + γ·v`
-    // adds them first), and the successor, or a sink whose value stays +0 after a terminal step
-    // (γ·(+0) is what no future adds). With the sweep-order layout and the masked rows of
-    // `sweep_to_fixed_point`, SARSA's objective on the 256×256 warehouse went from 0.30 to
-    // 0.12 s (the best of 8–10 alternating runs).
-    let sink = n_states as u32;
-    let base: Vec<f64> = outcomes
-        .iter()
-        .zip(extra)
-        .map(|(outcome, &extra)| outcome.reward + extra)
-        .collect();
-    let next: Vec<u32> = outcomes
-        .iter()
-        .map(|outcome| {
-            if outcome.terminal {
-                sink
-            } else {
-                outcome.next as u32
-            }
-        })
-        .collect();
     // Gauss–Seidel in order of the distance to the goal, alternating outward and inward: a value
     // updated early in a sweep is used by the states after it, so the goal's reward crosses the
     // map, maze corridors included, in a few sweeps instead of one cell per sweep. Only the
@@ -114,24 +93,24 @@ fn iterate(
         .collect();
     order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let order: Vec<usize> = order.into_iter().map(|(_, s)| s).collect();
-    let table = Successors {
-        base: &base,
-        next: &next,
+    let pairs = Pairs {
+        outcomes: &outcomes,
+        extra,
         allowed,
     };
     let (q, sweeps) = match n_actions {
-        4 => sweep_to_fixed_point::<4>(&table, &order, n_states, gamma, backup),
-        8 => sweep_to_fixed_point::<8>(&table, &order, n_states, gamma, backup),
+        4 => sweep_to_fixed_point::<4>(&pairs, &order, n_states, gamma, backup),
+        8 => sweep_to_fixed_point::<8>(&pairs, &order, n_states, gamma, backup),
         _ => unreachable!("grids have 4 or 8 moves"),
     };
     (unreached_as_nan(q, &reached, n_actions), sweeps)
 }
 
-/// Each pair by state: the reward plus the term, the successor (or the sink), and whether the
-/// move is allowed.
-struct Successors<'a> {
-    base: &'a [f64],
-    next: &'a [u32],
+/// Each pair of the MDP by state: its outcome, its heuristic term, and whether the move is
+/// allowed.
+struct Pairs<'a> {
+    outcomes: &'a [Outcome],
+    extra: &'a [f64],
     allowed: &'a [bool],
 }
 
@@ -139,39 +118,44 @@ struct Successors<'a> {
 /// [`MAX_SWEEPS`]); returns Q by state and the number of sweeps. `N` moves per state, as a
 /// constant, so that a row is unrolled without a branch per move.
 ///
-/// The sweep reads its tables in sweep order: rows by position in `order`, successors as
-/// positions, and every successor that is not swept (a value that stays 0) as the sink. A
-/// sweep then streams through memory, forward or backward, where rows by state had it jump
-/// across tables larger than this machine's L2 (on the 256×256 warehouse, 3.7 MB). The
-/// arithmetic is the same, in the same order.
+/// The sweep reads its tables in sweep order: rows by position in `order`, each pair as the
+/// reward and the term summed once (`r + extra + γ·v` adds them first) and its successor's
+/// position, with a sink whose value stays +0 for every successor that is not swept (its value
+/// stays 0) and after a terminal step (γ·(+0) is what no future adds). A sweep then streams
+/// through memory, forward or backward, where rows by state had it jump across tables larger
+/// than this machine's L2 (on the 256×256 warehouse, 3.7 MB). The arithmetic is the same, in
+/// the same order. With the masked rows of [`backed_up`], SARSA's objective on that map went
+/// from 0.30 to 0.12 s (the best of 8–10 alternating runs).
 fn sweep_to_fixed_point<const N: usize>(
-    table: &Successors<'_>,
+    pairs: &Pairs<'_>,
     order: &[usize],
     n_states: usize,
     gamma: f64,
     backup: Backup,
 ) -> (Vec<f64>, usize) {
     let sink = order.len() as u32;
-    let mut position = vec![sink; n_states + 1];
+    let mut position = vec![sink; n_states];
     for (p, &state) in order.iter().enumerate() {
         position[state] = p as u32;
     }
-    let pairs = |state: usize| state * N..(state + 1) * N;
-    let base: Vec<f64> = order
-        .iter()
-        .flat_map(|&s| &table.base[pairs(s)])
-        .copied()
+    let rows = |state: usize| state * N..(state + 1) * N;
+    let in_order = order.iter().flat_map(|&s| rows(s));
+    let base: Vec<f64> = in_order
+        .clone()
+        .map(|pair| pairs.outcomes[pair].reward + pairs.extra[pair])
         .collect();
-    let next: Vec<u32> = order
-        .iter()
-        .flat_map(|&s| &table.next[pairs(s)])
-        .map(|&next| position[next as usize])
+    let next: Vec<u32> = in_order
+        .clone()
+        .map(|pair| {
+            let outcome = &pairs.outcomes[pair];
+            if outcome.terminal {
+                sink
+            } else {
+                position[outcome.next]
+            }
+        })
         .collect();
-    let allowed: Vec<bool> = order
-        .iter()
-        .flat_map(|&s| &table.allowed[pairs(s)])
-        .copied()
-        .collect();
+    let allowed: Vec<bool> = in_order.map(|pair| pairs.allowed[pair]).collect();
     let mut q = vec![0.0; order.len() * N];
     let mut values = vec![0.0; order.len() + 1];
     let mut sweeps = MAX_SWEEPS;
@@ -205,7 +189,7 @@ fn sweep_to_fixed_point<const N: usize>(
     // Rows of states that were not swept keep Q = 0, as they always have.
     let mut by_state = vec![0.0; n_states * N];
     for (row, &state) in q.chunks_exact(N).zip(order) {
-        by_state[pairs(state)].copy_from_slice(row);
+        by_state[rows(state)].copy_from_slice(row);
     }
     (by_state, sweeps)
 }

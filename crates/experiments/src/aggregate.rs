@@ -151,7 +151,8 @@ impl Ranked {
 struct Wins {
     learners: usize,
     seeds: usize,
-    /// `halves[((l · learners + m) · seeds + s) · seeds + t]`: run `s` of `l` against run `t` of `m`.
+    /// `halves[((l · learners + m) · seeds + s) · seeds + t]`: run `s` of `l` against run `t`
+    /// of `m`.
     halves: Vec<u8>,
 }
 

@@ -222,7 +222,8 @@ fn log_all(
             &rerun::SeriesLines::new().with_names([label.as_str()]),
         )?;
         // One value per episode, sent as columns: logged row by row, the SDK's batcher spent
-        // more time on these (and the agent's steps) than the rest of the recording.
+        // more time on these (and the agent's steps) than the rest of the recording. What stays
+        // the same from row to row is logged once, static.
         let episodes = || rerun::TimeColumn::new_sequence("episode", 0..run.episodes.len() as i64);
         rec.send_columns(
             format!("metrics/steps/{part}"),
@@ -237,6 +238,12 @@ fn log_all(
             rerun::Scalars::update_fields()
                 .with_scalars(run.episodes.iter().map(|stats| stats.discounted_return))
                 .columns_of_unit_batches()?,
+        )?;
+        rec.log_static(
+            format!("world/{part}/agent"),
+            &rerun::Points2D::update_fields()
+                .with_radii([0.35f32])
+                .with_colors([rerun::Color::from_rgb(255, 60, 200)]),
         )?;
         for snapshot in &run.snapshots {
             rec.set_time_sequence("episode", snapshot.episode as i64);
@@ -289,11 +296,6 @@ fn log_all(
                 ],
                 rerun::Points2D::update_fields()
                     .with_positions(snapshot.trajectory.iter().map(|&s| centre(s)))
-                    .with_radii(std::iter::repeat_n(0.35f32, steps))
-                    .with_colors(std::iter::repeat_n(
-                        rerun::Color::from_rgb(255, 60, 200),
-                        steps,
-                    ))
                     .columns_of_unit_batches()?,
             )?;
         }
