@@ -77,6 +77,55 @@ pub(crate) fn mul(x: f64, c: f64) -> f64 {
     }
 }
 
+/// Whether `x` is subnormal or zero: below 2⁻¹⁰²², where a double's bits count its units.
+#[inline(always)]
+pub(crate) fn subnormal_or_zero(x: f64) -> bool {
+    x.to_bits() & !SIGN < NORMAL
+}
+
+/// Whether 2⁻⁶⁰ ≤ `c` < 1: a rate or discount [`td_step_among_subnormals`] takes.
+#[inline(always)]
+pub(crate) fn fraction(c: f64) -> bool {
+    c.to_bits().wrapping_sub(FRACTION_LOW) < FRACTION_HIGH - FRACTION_LOW
+}
+
+/// Bits of 2⁻⁶⁰ and of 1: [`fraction`]'s range.
+const FRACTION_LOW: u64 = (1023 - 60) << 52;
+const FRACTION_HIGH: u64 = 1023 << 52;
+
+/// `q + α·((+0 + γ·v) − q)`, bit for bit, for `q` and `v` subnormal or zero and γ, α
+/// [`fraction`]s: a TD update without reward toward a next value `v`. In a run that never
+/// reaches the goal most updates are of this kind (79% of Double Q's on the 128×128
+/// warehouse), and each of its four operations took its own test and, for the two products,
+/// a call. Here it is in integers, without a branch: below 2⁻¹⁰²¹ a double's bits are its count
+/// of units (its spacing is one unit), each product rounds once to a whole unit, and the
+/// difference and the sum are exact. `|q′|` stays subnormal, as (1−α)·q + α·γ·v lies between
+/// them, and a unit's rounding cannot carry it past 2⁵² − 1 units.
+#[inline(always)]
+pub(crate) fn td_step_among_subnormals(q: f64, v: f64, gamma: f64, alpha: f64) -> f64 {
+    let signed = |magnitude: u64, negative: bool| {
+        let magnitude = magnitude as i64;
+        if negative { -magnitude } else { magnitude }
+    };
+    let (q_bits, v_bits) = (q.to_bits(), v.to_bits());
+    // +0 + γ·v: a product that rounds to zero leaves +0 whatever its sign.
+    let discounted = subnormal_times_fraction(v_bits & !SIGN, gamma.to_bits());
+    let target = signed(discounted, v_bits & SIGN != 0);
+    // target − q, below 2⁵³ units: exact, and +0 when zero, as the target is never −0.
+    let difference = target - signed(q_bits & !SIGN, q_bits & SIGN != 0);
+    let step = subnormal_times_fraction(difference.unsigned_abs(), alpha.to_bits());
+    let step_negative = difference < 0;
+    let sum = signed(q_bits & !SIGN, q_bits & SIGN != 0) + signed(step, step_negative);
+    // A zero sum is +0 but for −0 + −0: q = −0 and a negative step that rounded to zero.
+    let negative_zero = q_bits == SIGN && step == 0 && step_negative;
+    let sign = if sum < 0 || (sum == 0 && negative_zero) {
+        SIGN
+    } else {
+        0
+    };
+    f64::from_bits(sum.unsigned_abs() | sign)
+}
+
 /// Two normal addends below 2⁻⁹⁶⁹, each a whole number of units. Their sum in units is what
 /// IEEE addition rounds: exact below 2⁵² units (a sum that lands among the subnormals is always
 /// exact), rounded to 53 bits above, as for the sum itself.
@@ -113,14 +162,14 @@ fn mul_small(x: f64, c: f64) -> f64 {
     from_units(product, sign)
 }
 
-/// |x × c| for a subnormal |x| (as bits, which are its count of units) and 2⁻⁶⁰ ≤ |c| < 1 (as
-/// bits): the product is subnormal or zero, so it is the exact product in units rounded once to
-/// a whole unit, ties to even. In integers, without a branch on the data: in the runs that never
+/// |x × c| for |x| below 2⁻¹⁰²¹ (as bits, which are its count of units) and 2⁻⁶⁰ ≤ |c| < 1 (as
+/// bits): the product is below 2⁻¹⁰²¹ too, where the spacing is one unit, so it is the exact
+/// product in units rounded once to a whole unit, ties to even. In integers, without a branch on the data: in the runs that never
 /// reach the goal most products are of this kind, and a product on a half unit is common there
 /// (5 units × 0.9), where the rounded-float path needs the exact product anyway.
 #[inline(always)]
 fn subnormal_times_fraction(units: u64, factor: u64) -> u64 {
-    // c = mantissa · 2^−shift with 53 ≤ shift ≤ 112, and units · mantissa < 2¹⁰⁵.
+    // c = mantissa · 2^−shift with 53 ≤ shift ≤ 112, and units · mantissa < 2¹⁰⁶.
     let exact = u128::from(units) * u128::from((factor & MANTISSA) | 1 << 52);
     // The product over 2⁵¹, its lost bits kept as one sticky bit, rounds as the product does
     // at any shift of 53 or more: the half unit is then at bit 1 or above, and whether
@@ -261,6 +310,26 @@ mod tests {
             // Every factor of the integer path, 2⁻⁶⁰ ≤ |c| < 1, with a random mantissa.
             let (x, c) = (double(units, sx), double(factor, sc));
             same(mul(x, c), x * c)?;
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(50_000))]
+
+        #[test]
+        fn td_step_among_subnormals_is_the_ieee_update(
+            q in prop_oneof![Just(0), Just(1), Just(2), 0..64u64, 0..NORMAL],
+            v in prop_oneof![Just(0), Just(1), Just(5), 0..64u64, 0..NORMAL],
+            sq: bool, sv: bool,
+            gamma in prop_oneof![Just(90), Just(99), Just(50), FRACTION_LOW..FRACTION_HIGH],
+            alpha in prop_oneof![Just(50), Just(1), Just(10), FRACTION_LOW..FRACTION_HIGH],
+        ) {
+            // Counts of few units, where ties and zeros of either sign are common, and any
+            // count; the rates of the specs, and any fraction.
+            let (q, v) = (double(q, sq), double(v, sv));
+            let fraction = |bits: u64| if bits < FRACTION_LOW { bits as f64 / 100.0 } else { f64::from_bits(bits) };
+            let (gamma, alpha) = (fraction(gamma), fraction(alpha));
+            same(td_step_among_subnormals(q, v, gamma, alpha), q + alpha * ((0.0 + gamma * v) - q))?;
         }
     }
 

@@ -4,8 +4,8 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qpath_algorithms::{
-    EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, Trained, Variant, execute,
-    greedy_path, policy_moves, train_in, train_lanes,
+    EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, Reduction, Trained, Variant,
+    execute, greedy_path, policy_moves, train_in, train_lanes,
 };
 use qpath_environments::{DynamicMdp, Mdp};
 use rayon::prelude::*;
@@ -153,15 +153,19 @@ const LANES: usize = 4;
 const LANE_TABLE_BYTES: usize = 64 * 1024;
 
 /// Whether `variant` gains from lanes on tables far beyond the cache. On the 128×128 and
-/// 256×256 warehouses, where these learners never reach the goal and step on subnormal values,
-/// 4 lanes took Q-learning from 24–27 to 16–19 ns per env step and SARSA from 23–24 to 15–17
-/// (`qpath bench`, session 9); in the scaling spec, beside the other jobs, their runs went from
-/// 52 to 36 and from 93 to 68 thread-seconds. The others gained nothing there: Expected SARSA
-/// (−13% alone, −2% in the spec), Double Q (41–44 → 41–45 ns; two tables and three draws per
-/// step), Dyna-Q (132–182 → 182–230 ns; its replays read at random over the whole table, four
-/// tables with four lanes) and shaped-QL (22–23 → 22–24 ns).
+/// 256×256 warehouses, where most learners never reach the goal, one run alone waits on its
+/// chain of dependent loads, and 4 lanes fill the core until it runs out of instructions
+/// (`qpath bench`, 20 M steps, session 12): Q-learning 24–27 → 16–19 ns per env step, SARSA
+/// 23–24 → 15–17, Expected SARSA 21 → 15, shaped-QL 21 → 17, Double Q 34 → 32, HAQL 29 → 21,
+/// RNH-QL 63 → 52. Not Dyna-Q (132–182 → 182–230 ns: its replays read at random over the whole
+/// table, four tables with four lanes) nor improved-QL with a reduction (24 → 30 ns: its
+/// per-state bookkeeping, four times over).
 fn lanes_pay_on_large_tables(variant: &Variant) -> bool {
-    matches!(variant, Variant::QLearning | Variant::Sarsa)
+    match variant {
+        Variant::DynaQ { .. } => false,
+        Variant::Improved(config) => config.reduction == Reduction::Off,
+        _ => true,
+    }
 }
 
 /// Runs the spec's jobs of `shard` in parallel (rayon) and returns them in job order

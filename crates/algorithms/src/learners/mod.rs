@@ -11,7 +11,9 @@ use qpath_environments::{Environment, Mdp, Outcome};
 
 use crate::params::{Algorithm, Common, Variant};
 use crate::rng::{self, Rng};
-use crate::subnormal::{add, mul, near_zero};
+use crate::subnormal::{
+    add, fraction, mul, near_zero, subnormal_or_zero, td_step_among_subnormals,
+};
 
 /// What a trained learner exposes: Q values and how it picks its greedy action.
 pub trait Policy {
@@ -376,6 +378,8 @@ struct Lane<A> {
     state: usize,
     action: usize,
     discount: f64,
+    /// Whether γᵗ has reached its fixed point (below).
+    discount_settled: bool,
     record: bool,
     episode_cap: usize,
 }
@@ -402,6 +406,7 @@ impl<A: Agent> Lane<A> {
             state: mdp.start(),
             action: 0,
             discount: 1.0,
+            discount_settled: false,
             record: false,
             episode_cap: 0,
         }
@@ -421,6 +426,7 @@ impl<A: Agent> Lane<A> {
         self.stats = EpisodeStats::default();
         self.state = self.start;
         self.discount = 1.0;
+        self.discount_settled = false;
         self.action = self.agent.select(self.state, &mut self.rng);
         true
     }
@@ -442,7 +448,14 @@ impl<A: Agent> Lane<A> {
         // γᵗ turns subnormal some 6700 steps into an episode at γ = 0.9; its product with the
         // reward is slow then only on the rare nonzero reward.
         stats.discounted_return += self.discount * outcome.reward;
-        self.discount = mul(self.discount, self.gamma);
+        // Rounded at every step, γᵗ then reaches a fixed point and stays there (one unit of
+        // 2⁻¹⁰⁷⁴ × 0.9 rounds back to one unit): the product is not worked out again, which in
+        // a run that never reaches the goal was two thirds of its steps (29 instructions each).
+        if !self.discount_settled {
+            let next = mul(self.discount, self.gamma);
+            self.discount_settled = next == self.discount;
+            self.discount = next;
+        }
         stats.collisions += usize::from(outcome.collided);
         let next_action = if A::ON_POLICY && !outcome.terminal {
             self.agent.select(outcome.next, &mut self.rng)
@@ -533,16 +546,42 @@ impl QTable {
         self.update_pair(state * self.n_actions + action, alpha, target);
     }
 
+    /// Moves Q(`pair`) a step α toward the TD target of `outcome` ([`td_target`], with
+    /// `next_value` for v(s′)) plus `extra_reward`.
+    #[inline(always)]
+    pub(crate) fn td_update(
+        &mut self,
+        pair: usize,
+        common: &Common,
+        outcome: &Outcome,
+        next_value: f64,
+        extra_reward: f64,
+    ) {
+        let q = &mut self.values[pair];
+        *q = if !outcome.terminal && near_zero(next_value) {
+            td_step_near_zero(*q, common, outcome.reward, next_value, extra_reward)
+        } else {
+            let target = td_target(outcome, common.gamma, next_value) + extra_reward;
+            step(*q, target, common.alpha)
+        };
+    }
+
     /// [`QTable::update`] of the pair `state · n_actions + action`.
     #[inline]
     pub(crate) fn update_pair(&mut self, pair: usize, alpha: f64, target: f64) {
         let q = &mut self.values[pair];
-        // Subnormal steps need both ends near zero; a small target is the sign of it.
-        *q = if near_zero(target) {
-            step_near_zero(*q, target, alpha)
-        } else {
-            *q + alpha * (target - *q)
-        };
+        *q = step(*q, target, alpha);
+    }
+}
+
+/// `q` moved a step α toward `target`.
+#[inline(always)]
+fn step(q: f64, target: f64, alpha: f64) -> f64 {
+    // Subnormal steps need both ends near zero; a small target is the sign of it.
+    if near_zero(target) {
+        step_near_zero(q, target, alpha)
+    } else {
+        q + alpha * (target - q)
     }
 }
 
@@ -566,6 +605,32 @@ pub(crate) fn td_target(outcome: &Outcome, gamma: f64, next_value: f64) -> f64 {
         add(outcome.reward, mul(next_value, gamma))
     } else {
         outcome.reward + gamma * next_value
+    }
+}
+
+/// [`QTable::td_update`] of a step that did not end the episode, toward a next value near zero;
+/// out of line, as most updates are far from it.
+#[inline(never)]
+fn td_step_near_zero(
+    q: f64,
+    common: &Common,
+    reward: f64,
+    next_value: f64,
+    extra_reward: f64,
+) -> f64 {
+    // No reward, and both ends subnormal: most updates of a run that never reaches the goal,
+    // in integers instead of four guarded operations (Double Q on the 128×128 warehouse:
+    // 427 → 378 instructions per step).
+    if reward.to_bits() | extra_reward.to_bits() == 0
+        && subnormal_or_zero(q)
+        && subnormal_or_zero(next_value)
+        && fraction(common.gamma)
+        && fraction(common.alpha)
+    {
+        td_step_among_subnormals(q, next_value, common.gamma, common.alpha)
+    } else {
+        let target = add(reward, mul(next_value, common.gamma)) + extra_reward;
+        step(q, target, common.alpha)
     }
 }
 

@@ -2,10 +2,10 @@
 
 use qpath_environments::{Mdp, Outcome};
 
-use super::{Agent, Policy, QTable, epsilon_greedy, td_target};
+use super::{Agent, Policy, QTable, epsilon_greedy};
 use crate::params::Common;
 use crate::rng::{self, Rng};
-use crate::subnormal::{add, mul};
+use crate::subnormal::{add, mul, near_zero};
 
 /// Watkins' Q-learning (paper Eq. 8): Q(s,a) ← (1−α)Q(s,a) + α(r + γ max Q(s′,·)).
 pub(crate) struct QLearning {
@@ -46,9 +46,9 @@ impl QLearning {
     /// [`QLearning::q_update`] of the pair `state · n_actions + action`.
     #[inline(always)]
     fn q_update_pair(&mut self, pair: usize, outcome: &Outcome, extra_reward: f64) {
-        let target =
-            td_target(outcome, self.common.gamma, self.table.max(outcome.next)) + extra_reward;
-        self.table.update_pair(pair, self.common.alpha, target);
+        let next_value = self.table.max(outcome.next);
+        self.table
+            .td_update(pair, &self.common, outcome, next_value, extra_reward);
     }
 }
 
@@ -113,10 +113,10 @@ impl Agent for Sarsa {
     ) {
         let inner = &mut self.0;
         let next_q = inner.table.get(outcome.next, next_action);
-        let target = td_target(&outcome, inner.common.gamma, next_q);
+        let pair = state * inner.table.n_actions() + action;
         inner
             .table
-            .update(state, action, inner.common.alpha, target);
+            .td_update(pair, &inner.common, &outcome, next_q, 0.0);
     }
 }
 
@@ -152,16 +152,34 @@ impl Agent for ExpectedSarsa {
         let inner = &mut self.0;
         let row = inner.table.row(outcome.next);
         let best = inner.table.max(outcome.next);
-        // Exploration spreads ε uniformly; the greedy 1−ε goes to maximisers, all worth `best`.
-        // `Sum` starts from −0.0, and dividing by the power of two 4 or 8 is multiplying by
-        // its inverse, exactly.
-        let sum = row.iter().fold(-0.0, |sum, &q| add(sum, q));
-        let mean = mul(sum, 1.0 / row.len() as f64);
-        let expected = add(mul(mean, inner.epsilon), mul(best, 1.0 - inner.epsilon));
-        let target = td_target(&outcome, inner.common.gamma, expected);
+        // The width there is most, as a constant, so the loops unroll.
+        let expected = match row.len() {
+            4 => expectation(&row[..4], best, inner.epsilon),
+            _ => expectation(row, best, inner.epsilon),
+        };
+        let pair = state * inner.table.n_actions() + action;
         inner
             .table
-            .update(state, action, inner.common.alpha, target);
+            .td_update(pair, &inner.common, &outcome, expected, 0.0);
+    }
+}
+
+/// The mean of `row` (whose maximum is `best`) under the ε-greedy policy. Exploration spreads ε
+/// uniformly; the greedy 1−ε goes to maximisers, all worth `best`. The sum starts from −0.0,
+/// and dividing by the power of two 4 or 8 is multiplying by its inverse, exactly.
+#[inline(always)]
+fn expectation(row: &[f64], best: f64, epsilon: f64) -> f64 {
+    // The plain operators give the same bits as `add` and `mul`, and are slow only near zero:
+    // so they are used unless a value is near zero, one test for the row instead of one per
+    // operation (a run that never reaches the goal has its values far from zero).
+    if row.iter().fold(false, |any, &q| any | near_zero(q)) {
+        let sum = row.iter().fold(-0.0, |sum, &q| add(sum, q));
+        let mean = mul(sum, 1.0 / row.len() as f64);
+        add(mul(mean, epsilon), mul(best, 1.0 - epsilon))
+    } else {
+        let sum = row.iter().fold(-0.0, |sum, &q| sum + q);
+        let mean = sum * (1.0 / row.len() as f64);
+        mean * epsilon + best * (1.0 - epsilon)
     }
 }
 
@@ -218,8 +236,8 @@ impl Agent for DoubleQ {
         let row = learner.row(outcome.next);
         let best = epsilon_greedy(row.len(), 0.0, rng, |a| row[a], |_| true);
         let next_value = judge.get(outcome.next, best);
-        let target = td_target(&outcome, self.common.gamma, next_value);
-        learner.update(state, action, self.common.alpha, target);
+        let pair = state * learner.n_actions() + action;
+        learner.td_update(pair, &self.common, &outcome, next_value, 0.0);
     }
 }
 
