@@ -103,9 +103,10 @@ const FRACTION_HIGH: u64 = 1023 << 52;
 /// them, and a unit's rounding cannot carry it past 2⁵² − 1 units.
 #[inline(always)]
 pub(crate) fn td_step_among_subnormals(q: f64, v: f64, gamma: f64, alpha: f64) -> f64 {
+    // −m as (m ⊕ −1) + 1, without a branch on the sign, which is data.
     let signed = |magnitude: u64, negative: bool| {
-        let magnitude = magnitude as i64;
-        if negative { -magnitude } else { magnitude }
+        let flip = -i64::from(negative);
+        (magnitude as i64 ^ flip) - flip
     };
     let (q_bits, v_bits) = (q.to_bits(), v.to_bits());
     // +0 + γ·v: a product that rounds to zero leaves +0 whatever its sign.
