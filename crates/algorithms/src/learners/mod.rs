@@ -11,6 +11,8 @@ use qpath_environments::{Environment, Mdp, Outcome};
 
 use crate::params::{Algorithm, Common, Variant};
 use crate::rng::{self, Rng};
+use wide::f64x4;
+
 use crate::subnormal::{
     add, fraction, mul, near_zero, subnormal_or_zero, td_step_among_subnormals,
 };
@@ -714,10 +716,30 @@ fn masks<const N: usize>(
             f64::NEG_INFINITY
         };
     }
-    let best = largest(&values);
-    let mut best_mask = 0usize;
-    for (a, value) in values.iter().enumerate() {
-        best_mask |= usize::from(*value == best) << a;
+    (allowed_mask, maximisers(&values) & allowed_mask)
+}
+
+/// Bit `a` set for each `values[a]` equal to their maximum (`N` a multiple of 4), four at a time
+/// in SIMD (`wide`: SSE2 on every x86-64): one max and one equality test per four values
+/// instead of a compare-and-select and a compare per value, on the hot path of every step. Only
+/// equality with the maximum matters, so which of +0 and −0 the vector max keeps does not: the
+/// mask is the scalar loop's.
+#[inline(always)]
+fn maximisers<const N: usize>(values: &[f64; N]) -> usize {
+    let quad = |i: usize| {
+        f64x4::from_array([
+            values[4 * i],
+            values[4 * i + 1],
+            values[4 * i + 2],
+            values[4 * i + 3],
+        ])
+    };
+    let mut top = quad(0);
+    for i in 1..N / 4 {
+        top = top.fast_max(quad(i));
     }
-    (allowed_mask, best_mask & allowed_mask)
+    let best = f64x4::splat(top.fast_reduce_max());
+    (0..N / 4).fold(0, |mask, i| {
+        mask | (quad(i).simd_eq(best).to_bitmask() as usize) << (4 * i)
+    })
 }
