@@ -110,11 +110,11 @@ pub(crate) fn td_step_among_subnormals(q: f64, v: f64, gamma: f64, alpha: f64) -
     };
     let (q_bits, v_bits) = (q.to_bits(), v.to_bits());
     // +0 + γ·v: a product that rounds to zero leaves +0 whatever its sign.
-    let discounted = subnormal_times_fraction(v_bits & !SIGN, gamma.to_bits());
+    let discounted = units_times_fraction(v_bits & !SIGN, gamma.to_bits());
     let target = signed(discounted, v_bits & SIGN != 0);
     // target − q, below 2⁵³ units: exact, and +0 when zero, as the target is never −0.
     let difference = target - signed(q_bits & !SIGN, q_bits & SIGN != 0);
-    let step = subnormal_times_fraction(difference.unsigned_abs(), alpha.to_bits());
+    let step = units_times_fraction(difference.unsigned_abs(), alpha.to_bits());
     let step_negative = difference < 0;
     let sum = signed(q_bits & !SIGN, q_bits & SIGN != 0) + signed(step, step_negative);
     // A zero sum is +0 but for −0 + −0: q = −0 and a negative step that rounded to zero.
@@ -151,7 +151,7 @@ fn mul_small(x: f64, c: f64) -> f64 {
     let magnitude = x.to_bits() & !SIGN;
     let sign = (x.to_bits() ^ c.to_bits()) & SIGN;
     if magnitude < NORMAL && exponent < 1023 {
-        return f64::from_bits(subnormal_times_fraction(magnitude, factor) | sign);
+        return f64::from_bits(units_times_fraction(magnitude, factor) | sign);
     }
     let product = in_units(magnitude) * f64::from_bits(factor);
     // A product rounded to 53 bits that lies on a half unit may hide on which side of it the
@@ -165,11 +165,12 @@ fn mul_small(x: f64, c: f64) -> f64 {
 
 /// |x × c| for |x| below 2⁻¹⁰²¹ (as bits, which are its count of units) and 2⁻⁶⁰ ≤ |c| < 1 (as
 /// bits): the product is below 2⁻¹⁰²¹ too, where the spacing is one unit, so it is the exact
-/// product in units rounded once to a whole unit, ties to even. In integers, without a branch on the data: in the runs that never
-/// reach the goal most products are of this kind, and a product on a half unit is common there
-/// (5 units × 0.9), where the rounded-float path needs the exact product anyway.
+/// product in units rounded once to a whole unit, ties to even. In integers, without a branch on
+/// the data: in the runs that never reach the goal most products are of this kind, and a product on
+/// a half unit is common there (5 units × 0.9), where the rounded-float path needs the exact
+/// product anyway.
 #[inline(always)]
-fn subnormal_times_fraction(units: u64, factor: u64) -> u64 {
+fn units_times_fraction(units: u64, factor: u64) -> u64 {
     // c = mantissa · 2^−shift with 53 ≤ shift ≤ 112, and units · mantissa < 2¹⁰⁶.
     let exact = u128::from(units) * u128::from((factor & MANTISSA) | 1 << 52);
     // The product over 2⁵¹, its lost bits kept as one sticky bit, rounds as the product does
@@ -328,9 +329,12 @@ mod tests {
             // Counts of few units, where ties and zeros of either sign are common, and any
             // count; the rates of the specs, and any fraction.
             let (q, v) = (double(q, sq), double(v, sv));
-            let fraction = |bits: u64| if bits < FRACTION_LOW { bits as f64 / 100.0 } else { f64::from_bits(bits) };
+            let fraction = |bits: u64| {
+                if bits < FRACTION_LOW { bits as f64 / 100.0 } else { f64::from_bits(bits) }
+            };
             let (gamma, alpha) = (fraction(gamma), fraction(alpha));
-            same(td_step_among_subnormals(q, v, gamma, alpha), q + alpha * ((0.0 + gamma * v) - q))?;
+            let ieee = q + alpha * ((0.0 + gamma * v) - q);
+            same(td_step_among_subnormals(q, v, gamma, alpha), ieee)?;
         }
     }
 

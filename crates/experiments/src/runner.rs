@@ -162,9 +162,14 @@ const LANE_TABLE_BYTES: usize = 64 * 1024;
 /// per-state bookkeeping, four times over).
 fn lanes_pay_on_large_tables(variant: &Variant) -> bool {
     match variant {
+        Variant::QLearning
+        | Variant::Sarsa
+        | Variant::ExpectedSarsa
+        | Variant::DoubleQ
+        | Variant::Haql { .. }
+        | Variant::RnhQl(_) => true,
         Variant::DynaQ { .. } => false,
         Variant::Improved(config) => config.reduction == Reduction::Off,
-        _ => true,
     }
 }
 

@@ -450,12 +450,13 @@ impl<A: Agent> Lane<A> {
         // γᵗ turns subnormal some 6700 steps into an episode at γ = 0.9; its product with the
         // reward is slow then only on the rare nonzero reward.
         stats.discounted_return += self.discount * outcome.reward;
-        // Rounded at every step, γᵗ then reaches a fixed point and stays there (one unit of
-        // 2⁻¹⁰⁷⁴ × 0.9 rounds back to one unit): the product is not worked out again, which in
-        // a run that never reaches the goal was two thirds of its steps (29 instructions each).
+        // Rounded at every step, γᵗ then reaches a fixed point and stays there (at γ = 0.9, five
+        // units of 2⁻¹⁰⁷⁴ from step 7051: 5 × 0.9 is just above 4.5 and rounds back to 5): the
+        // product is not worked out again, which in a run that never reaches the goal was two
+        // thirds of its steps (29 instructions each). The product depends only on γᵗ and γ.
         if !self.discount_settled {
             let next = mul(self.discount, self.gamma);
-            self.discount_settled = next == self.discount;
+            self.discount_settled = next.to_bits() == self.discount.to_bits();
             self.discount = next;
         }
         stats.collisions += usize::from(outcome.collided);
@@ -545,11 +546,13 @@ impl QTable {
     /// Moves Q(s, a) a step α toward `target`.
     #[inline]
     pub(crate) fn update(&mut self, state: usize, action: usize, alpha: f64, target: f64) {
-        self.update_pair(state * self.n_actions + action, alpha, target);
+        let q = &mut self.values[state * self.n_actions + action];
+        *q = step(*q, target, alpha);
     }
 
     /// Moves Q(`pair`) a step α toward the TD target of `outcome` ([`td_target`], with
-    /// `next_value` for v(s′)) plus `extra_reward`.
+    /// `next_value` for v(s′)) plus `extra_reward` (`0.0` without shaping: no reward is −0, so
+    /// no target is, and adding +0 leaves it as it is).
     #[inline(always)]
     pub(crate) fn td_update(
         &mut self,
@@ -566,13 +569,6 @@ impl QTable {
             let target = td_target(outcome, common.gamma, next_value) + extra_reward;
             step(*q, target, common.alpha)
         };
-    }
-
-    /// [`QTable::update`] of the pair `state · n_actions + action`.
-    #[inline]
-    pub(crate) fn update_pair(&mut self, pair: usize, alpha: f64, target: f64) {
-        let q = &mut self.values[pair];
-        *q = step(*q, target, alpha);
     }
 }
 
@@ -622,7 +618,7 @@ fn td_step_near_zero(
 ) -> f64 {
     // No reward, and both ends subnormal: most updates of a run that never reaches the goal,
     // in integers instead of four guarded operations (Double Q on the 128×128 warehouse:
-    // 427 → 378 instructions per step).
+    // 427 → 385 instructions per step).
     if reward.to_bits() | extra_reward.to_bits() == 0
         && subnormal_or_zero(q)
         && subnormal_or_zero(next_value)
@@ -636,7 +632,7 @@ fn td_step_near_zero(
     }
 }
 
-/// [`QTable::update`]'s step in [`subnormal`](crate::subnormal)'s arithmetic: the same result
+/// [`step`] in [`subnormal`](crate::subnormal)'s arithmetic: the same result
 /// as the plain one, without the subnormal slow path. Out of line, as most updates are far from
 /// zero.
 #[inline(never)]
@@ -720,12 +716,14 @@ fn masks<const N: usize>(
 }
 
 /// Bit `a` set for each `values[a]` equal to their maximum (`N` a multiple of 4), four at a time
-/// in SIMD (`wide`: SSE2 on every x86-64): one max and one equality test per four values
+/// in SIMD (`wide`: SSE2 on the default x86-64 target): one max and one equality test per four
+/// values
 /// instead of a compare-and-select and a compare per value, on the hot path of every step. Only
 /// equality with the maximum matters, so which of +0 and −0 the vector max keeps does not: the
 /// mask is the scalar loop's.
 #[inline(always)]
 fn maximisers<const N: usize>(values: &[f64; N]) -> usize {
+    const { assert!(N.is_multiple_of(4), "grids have 4 or 8 moves") };
     let quad = |i: usize| {
         f64x4::from_array([
             values[4 * i],

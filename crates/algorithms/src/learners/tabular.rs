@@ -152,7 +152,7 @@ impl Agent for ExpectedSarsa {
         let inner = &mut self.0;
         let row = inner.table.row(outcome.next);
         let best = inner.table.max(outcome.next);
-        // The width there is most, as a constant, so the loops unroll.
+        // The usual width, 4, as a constant, so the loops unroll.
         let expected = match row.len() {
             4 => expectation(&row[..4], best, inner.epsilon),
             _ => expectation(row, best, inner.epsilon),
