@@ -112,11 +112,12 @@ pub(crate) fn td_step_among_subnormals(q: f64, v: f64, gamma: f64, alpha: f64) -
     // +0 + γ·v: a product that rounds to zero leaves +0 whatever its sign.
     let discounted = units_times_fraction(v_bits & !SIGN, gamma.to_bits());
     let target = signed(discounted, v_bits & SIGN != 0);
+    let q_units = signed(q_bits & !SIGN, q_bits & SIGN != 0);
     // target − q, below 2⁵³ units: exact, and +0 when zero, as the target is never −0.
-    let difference = target - signed(q_bits & !SIGN, q_bits & SIGN != 0);
+    let difference = target - q_units;
     let step = units_times_fraction(difference.unsigned_abs(), alpha.to_bits());
     let step_negative = difference < 0;
-    let sum = signed(q_bits & !SIGN, q_bits & SIGN != 0) + signed(step, step_negative);
+    let sum = q_units + signed(step, step_negative);
     // A zero sum is +0 but for −0 + −0: q = −0 and a negative step that rounded to zero.
     let negative_zero = q_bits == SIGN && step == 0 && step_negative;
     let sign = if sum < 0 || (sum == 0 && negative_zero) {

@@ -717,10 +717,9 @@ fn masks<const N: usize>(
 
 /// Bit `a` set for each `values[a]` equal to their maximum (`N` a multiple of 4), four at a time
 /// in SIMD (`wide`: SSE2 on the default x86-64 target): one max and one equality test per four
-/// values
-/// instead of a compare-and-select and a compare per value, on the hot path of every step. Only
-/// equality with the maximum matters, so which of +0 and −0 the vector max keeps does not: the
-/// mask is the scalar loop's.
+/// values instead of a compare-and-select and a compare per value, on the hot path of every
+/// step. Only equality with the maximum matters, so which of +0 and −0 the vector max keeps does
+/// not: the mask is the scalar loop's.
 #[inline(always)]
 fn maximisers<const N: usize>(values: &[f64; N]) -> usize {
     const { assert!(N.is_multiple_of(4), "grids have 4 or 8 moves") };
