@@ -563,12 +563,35 @@ impl QTable {
         extra_reward: f64,
     ) {
         let q = &mut self.values[pair];
-        *q = if !outcome.terminal && near_zero(next_value) {
-            td_step_near_zero(*q, common, outcome.reward, next_value, extra_reward)
-        } else {
-            let target = td_target(outcome, common.gamma, next_value) + extra_reward;
-            step(*q, target, common.alpha)
-        };
+        *q = td_step(*q, common, outcome, next_value, extra_reward);
+    }
+
+    /// Q-learning updates of `(pair, outcome)` in turn, for rows of the constant width `N`
+    /// (Dyna-Q's replays: one bounds check per row and an unrolled maximum, where
+    /// [`QTable::max`] and [`QTable::td_update`] take the width at run time).
+    #[inline(always)]
+    pub(crate) fn q_learning_updates<const N: usize>(
+        &mut self,
+        common: &Common,
+        transitions: impl Iterator<Item = (usize, Outcome)>,
+    ) {
+        debug_assert_eq!(self.n_actions, N);
+        for (pair, outcome) in transitions {
+            let next_value = largest(&self.values.as_chunks::<N>().0[outcome.next]);
+            let q = &mut self.values[pair];
+            *q = td_step(*q, common, &outcome, next_value, 0.0);
+        }
+    }
+}
+
+/// `q` after the TD update of [`QTable::td_update`].
+#[inline(always)]
+fn td_step(q: f64, common: &Common, outcome: &Outcome, next_value: f64, extra_reward: f64) -> f64 {
+    if !outcome.terminal && near_zero(next_value) {
+        td_step_near_zero(q, common, outcome.reward, next_value, extra_reward)
+    } else {
+        let target = td_target(outcome, common.gamma, next_value) + extra_reward;
+        step(q, target, common.alpha)
     }
 }
 

@@ -40,12 +40,6 @@ impl QLearning {
         extra_reward: f64,
     ) {
         let pair = state * self.table.n_actions() + action;
-        self.q_update_pair(pair, outcome, extra_reward);
-    }
-
-    /// [`QLearning::q_update`] of the pair `state · n_actions + action`.
-    #[inline(always)]
-    fn q_update_pair(&mut self, pair: usize, outcome: &Outcome, extra_reward: f64) {
         let next_value = self.table.max(outcome.next);
         self.table
             .td_update(pair, &self.common, outcome, next_value, extra_reward);
@@ -355,9 +349,14 @@ impl Agent for DynaQ {
                 // `pick` is exact only for 16-bit ranges; the seen list can be longer.
                 *replay = self.seen[(((bits >> 11) as u128 * len) >> 53) as usize];
             }
-            for remembered in &self.replays[..batch] {
-                self.q_learning
-                    .q_update_pair(remembered.pair as usize, &remembered.outcome(), 0.0);
+            let replays = self.replays[..batch]
+                .iter()
+                .map(|remembered| (remembered.pair as usize, remembered.outcome()));
+            let QLearning { common, table, .. } = &mut self.q_learning;
+            match table.n_actions() {
+                4 => table.q_learning_updates::<4>(common, replays),
+                8 => table.q_learning_updates::<8>(common, replays),
+                _ => unreachable!("grids have 4 or 8 moves"),
             }
         }
     }
