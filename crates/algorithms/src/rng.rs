@@ -1,14 +1,45 @@
 //! The portable seeded generator and the bit tricks that let one draw serve a whole step.
 
-use rand::{Rng as _, SeedableRng};
+/// The generator behind every result: xoshiro256++ (Blackman and Vigna) is specified bit for
+/// bit, so a seed gives the same run on any machine (unlike `StdRng`, whose algorithm may change
+/// between releases). Written out here rather than taken from `rand`, whose generator keeps its
+/// four words private: the AVX-512 lanes kernel (`learners::avx512`) steps eight of them
+/// in one register set, so it reads and writes them. A test checks every draw against `rand`'s.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct Rng {
+    pub(crate) words: [u64; 4],
+}
 
-/// The generator behind every result: Xoshiro256++ is specified bit for bit, so a seed gives
-/// the same run on any machine (unlike `StdRng`, whose algorithm may change between releases).
-pub(crate) type Rng = rand::rngs::Xoshiro256PlusPlus;
+impl Rng {
+    /// The next 64 bits.
+    #[inline(always)]
+    pub(crate) fn next_u64(&mut self) -> u64 {
+        let s = &mut self.words;
+        let result = s[0].wrapping_add(s[3]).rotate_left(23).wrapping_add(s[0]);
+        let t = s[1] << 17;
+        s[2] ^= s[0];
+        s[3] ^= s[1];
+        s[1] ^= s[2];
+        s[0] ^= s[3];
+        s[2] ^= t;
+        s[3] = s[3].rotate_left(45);
+        result
+    }
+}
 
-/// A generator from a 64-bit seed.
+/// A generator from a 64-bit seed: the words are four SplitMix64 outputs, as in `rand`'s
+/// `seed_from_u64` (never all zero, as SplitMix64's increment is odd).
 pub(crate) fn seeded(seed: u64) -> Rng {
-    Rng::seed_from_u64(seed)
+    const PHI: u64 = 0x9e37_79b9_7f4a_7c15;
+    let (mut state, mut words) = (seed, [0; 4]);
+    for word in &mut words {
+        state = state.wrapping_add(PHI);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        *word = z ^ (z >> 31);
+    }
+    Rng { words }
 }
 
 /// One raw draw.
@@ -28,4 +59,24 @@ pub(crate) fn unit(bits: u64) -> f64 {
 #[inline]
 pub(crate) fn pick(bits: u64, n: usize) -> usize {
     ((bits & 0x7FF) as usize * n) >> 11
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{Rng as _, SeedableRng};
+
+    #[test]
+    fn draws_are_rands_xoshiro256plusplus() {
+        for seed in [0, 1, 42, u64::MAX, 0x9e37_79b9_7f4a_7c15] {
+            let mut ours = super::seeded(seed);
+            let mut theirs = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+            for draw in 0..10_000 {
+                assert_eq!(
+                    ours.next_u64(),
+                    theirs.next_u64(),
+                    "seed {seed}, draw {draw}"
+                );
+            }
+        }
+    }
 }

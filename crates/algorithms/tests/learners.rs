@@ -179,6 +179,93 @@ fn lanes_give_every_seed_the_run_it_gets_alone() {
     }
 }
 
+/// Every episode's stats, bit for bit, and a sum of Q values' bits at episode ends, from an
+/// observer that asks for neither paths nor visits (the AVX-512 lanes kernel steps only such
+/// lanes).
+#[derive(Default, Clone, PartialEq, Debug)]
+struct StatsTranscript(Vec<EpisodeBits>);
+
+#[derive(Clone, PartialEq, Debug)]
+struct EpisodeBits {
+    episode: usize,
+    stats: EpisodeStats,
+    total_reward: u64,
+    discounted_return: u64,
+    q_bits_sum: u64,
+}
+
+impl Observer for StatsTranscript {
+    fn wants_visits(&self) -> bool {
+        false
+    }
+    fn on_episode(
+        &mut self,
+        episode: usize,
+        stats: &EpisodeStats,
+        _: &[usize],
+        _: &[u32],
+        policy: &dyn Policy,
+    ) {
+        self.0.push(EpisodeBits {
+            episode,
+            stats: *stats,
+            total_reward: stats.total_reward.to_bits(),
+            discounted_return: stats.discounted_return.to_bits(),
+            q_bits_sum: (0..64)
+                .map(|s| policy.q(s, s % 4).to_bits())
+                .fold(0, u64::wrapping_add),
+        });
+    }
+}
+
+/// Eight lanes of Q-learning and SARSA (on this machine the AVX-512 kernel when the CPU has it,
+/// see `avx512_lanes`) against each seed alone: the same episodes and the same Q table, bit for
+/// bit, in both collision modes, on a map where episodes end early and often, and from subnormal
+/// Q values of both signs, where every product takes the hardware's slow path (the kernel) or
+/// integer arithmetic (the scalar loop).
+#[test]
+fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
+    if !qpath_algorithms::avx512_lanes(&algorithm("q-learning", &[])) {
+        eprintln!("no AVX-512 on this CPU: eight lanes run the scalar loop, as five do above");
+    }
+    let seeds = [42, 7, 1000, 3, 99, 5, 6, 123_456_789];
+    let stay = rooms();
+    let terminate = mdp(
+        ROOMS,
+        Cell::new(0, 0),
+        Cell::new(4, 4),
+        CollisionMode::Terminate,
+        300,
+    );
+    for (world, q_init, episodes) in [
+        (&stay, 0.0, 80),
+        (&terminate, 0.0, 80),
+        (&stay, 3e-310, 6),
+        (&stay, -2.5e-312, 6),
+    ] {
+        for name in ["q-learning", "sarsa"] {
+            let mut algo = algorithm(name, &[("alpha", "0.5")]);
+            algo.common.q_init = q_init;
+            let mut together = vec![StatsTranscript::default(); seeds.len()];
+            let lanes = train_lanes(world, &algo, episodes, &seeds, &mut together);
+            for ((seed, lane), transcript) in seeds.iter().zip(&lanes).zip(&together) {
+                let mut alone = StatsTranscript::default();
+                let single = train(world, &algo, episodes, *seed, &mut alone);
+                let case = format!("{name}, Q₀ = {q_init:e}, seed {seed}");
+                assert_eq!(lane.env_steps, single.env_steps, "{case}");
+                assert_eq!(transcript.0.len(), episodes, "{case}");
+                assert_eq!(*transcript, alone, "{case}: same episodes");
+                let q = |run: &qpath_algorithms::Trained| -> Vec<u64> {
+                    (0..world.n_states() * 4)
+                        .map(|i| run.policy.q(i / 4, i % 4).to_bits())
+                        .collect()
+                };
+                assert_eq!(q(lane), q(&single), "{case}: same Q");
+            }
+        }
+    }
+}
+
 #[test]
 fn bonus_reading_learns_loops_penalty_does_not() {
     // An open room: a progress bonus pays w per step toward the goal and nothing back, so a

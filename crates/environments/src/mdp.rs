@@ -33,8 +33,8 @@ pub struct MdpConfig {
     pub step_cap: usize,
 }
 
-/// Marks a move that collides in the transition table.
-const COLLISION: u32 = u32::MAX;
+/// Marks a move that collides in [`Mdp::transition_table`].
+pub const COLLISION: u32 = u32::MAX;
 
 /// The result of one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -117,6 +117,12 @@ impl Mdp {
                 collided: false,
             }
         }
+    }
+
+    /// Where each move leads: entry `state · n_actions + action` is the next state, or
+    /// [`COLLISION`]. [`Mdp::step`] reads it; so do kernels that step many runs at once.
+    pub fn transition_table(&self) -> &[u32] {
+        &self.transitions
     }
 
     /// Where `action` leads from `state`, or `None` if it collides.

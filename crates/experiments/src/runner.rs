@@ -5,7 +5,7 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qpath_algorithms::{
     EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, Reduction, Trained, Variant,
-    execute, greedy_path, policy_moves, train_in, train_lanes,
+    avx512_lanes, execute, greedy_path, policy_moves, train_in, train_lanes,
 };
 use qpath_environments::{DynamicMdp, Mdp};
 use rayon::prelude::*;
@@ -149,6 +149,11 @@ impl Shard {
 /// lanes of Q-learning step 1.65× as fast as the bare loop, 8 no faster (README, speed).
 const LANES: usize = 4;
 
+/// Runs per job for learners the AVX-512 kernel steps ([`avx512_lanes`]): its eight lanes, one
+/// per element of a register (session 13: Q-learning on random-32-32-20 10.7 → 6.9 ns per env
+/// step against 8 scalar lanes, SARSA on the 128×128 warehouse 15.7 → 6.9).
+const AVX512_LANES: usize = 8;
+
 /// Above this size of one Q table, lanes only for [`lanes_pay_on_large_tables`].
 const LANE_TABLE_BYTES: usize = 64 * 1024;
 
@@ -199,6 +204,8 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
                     && !lanes_pay_on_large_tables(&learner.algorithm.variant))
             {
                 1
+            } else if avx512_lanes(&learner.algorithm) {
+                AVX512_LANES
             } else {
                 LANES
             };

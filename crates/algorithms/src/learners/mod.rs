@@ -1,5 +1,7 @@
 //! The learners and the one episode loop they share.
 
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 mod guided;
 mod rnh;
 mod tabular;
@@ -214,10 +216,34 @@ fn with_agent<J: WithAgent>(algorithm: &Algorithm, job: J) -> J::Output {
     }
 }
 
+/// The learners the AVX-512 lanes kernel steps (`avx512`, x86-64 only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum WideKind {
+    /// Bootstraps from the next state's best value.
+    QLearning,
+    /// Bootstraps from the value of the next action the behaviour policy takes.
+    Sarsa,
+}
+
+/// What the AVX-512 lanes kernel reads and writes of a learner.
+pub(crate) struct WideLearner<'a> {
+    kind: WideKind,
+    /// The Q table, 4 actions per state.
+    table: &'a mut [f64],
+    epsilon: f64,
+}
+
 /// The learner side of the episode loop.
 pub(crate) trait Agent: Policy + Send + Sync + 'static {
     /// On-policy learners (SARSA) need the next action before they update.
     const ON_POLICY: bool = false;
+    /// Whether [`Agent::wide`] gives the learner to the AVX-512 lanes kernel: a constant, so
+    /// the lanes loop of every other learner carries no test for it.
+    const WIDE: bool = false;
+    /// The learner as the AVX-512 lanes kernel steps it, for learners with `WIDE`.
+    fn wide(&mut self) -> Option<WideLearner<'_>> {
+        None
+    }
     /// α, γ, ε (γ also discounts the reported return).
     fn common(&self) -> &Common;
     /// Called before each episode (ε schedules, reductions taking effect).
@@ -341,6 +367,21 @@ fn run_lanes<A: Agent, O: Observer>(
         }
     }
     while !live.is_empty() {
+        #[cfg(target_arch = "x86_64")]
+        if A::WIDE
+            && let Some(ended) = step_wide(mdp, &mut live)
+        {
+            // Highest position first: `swap_remove` moves only a lane already seen.
+            for position in (0..live.len()).rev().filter(|p| ended & (1 << p) != 0) {
+                let (index, lane) = &mut live[position];
+                lane.end_episode(&mut observers[*index]);
+                if !lane.begin_episode(&mut env, &mut observers[*index]) {
+                    let (index, lane) = live.swap_remove(position);
+                    done[index] = Some(lane.finish());
+                }
+            }
+            continue;
+        }
         let mut position = 0;
         while position < live.len() {
             let (index, lane) = &mut live[position];
@@ -358,6 +399,74 @@ fn run_lanes<A: Agent, O: Observer>(
     done.into_iter()
         .map(|trained| trained.expect("every lane finishes"))
         .collect()
+}
+
+/// Whether eight lanes of `algorithm` ([`train_lanes`] with eight seeds) run in the AVX-512
+/// kernel on this CPU (Q-learning and SARSA on 4-connected grids, on a CPU with AVX-512), rather
+/// than the scalar loop; either way they give the same bits.
+pub fn avx512_lanes(algorithm: &Algorithm) -> bool {
+    struct HasKernel;
+    impl WithAgent for HasKernel {
+        type Output = bool;
+        fn run<A: Agent>(self, _: impl Fn(&Mdp) -> A) -> bool {
+            A::WIDE
+        }
+    }
+    #[cfg(target_arch = "x86_64")]
+    let available = avx512::available();
+    #[cfg(not(target_arch = "x86_64"))]
+    let available = false;
+    available && with_agent(algorithm, HasKernel)
+}
+
+/// Steps `live` with the AVX-512 kernel until a lane ends its episode, when there are exactly
+/// [`avx512::WIDTH`] lanes of a learner it has, on a 4-action grid, on a CPU that runs it, with no
+/// lane recording paths or visits; returns the mask of the lanes whose episode ended, or `None`
+/// for the scalar loop to step them.
+#[cfg(target_arch = "x86_64")]
+fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
+    if live.len() != avx512::WIDTH
+        || mdp.n_actions() != 4
+        || live
+            .iter()
+            .any(|(_, lane)| lane.record || !lane.visits.is_empty())
+        || !avx512::available()
+    {
+        return None;
+    }
+    let (alpha, gamma) = (live[0].1.agent.common().alpha, live[0].1.gamma);
+    let mut kind = None;
+    let mut lanes = Vec::with_capacity(avx512::WIDTH);
+    for (_, lane) in live.iter_mut() {
+        let Lane {
+            agent,
+            rng,
+            state,
+            action,
+            stats,
+            discount,
+            discount_settled,
+            episode_cap,
+            ..
+        } = lane;
+        let learner = agent.wide()?;
+        kind = Some(learner.kind);
+        lanes.push(avx512::WideLane {
+            rng: &mut rng.words,
+            state,
+            action,
+            stats,
+            discount,
+            discount_settled,
+            episode_cap: *episode_cap,
+            epsilon: learner.epsilon,
+            table: learner.table,
+        });
+    }
+    let lanes: &mut [avx512::WideLane<'_>; avx512::WIDTH] = lanes.as_mut_slice().try_into().ok()?;
+    Some(avx512::step_until_an_episode_ends(
+        kind?, mdp, alpha, gamma, lanes,
+    ))
 }
 
 /// One run in progress: the learner, its generator, its counters and the episode it is in.

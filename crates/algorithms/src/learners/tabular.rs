@@ -2,7 +2,7 @@
 
 use qpath_environments::{Mdp, Outcome};
 
-use super::{Agent, Policy, QTable, epsilon_greedy};
+use super::{Agent, Policy, QTable, WideKind, WideLearner, epsilon_greedy};
 use crate::params::Common;
 use crate::rng::{self, Rng};
 use crate::subnormal::{add, mul, near_zero};
@@ -53,6 +53,14 @@ impl Policy for QLearning {
 }
 
 impl Agent for QLearning {
+    const WIDE: bool = true;
+    fn wide(&mut self) -> Option<WideLearner<'_>> {
+        Some(WideLearner {
+            kind: WideKind::QLearning,
+            table: &mut self.table.values,
+            epsilon: self.epsilon,
+        })
+    }
     fn common(&self) -> &Common {
         &self.common
     }
@@ -86,6 +94,15 @@ impl Policy for Sarsa {
 
 impl Agent for Sarsa {
     const ON_POLICY: bool = true;
+    const WIDE: bool = true;
+    fn wide(&mut self) -> Option<WideLearner<'_>> {
+        let inner = &mut self.0;
+        Some(WideLearner {
+            kind: WideKind::Sarsa,
+            table: &mut inner.table.values,
+            epsilon: inner.epsilon,
+        })
+    }
     fn common(&self) -> &Common {
         &self.0.common
     }

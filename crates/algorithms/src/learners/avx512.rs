@@ -1,0 +1,374 @@
+//! Eight lanes of Q-learning or SARSA stepped together in AVX-512 registers, bit for bit the
+//! scalar lanes.
+//!
+//! Four scalar lanes already retire ~5.4 instructions per cycle, near this core's limit, so
+//! what remains is fewer instructions per env step: here one instruction does a step's piece
+//! for eight runs. Each lane keeps its own Q table, generator and episode; the rows come by
+//! gather, the updates go back by scatter (never two to one table: a lane writes only its own),
+//! the generator's four words are four vectors, and the ε-greedy masks come from vector
+//! compares. The arithmetic is the scalar loop's, operation for operation in the same order,
+//! in IEEE double precision: the same bits. The scalar loop avoids the hardware's slow path for
+//! subnormal products with integer arithmetic ([`subnormal`](crate::subnormal)), which gives
+//! the hardware's result; here the hardware computes it, and pays its slow path once per
+//! vector instruction rather than once per lane.
+//!
+//! The kernel steps all eight lanes until at least one ends its episode, and hands back:
+//! episode ends, observers and budgets stay in the scalar loop ([`super::run_lanes`]).
+
+use std::arch::x86_64::*;
+
+use qpath_environments::{COLLISION, CollisionMode, Mdp};
+
+use super::{EpisodeStats, WideKind as Kind};
+
+/// Lanes in one kernel: one per 64-bit element of a 512-bit register.
+pub(super) const WIDTH: usize = 8;
+
+/// One lane as the kernel reads and writes it: where its episode stands, and its learner.
+pub(super) struct WideLane<'a> {
+    pub(super) rng: &'a mut [u64; 4],
+    pub(super) state: &'a mut usize,
+    pub(super) action: &'a mut usize,
+    pub(super) stats: &'a mut EpisodeStats,
+    pub(super) discount: &'a mut f64,
+    pub(super) discount_settled: &'a mut bool,
+    pub(super) episode_cap: usize,
+    pub(super) epsilon: f64,
+    /// The learner's Q table, four actions per state.
+    pub(super) table: &'a mut [f64],
+}
+
+/// Whether this CPU runs the kernel (AVX-512 F and DQ, and VPOPCNTDQ for the ε-greedy's counts).
+pub(super) fn available() -> bool {
+    std::is_x86_feature_detected!("avx512f")
+        && std::is_x86_feature_detected!("avx512dq")
+        && std::is_x86_feature_detected!("avx512vpopcntdq")
+}
+
+/// Steps every lane of `lanes` (all one learner of `kind`, with `alpha` and `gamma`, in `mdp`
+/// with 4 actions) until at least one ends its episode; returns the mask of those that did
+/// (bit `i` for `lanes[i]`), whose stats then say how. Each lane is left where its scalar
+/// [`Lane::step`](super::Lane) calls would leave it.
+///
+/// # Panics
+/// If the CPU lacks the kernel's instructions ([`available`]), the MDP has other than 4
+/// actions, or a table is not `n_states · 4` long.
+pub(super) fn step_until_an_episode_ends(
+    kind: Kind,
+    mdp: &Mdp,
+    alpha: f64,
+    gamma: f64,
+    lanes: &mut [WideLane<'_>; WIDTH],
+) -> u8 {
+    assert!(available(), "the CPU has no AVX-512");
+    assert_eq!(mdp.n_actions(), 4, "the kernel steps 4-connected grids");
+    let table_len = mdp.n_states() * 4;
+    assert!(lanes.iter().all(|lane| lane.table.len() == table_len));
+    assert_eq!(mdp.transition_table().len(), table_len);
+    // SAFETY: `available` checked the target features. Every gather and scatter reads or
+    // writes entry `state · 4 + action` of a lane's own table or of the transition table, all
+    // `n_states · 4` long (asserted): `action < 4`, and every state is the start, a state the
+    // transition table names, or a state kept on a collision, so below `n_states`.
+    unsafe { run(kind, mdp, alpha, gamma, lanes) }
+}
+
+/// The generator's four words, lane by lane.
+struct Generators([__m512i; 4]);
+
+impl Generators {
+    /// One xoshiro256++ draw per lane; lanes outside `active` keep their words.
+    #[target_feature(enable = "avx512f")]
+    fn draw(&mut self, active: __mmask8) -> __m512i {
+        let [s0, s1, s2, s3] = self.0;
+        let result = _mm512_add_epi64(_mm512_rol_epi64::<23>(_mm512_add_epi64(s0, s3)), s0);
+        let t = _mm512_slli_epi64::<17>(s1);
+        let s2 = _mm512_xor_si512(s2, s0);
+        let s3 = _mm512_xor_si512(s3, s1);
+        let s1 = _mm512_xor_si512(s1, s2);
+        let s0 = _mm512_xor_si512(s0, s3);
+        let s2 = _mm512_xor_si512(s2, t);
+        let s3 = _mm512_rol_epi64::<45>(s3);
+        for (word, new) in self.0.iter_mut().zip([s0, s1, s2, s3]) {
+            *word = _mm512_mask_blend_epi64(active, *word, new);
+        }
+        result
+    }
+}
+
+/// For each 4-bit mask of candidate actions and each `j` below its count, the `j`-th candidate
+/// (ascending), at `4 · mask + j`: the scalar loop's `CANDIDATES`, for 4 actions.
+static CANDIDATE: [u64; 64] = {
+    let mut table = [0; 64];
+    let mut mask = 0;
+    while mask < 16 {
+        let (mut action, mut count) = (0, 0);
+        while action < 4 {
+            if mask & (1 << action) != 0 {
+                table[4 * mask + count] = action as u64;
+                count += 1;
+            }
+            action += 1;
+        }
+        mask += 1;
+    }
+    table
+};
+
+/// What the kernel reads of every lane's table: where each starts, in bytes from the first.
+struct Tables {
+    base: *mut f64,
+    offsets: __m512i,
+}
+
+impl Tables {
+    /// Q(s, a) of each lane's state `s` and action `a`.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn get(&self, states: __m512i, actions: __m512i) -> __m512d {
+        let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
+        let at = _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<3>(pairs));
+        // SAFETY: the caller's (see `step_until_an_episode_ends`).
+        unsafe { _mm512_i64gather_pd::<1>(at, self.base) }
+    }
+
+    /// Each lane's row of state `s`, action by action.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn rows(&self, states: __m512i) -> [__m512d; 4] {
+        let action = |a| _mm512_set1_epi64(a);
+        // SAFETY: the caller's.
+        unsafe {
+            [
+                self.get(states, action(0)),
+                self.get(states, action(1)),
+                self.get(states, action(2)),
+                self.get(states, action(3)),
+            ]
+        }
+    }
+
+    /// Sets Q(s, a) of each lane to `values`.
+    #[target_feature(enable = "avx512f")]
+    unsafe fn set(&self, states: __m512i, actions: __m512i, values: __m512d) {
+        let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
+        let at = _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<3>(pairs));
+        // SAFETY: the caller's; each lane writes its own table, so no two writes meet.
+        unsafe { _mm512_i64scatter_pd::<1>(self.base, at, values) }
+    }
+}
+
+/// The largest of each lane's row.
+#[target_feature(enable = "avx512f")]
+fn largest([q0, q1, q2, q3]: [__m512d; 4]) -> __m512d {
+    _mm512_max_pd(_mm512_max_pd(q0, q1), _mm512_max_pd(q2, q3))
+}
+
+/// ε-greedy on each lane's row of `states`, ties broken at random, from one draw per lane: the
+/// scalar `epsilon_greedy` with every action allowed. Only lanes in `active` draw; the others'
+/// actions are meaningless.
+#[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq")]
+unsafe fn epsilon_greedy(
+    generators: &mut Generators,
+    tables: &Tables,
+    states: __m512i,
+    epsilon: __m512d,
+    active: __mmask8,
+) -> __m512i {
+    let bits = generators.draw(active);
+    // SAFETY: the caller's.
+    let row = unsafe { tables.rows(states) };
+    let best = largest(row);
+    let mut maximisers = _mm512_setzero_si512();
+    for (a, q) in row.into_iter().enumerate() {
+        let with_a = _mm512_or_si512(maximisers, _mm512_set1_epi64(1 << a));
+        maximisers = _mm512_mask_mov_epi64(maximisers, _mm512_cmpeq_pd_mask(q, best), with_a);
+    }
+    // `rng::unit`: the top 53 bits, exactly, scaled by 2⁻⁵³.
+    let unit = _mm512_mul_pd(
+        _mm512_cvtepu64_pd(_mm512_srli_epi64::<11>(bits)),
+        _mm512_set1_pd(1.0 / (1u64 << 53) as f64),
+    );
+    let explore = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(unit, epsilon);
+    let candidates = _mm512_mask_blend_epi64(explore, maximisers, _mm512_set1_epi64(0xF));
+    // `rng::pick` of the count, from the low 11 bits.
+    let count = _mm512_popcnt_epi64(candidates);
+    let low = _mm512_and_si512(bits, _mm512_set1_epi64(0x7FF));
+    let j = _mm512_srli_epi64::<11>(_mm512_mullo_epi64(low, count));
+    let at = _mm512_add_epi64(_mm512_slli_epi64::<2>(candidates), j);
+    // SAFETY: `candidates < 16` and `j < count ≤ 4`, so `at < 64`.
+    unsafe { _mm512_i64gather_epi64::<8>(at, CANDIDATE.as_ptr().cast()) }
+}
+
+/// Lane `i` of an integer vector.
+#[target_feature(enable = "avx512f")]
+fn integers(v: __m512i) -> [u64; WIDTH] {
+    let mut out = [0u64; WIDTH];
+    // SAFETY: 64 bytes into an array of 64.
+    unsafe { _mm512_storeu_epi64(out.as_mut_ptr().cast(), v) };
+    out
+}
+
+/// Lane `i` of a double vector.
+#[target_feature(enable = "avx512f")]
+fn doubles(v: __m512d) -> [f64; WIDTH] {
+    let mut out = [0f64; WIDTH];
+    // SAFETY: 64 bytes into an array of 64.
+    unsafe { _mm512_storeu_pd(out.as_mut_ptr(), v) };
+    out
+}
+
+/// An integer vector of `lanes`' values.
+#[target_feature(enable = "avx512f")]
+fn gather_integers(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) -> u64) -> __m512i {
+    let values: [u64; WIDTH] = std::array::from_fn(|i| value(&lanes[i]));
+    // SAFETY: 64 bytes from an array of 64.
+    unsafe { _mm512_loadu_epi64(values.as_ptr().cast()) }
+}
+
+/// A double vector of `lanes`' values.
+#[target_feature(enable = "avx512f")]
+fn gather_doubles(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) -> f64) -> __m512d {
+    let values: [f64; WIDTH] = std::array::from_fn(|i| value(&lanes[i]));
+    // SAFETY: 64 bytes from an array of 64.
+    unsafe { _mm512_loadu_pd(values.as_ptr()) }
+}
+
+/// The bit mask of `lanes` for which `test` holds.
+fn lane_mask(lanes: &[WideLane<'_>; WIDTH], test: impl Fn(&WideLane<'_>) -> bool) -> __mmask8 {
+    (0..WIDTH).fold(0, |mask, i| mask | u8::from(test(&lanes[i])) << i)
+}
+
+#[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq")]
+unsafe fn run(
+    kind: Kind,
+    mdp: &Mdp,
+    alpha: f64,
+    gamma: f64,
+    lanes: &mut [WideLane<'_>; WIDTH],
+) -> u8 {
+    let mut generators = Generators([
+        gather_integers(lanes, |l| l.rng[0]),
+        gather_integers(lanes, |l| l.rng[1]),
+        gather_integers(lanes, |l| l.rng[2]),
+        gather_integers(lanes, |l| l.rng[3]),
+    ]);
+    let base = lanes[0].table.as_mut_ptr();
+    let tables = Tables {
+        base,
+        offsets: gather_integers(lanes, |l| {
+            (l.table.as_ptr() as u64).wrapping_sub(base as u64)
+        }),
+    };
+    let transitions = mdp.transition_table().as_ptr().cast::<i32>();
+    let mut states = gather_integers(lanes, |l| *l.state as u64);
+    let mut actions = gather_integers(lanes, |l| *l.action as u64);
+    let mut steps = gather_integers(lanes, |l| l.stats.steps as u64);
+    let mut collisions = gather_integers(lanes, |l| l.stats.collisions as u64);
+    let mut total_reward = gather_doubles(lanes, |l| l.stats.total_reward);
+    let mut discounted_return = gather_doubles(lanes, |l| l.stats.discounted_return);
+    let mut discount = gather_doubles(lanes, |l| *l.discount);
+    let mut settled = lane_mask(lanes, |l| *l.discount_settled);
+    let episode_cap = gather_integers(lanes, |l| l.episode_cap as u64);
+    let epsilon = gather_doubles(lanes, |l| l.epsilon);
+    let terminal_on_collision: __mmask8 = match mdp.config().collision {
+        CollisionMode::Stay => 0,
+        CollisionMode::Terminate => 0xFF,
+    };
+    let (alpha, gamma) = (_mm512_set1_pd(alpha), _mm512_set1_pd(gamma));
+    let goal = _mm512_set1_epi64(mdp.goal() as i64);
+    let collision = _mm512_set1_epi64(i64::from(COLLISION));
+    let one = _mm512_set1_epi64(1);
+    let (ended, terminal) = loop {
+        // The environment step (`Mdp::step`).
+        let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
+        // SAFETY: `pairs` below the transition table's length (see `step_until_an_episode_ends`).
+        let targets =
+            _mm512_cvtepu32_epi64(unsafe { _mm512_i64gather_epi32::<4>(pairs, transitions) });
+        let collided = _mm512_cmpeq_epi64_mask(targets, collision);
+        let next = _mm512_mask_blend_epi64(collided, targets, states);
+        let at_goal = !collided & _mm512_cmpeq_epi64_mask(next, goal);
+        let reward = _mm512_mask_blend_pd(
+            collided,
+            _mm512_mask_blend_pd(at_goal, _mm512_setzero_pd(), _mm512_set1_pd(1.0)),
+            _mm512_set1_pd(-1.0),
+        );
+        let terminal = at_goal | (collided & terminal_on_collision);
+        // The episode's stats (`Lane::step`). γᵗ·r is γᵗ, −γᵗ or +0 (γᵗ ≥ +0, r ∈ {1, −1, 0}):
+        // exactly the product, without the slow path of a subnormal γᵗ.
+        steps = _mm512_add_epi64(steps, one);
+        total_reward = _mm512_add_pd(total_reward, reward);
+        let negated = _mm512_xor_si512(_mm512_castpd_si512(discount), _mm512_set1_epi64(i64::MIN));
+        let discounted = _mm512_mask_blend_pd(
+            collided,
+            _mm512_mask_blend_pd(at_goal, _mm512_setzero_pd(), discount),
+            _mm512_castsi512_pd(negated),
+        );
+        discounted_return = _mm512_add_pd(discounted_return, discounted);
+        if settled != 0xFF {
+            let next_discount = _mm512_mask_mul_pd(discount, !settled, discount, gamma);
+            settled |= _mm512_cmpeq_epi64_mask(
+                _mm512_castpd_si512(next_discount),
+                _mm512_castpd_si512(discount),
+            );
+            discount = next_discount;
+        }
+        collisions = _mm512_mask_add_epi64(collisions, collided, collisions, one);
+        // The learner's update (`QTable::td_update` with no extra reward).
+        // SAFETY: states and actions in range, as above.
+        let (next_value, next_actions) = unsafe {
+            match kind {
+                Kind::QLearning => (largest(tables.rows(next)), actions),
+                Kind::Sarsa => {
+                    let next_actions =
+                        epsilon_greedy(&mut generators, &tables, next, epsilon, !terminal);
+                    (tables.get(next, next_actions), next_actions)
+                }
+            }
+        };
+        let target = _mm512_mask_blend_pd(
+            terminal,
+            _mm512_add_pd(reward, _mm512_mul_pd(gamma, next_value)),
+            reward,
+        );
+        let target = _mm512_add_pd(target, _mm512_setzero_pd());
+        // SAFETY: as above.
+        let q = unsafe { tables.get(states, actions) };
+        let updated = _mm512_add_pd(q, _mm512_mul_pd(alpha, _mm512_sub_pd(target, q)));
+        // SAFETY: as above.
+        unsafe { tables.set(states, actions, updated) };
+        states = next;
+        let ended = terminal | _mm512_cmpge_epu64_mask(steps, episode_cap);
+        actions = match kind {
+            // SAFETY: as above.
+            Kind::QLearning => unsafe {
+                epsilon_greedy(&mut generators, &tables, states, epsilon, !ended)
+            },
+            Kind::Sarsa => next_actions,
+        };
+        if ended != 0 {
+            break (ended, terminal);
+        }
+    };
+    let [w0, w1, w2, w3] = generators.0;
+    let words = [integers(w0), integers(w1), integers(w2), integers(w3)];
+    let (states, actions) = (integers(states), integers(actions));
+    let (steps, collisions) = (integers(steps), integers(collisions));
+    let (total_reward, discounted_return) = (doubles(total_reward), doubles(discounted_return));
+    let discount = doubles(discount);
+    let goal = mdp.goal();
+    for (i, lane) in lanes.iter_mut().enumerate() {
+        *lane.rng = [words[0][i], words[1][i], words[2][i], words[3][i]];
+        *lane.state = states[i] as usize;
+        *lane.action = actions[i] as usize;
+        *lane.discount = discount[i];
+        *lane.discount_settled = settled & (1 << i) != 0;
+        let stats = &mut *lane.stats;
+        stats.steps = steps[i] as usize;
+        stats.collisions = collisions[i] as usize;
+        stats.total_reward = total_reward[i];
+        stats.discounted_return = discounted_return[i];
+        if ended & (1 << i) != 0 {
+            stats.reached_goal = *lane.state == goal;
+            stats.truncated = terminal & (1 << i) == 0;
+        }
+    }
+    ended
+}
