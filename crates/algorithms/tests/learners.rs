@@ -218,14 +218,14 @@ impl Observer for StatsTranscript {
     }
 }
 
-/// Eight lanes of Q-learning and SARSA (on this machine the AVX-512 kernel when the CPU has it,
-/// see `avx512_lanes`) against each seed alone: the same episodes and the same Q table, bit for
+/// Eight lanes of every learner the AVX-512 kernel steps (when the CPU has it, see
+/// `avx512_lanes`), and of two it does not, against each seed alone: the same episodes and the same Q table, bit for
 /// bit, in both collision modes, on a map where episodes end early and often, and from subnormal
 /// Q values of both signs, where every product takes the hardware's slow path (the kernel) or
 /// integer arithmetic (the scalar loop).
 #[test]
 fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
-    if !qpath_algorithms::avx512_lanes(&algorithm("q-learning", &[])) {
+    if !qpath_algorithms::avx512_lanes(&algorithm("q-learning", &[]), &rooms()) {
         eprintln!("no AVX-512 on this CPU: eight lanes run the scalar loop, as five do above");
     }
     let seeds = [42, 7, 1000, 3, 99, 5, 6, 123_456_789];
@@ -243,15 +243,35 @@ fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
         (&stay, 3e-310, 6),
         (&stay, -2.5e-312, 6),
     ] {
-        for name in ["q-learning", "sarsa"] {
-            let mut algo = algorithm(name, &[("alpha", "0.5")]);
+        for (name, params) in [
+            ("q-learning", &[][..]),
+            ("sarsa", &[]),
+            ("expected-sarsa", &[]),
+            ("double-q", &[]),
+            ("shaped-ql", &[]),
+            (
+                "improved-ql",
+                &[("heuristic_use", "bonus"), ("reduction", "off")],
+            ),
+            (
+                "improved-ql",
+                &[("heuristic_use", "penalty"), ("reduction", "off")],
+            ),
+            // No kernel: eight lanes in the scalar loop.
+            (
+                "improved-ql",
+                &[("heuristic_use", "penalty"), ("reduction", "paper")],
+            ),
+            ("haql", &[]),
+        ] {
+            let mut algo = algorithm(name, &[&[("alpha", "0.5")], params].concat());
             algo.common.q_init = q_init;
             let mut together = vec![StatsTranscript::default(); seeds.len()];
             let lanes = train_lanes(world, &algo, episodes, &seeds, &mut together);
             for ((seed, lane), transcript) in seeds.iter().zip(&lanes).zip(&together) {
                 let mut alone = StatsTranscript::default();
                 let single = train(world, &algo, episodes, *seed, &mut alone);
-                let case = format!("{name}, Q₀ = {q_init:e}, seed {seed}");
+                let case = format!("{name} {params:?}, Q₀ = {q_init:e}, seed {seed}");
                 assert_eq!(lane.env_steps, single.env_steps, "{case}");
                 assert_eq!(transcript.0.len(), episodes, "{case}");
                 assert_eq!(*transcript, alone, "{case}: same episodes");

@@ -204,7 +204,7 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
                     && !lanes_pay_on_large_tables(&learner.algorithm.variant))
             {
                 1
-            } else if avx512_lanes(&learner.algorithm) {
+            } else if avx512_lanes(&learner.algorithm, &spec.mdp) {
                 AVX512_LANES
             } else {
                 LANES

@@ -1,16 +1,19 @@
-//! Eight lanes of Q-learning or SARSA stepped together in AVX-512 registers, bit for bit the
-//! scalar lanes.
+//! Eight lanes of one learner (Q-learning and its reward-addend readings, SARSA, Expected
+//! SARSA, Double Q) stepped together in AVX-512 registers, bit for bit the scalar lanes.
 //!
 //! Four scalar lanes already retire ~5.4 instructions per cycle, near this core's limit, so
 //! what remains is fewer instructions per env step: here one instruction does a step's piece
-//! for eight runs. Each lane keeps its own Q table, generator and episode; the rows come by
+//! for eight runs. Each lane keeps its own Q tables, generator and episode; the rows come by
 //! gather, the updates go back by scatter (never two to one table: a lane writes only its own),
 //! the generator's four words are four vectors, and the ε-greedy masks come from vector
 //! compares. The arithmetic is the scalar loop's, operation for operation in the same order,
-//! in IEEE double precision: the same bits. The scalar loop avoids the hardware's slow path for
-//! subnormal products with integer arithmetic ([`subnormal`](crate::subnormal)), which gives
-//! the hardware's result; here the hardware computes it, and pays its slow path once per
-//! vector instruction rather than once per lane.
+//! in IEEE double precision: the same bits. The scalar loop forms products near zero in
+//! integers ([`subnormal`](crate::subnormal)), as the hardware's product with a subnormal input
+//! or output takes a slow path (here ~160 cycles for a vector multiply, against 4); the kernel
+//! lets the hardware take it, once per instruction for all eight lanes. (Forming the TD
+//! update's products by α and γ in 52-bit integer halves, with IFMA, did not change Double Q's
+//! time in the regime where its values are subnormal, 25 ns per env step, and cost SARSA 1–2
+//! ns: not kept; see docs/speed-history.md.)
 //!
 //! The kernel steps all eight lanes until at least one ends its episode, and hands back:
 //! episode ends, observers and budgets stay in the scalar loop ([`super::run_lanes`]).
@@ -34,8 +37,12 @@ pub(super) struct WideLane<'a> {
     pub(super) discount_settled: &'a mut bool,
     pub(super) episode_cap: usize,
     pub(super) epsilon: f64,
-    /// The learner's Q table, four actions per state.
+    /// The learner's Q table, four actions per state (Double Q's first).
     pub(super) table: &'a mut [f64],
+    /// Double Q's second table; empty for the others.
+    pub(super) second: &'a mut [f64],
+    /// The reward addend per (state, action), or empty for none.
+    pub(super) terms: &'a [f64],
 }
 
 /// Whether this CPU runs the kernel (AVX-512 F and DQ, and VPOPCNTDQ for the ε-greedy's counts).
@@ -63,7 +70,12 @@ pub(super) fn step_until_an_episode_ends(
     assert!(available(), "the CPU has no AVX-512");
     assert_eq!(mdp.n_actions(), 4, "the kernel steps 4-connected grids");
     let table_len = mdp.n_states() * 4;
-    assert!(lanes.iter().all(|lane| lane.table.len() == table_len));
+    let second_len = if kind == Kind::DoubleQ { table_len } else { 0 };
+    let terms_len = lanes[0].terms.len();
+    assert!(terms_len == 0 || (kind == Kind::QLearning && terms_len == table_len));
+    assert!(lanes.iter().all(|lane| lane.table.len() == table_len
+        && lane.second.len() == second_len
+        && lane.terms.len() == terms_len));
     assert_eq!(mdp.transition_table().len(), table_len);
     // SAFETY: `available` checked the target features. Every gather and scatter reads or
     // writes entry `state · 4 + action` of a lane's own table or of the transition table, all
@@ -114,25 +126,25 @@ static CANDIDATE: [u64; 64] = {
     table
 };
 
-/// What the kernel reads of every lane's table: where each starts, in bytes from the first.
+/// Where the kernel reads and writes: one lane's table, per lane, as its distance in bytes from
+/// a common base (lanes' tables are separate allocations; a gather adds the base back).
+#[derive(Clone, Copy)]
 struct Tables {
     base: *mut f64,
     offsets: __m512i,
 }
 
 impl Tables {
-    /// Q(s, a) of each lane's state `s` and action `a`.
+    /// The entries of each lane's table at `state · 4 + action`, `state` and `action` per lane.
     #[target_feature(enable = "avx512f")]
-    unsafe fn get(&self, states: __m512i, actions: __m512i) -> __m512d {
-        let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
-        let at = _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<3>(pairs));
+    unsafe fn get(self, states: __m512i, actions: __m512i) -> __m512d {
         // SAFETY: the caller's (see `step_until_an_episode_ends`).
-        unsafe { _mm512_i64gather_pd::<1>(at, self.base) }
+        unsafe { _mm512_i64gather_pd::<1>(self.at(states, actions), self.base) }
     }
 
-    /// Each lane's row of state `s`, action by action.
+    /// Each lane's row of its `state`, action by action.
     #[target_feature(enable = "avx512f")]
-    unsafe fn rows(&self, states: __m512i) -> [__m512d; 4] {
+    unsafe fn rows(self, states: __m512i) -> [__m512d; 4] {
         let action = |a| _mm512_set1_epi64(a);
         // SAFETY: the caller's.
         unsafe {
@@ -145,13 +157,39 @@ impl Tables {
         }
     }
 
-    /// Sets Q(s, a) of each lane to `values`.
+    /// Sets each lane's entry at `state · 4 + action` to `values`.
     #[target_feature(enable = "avx512f")]
-    unsafe fn set(&self, states: __m512i, actions: __m512i, values: __m512d) {
-        let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
-        let at = _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<3>(pairs));
+    unsafe fn set(self, states: __m512i, actions: __m512i, values: __m512d) {
         // SAFETY: the caller's; each lane writes its own table, so no two writes meet.
-        unsafe { _mm512_i64scatter_pd::<1>(self.base, at, values) }
+        unsafe { _mm512_i64scatter_pd::<1>(self.base, self.at(states, actions), values) }
+    }
+
+    /// In `self` for lanes outside `mask`, in `other` for those in it.
+    #[target_feature(enable = "avx512f")]
+    fn blend(self, mask: __mmask8, other: Tables) -> Tables {
+        Tables {
+            base: self.base,
+            offsets: _mm512_mask_blend_epi64(mask, self.offsets, other.offsets),
+        }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    fn at(self, states: __m512i, actions: __m512i) -> __m512i {
+        let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
+        _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<3>(pairs))
+    }
+}
+
+/// Each lane's table of `table`, as [`Tables`] from `base`.
+#[target_feature(enable = "avx512f")]
+fn tables(
+    lanes: &[WideLane<'_>; WIDTH],
+    base: *mut f64,
+    table: fn(&WideLane<'_>) -> *const f64,
+) -> Tables {
+    Tables {
+        base,
+        offsets: gather_integers(lanes, |l| (table(l) as u64).wrapping_sub(base as u64)),
     }
 }
 
@@ -161,20 +199,28 @@ fn largest([q0, q1, q2, q3]: [__m512d; 4]) -> __m512d {
     _mm512_max_pd(_mm512_max_pd(q0, q1), _mm512_max_pd(q2, q3))
 }
 
-/// ε-greedy on each lane's row of `states`, ties broken at random, from one draw per lane: the
-/// scalar `epsilon_greedy` with every action allowed. Only lanes in `active` draw; the others'
-/// actions are meaningless.
+/// The sum of each lane's two rows, value by value (Double Q's preference).
+#[target_feature(enable = "avx512f")]
+fn sum([a0, a1, a2, a3]: [__m512d; 4], [b0, b1, b2, b3]: [__m512d; 4]) -> [__m512d; 4] {
+    [
+        _mm512_add_pd(a0, b0),
+        _mm512_add_pd(a1, b1),
+        _mm512_add_pd(a2, b2),
+        _mm512_add_pd(a3, b3),
+    ]
+}
+
+/// ε-greedy on each lane's `row`, ties broken at random, from one draw per lane: the scalar
+/// `epsilon_greedy` with every action allowed. Only lanes in `active` draw; the others' actions
+/// are meaningless (but below 4).
 #[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq")]
-unsafe fn epsilon_greedy(
+fn epsilon_greedy(
     generators: &mut Generators,
-    tables: &Tables,
-    states: __m512i,
+    row: [__m512d; 4],
     epsilon: __m512d,
     active: __mmask8,
 ) -> __m512i {
     let bits = generators.draw(active);
-    // SAFETY: the caller's.
-    let row = unsafe { tables.rows(states) };
     let best = largest(row);
     let mut maximisers = _mm512_setzero_si512();
     for (a, q) in row.into_iter().enumerate() {
@@ -195,6 +241,17 @@ unsafe fn epsilon_greedy(
     let at = _mm512_add_epi64(_mm512_slli_epi64::<2>(candidates), j);
     // SAFETY: `candidates < 16` and `j < count ≤ 4`, so `at < 64`.
     unsafe { _mm512_i64gather_epi64::<8>(at, CANDIDATE.as_ptr().cast()) }
+}
+
+/// Expected SARSA's mean of each lane's `row` (largest `best`) under ε-greedy: the scalar
+/// `expectation`, from −0 in the same order.
+#[target_feature(enable = "avx512f")]
+fn expectation([q0, q1, q2, q3]: [__m512d; 4], best: __m512d, epsilon: __m512d) -> __m512d {
+    let sum = _mm512_add_pd(_mm512_set1_pd(-0.0), q0);
+    let sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(sum, q1), q2), q3);
+    let mean = _mm512_mul_pd(sum, _mm512_set1_pd(0.25));
+    let greedy = _mm512_sub_pd(_mm512_set1_pd(1.0), epsilon);
+    _mm512_add_pd(_mm512_mul_pd(mean, epsilon), _mm512_mul_pd(best, greedy))
 }
 
 /// Lane `i` of an integer vector.
@@ -251,12 +308,10 @@ unsafe fn run(
         gather_integers(lanes, |l| l.rng[3]),
     ]);
     let base = lanes[0].table.as_mut_ptr();
-    let tables = Tables {
-        base,
-        offsets: gather_integers(lanes, |l| {
-            (l.table.as_ptr() as u64).wrapping_sub(base as u64)
-        }),
-    };
+    let first = tables(lanes, base, |l| l.table.as_ptr());
+    let second = tables(lanes, base, |l| l.second.as_ptr());
+    let terms = tables(lanes, base, |l| l.terms.as_ptr());
+    let has_terms = !lanes[0].terms.is_empty();
     let transitions = mdp.transition_table().as_ptr().cast::<i32>();
     let mut states = gather_integers(lanes, |l| *l.state as u64);
     let mut actions = gather_integers(lanes, |l| *l.action as u64);
@@ -276,6 +331,14 @@ unsafe fn run(
     let goal = _mm512_set1_epi64(mdp.goal() as i64);
     let collision = _mm512_set1_epi64(i64::from(COLLISION));
     let one = _mm512_set1_epi64(1);
+    // The behaviour policy: ε-greedy on Q, or on the two tables' sum for Double Q.
+    // SAFETY (both closures' callers): states in range, see `step_until_an_episode_ends`.
+    let behaviour_row = |states| unsafe {
+        match kind {
+            Kind::DoubleQ => sum(first.rows(states), second.rows(states)),
+            _ => first.rows(states),
+        }
+    };
     let (ended, terminal) = loop {
         // The environment step (`Mdp::step`).
         let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
@@ -311,37 +374,51 @@ unsafe fn run(
             discount = next_discount;
         }
         collisions = _mm512_mask_add_epi64(collisions, collided, collisions, one);
-        // The learner's update (`QTable::td_update` with no extra reward).
+        // The learner's update (`Agent::learn`, then `QTable::td_update`), its draws in the
+        // scalar order.
+        let mut learner = first;
         // SAFETY: states and actions in range, as above.
         let (next_value, next_actions) = unsafe {
             match kind {
-                Kind::QLearning => (largest(tables.rows(next)), actions),
+                Kind::QLearning => (largest(first.rows(next)), actions),
                 Kind::Sarsa => {
                     let next_actions =
-                        epsilon_greedy(&mut generators, &tables, next, epsilon, !terminal);
-                    (tables.get(next, next_actions), next_actions)
+                        epsilon_greedy(&mut generators, first.rows(next), epsilon, !terminal);
+                    (first.get(next, next_actions), next_actions)
+                }
+                Kind::ExpectedSarsa => {
+                    let row = first.rows(next);
+                    (expectation(row, largest(row), epsilon), actions)
+                }
+                Kind::DoubleQ => {
+                    let coin = _mm512_test_epi64_mask(generators.draw(0xFF), one);
+                    learner = first.blend(coin, second);
+                    let judge = second.blend(coin, first);
+                    let zero = _mm512_setzero_pd();
+                    let best = epsilon_greedy(&mut generators, learner.rows(next), zero, 0xFF);
+                    (judge.get(next, best), actions)
                 }
             }
         };
-        let target = _mm512_mask_blend_pd(
-            terminal,
-            _mm512_add_pd(reward, _mm512_mul_pd(gamma, next_value)),
-            reward,
-        );
-        let target = _mm512_add_pd(target, _mm512_setzero_pd());
+        let bootstrapped = _mm512_add_pd(reward, _mm512_mul_pd(gamma, next_value));
+        let target = _mm512_mask_blend_pd(terminal, bootstrapped, reward);
+        let addend = if has_terms {
+            // SAFETY: as above; `terms` is as long as the table (asserted).
+            unsafe { terms.get(states, actions) }
+        } else {
+            _mm512_setzero_pd()
+        };
+        let target = _mm512_add_pd(target, addend);
         // SAFETY: as above.
-        let q = unsafe { tables.get(states, actions) };
+        let q = unsafe { learner.get(states, actions) };
         let updated = _mm512_add_pd(q, _mm512_mul_pd(alpha, _mm512_sub_pd(target, q)));
         // SAFETY: as above.
-        unsafe { tables.set(states, actions, updated) };
+        unsafe { learner.set(states, actions, updated) };
         states = next;
         let ended = terminal | _mm512_cmpge_epu64_mask(steps, episode_cap);
         actions = match kind {
-            // SAFETY: as above.
-            Kind::QLearning => unsafe {
-                epsilon_greedy(&mut generators, &tables, states, epsilon, !ended)
-            },
             Kind::Sarsa => next_actions,
+            _ => epsilon_greedy(&mut generators, behaviour_row(states), epsilon, !ended),
         };
         if ended != 0 {
             break (ended, terminal);

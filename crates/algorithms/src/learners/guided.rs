@@ -4,7 +4,7 @@
 use qpath_environments::{CollisionMode, Mdp, Outcome};
 
 use super::tabular::QLearning;
-use super::{Agent, Policy, epsilon_greedy};
+use super::{Agent, Policy, WideKind, WideLearner, epsilon_greedy};
 use crate::Heuristic;
 use crate::params::{Common, HeuristicUse, ImprovedConfig, Reduction};
 use crate::rng::Rng;
@@ -357,6 +357,16 @@ fn biased_preference(heuristic_use: HeuristicUse, q: f64, term: f64) -> f64 {
     }
 }
 
+/// Whether `config` makes `improved-ql` Q-learning with a reward addend per (state, action):
+/// no reduction, so every move stays allowed, and a reading that adds its term to the reward.
+pub(crate) fn is_q_learning_with_addend(config: &ImprovedConfig) -> bool {
+    config.reduction == Reduction::Off
+        && matches!(
+            config.heuristic_use,
+            HeuristicUse::Bonus | HeuristicUse::Penalty | HeuristicUse::Potential
+        )
+}
+
 impl Policy for Improved {
     fn q(&self, state: usize, action: usize) -> f64 {
         self.q_learning.q(state, action)
@@ -375,6 +385,18 @@ impl Policy for Improved {
 }
 
 impl Agent for Improved {
+    const WIDE: bool = true;
+    /// On the static map a collision's term is the precomputed one (see `learn`), so the
+    /// kernel reads every term from the table.
+    fn wide(&mut self) -> Option<WideLearner<'_>> {
+        is_q_learning_with_addend(&self.config).then(|| WideLearner {
+            kind: WideKind::QLearning,
+            table: &mut self.q_learning.table.values,
+            second: &mut [],
+            terms: &self.terms,
+            epsilon: self.q_learning.epsilon,
+        })
+    }
     fn common(&self) -> &Common {
         self.q_learning.common()
     }

@@ -216,21 +216,44 @@ fn with_agent<J: WithAgent>(algorithm: &Algorithm, job: J) -> J::Output {
     }
 }
 
-/// The learners the AVX-512 lanes kernel steps (`avx512`, x86-64 only).
+/// The learners the AVX-512 lanes kernel steps (`avx512`, x86-64 only), by how they bootstrap.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum WideKind {
-    /// Bootstraps from the next state's best value.
+    /// From the next state's best value, plus the reward addend of `terms` when it has one
+    /// (Q-learning; `improved-ql` and `shaped-ql` without a reduction, in the readings that
+    /// add to the reward).
     QLearning,
-    /// Bootstraps from the value of the next action the behaviour policy takes.
+    /// From the value of the next action the behaviour policy takes.
     Sarsa,
+    /// From the mean of the next state's values under the ε-greedy policy.
+    ExpectedSarsa,
+    /// A coin picks which table learns, from the other's value of its own best next action.
+    DoubleQ,
 }
 
 /// What the AVX-512 lanes kernel reads and writes of a learner.
 pub(crate) struct WideLearner<'a> {
     kind: WideKind,
-    /// The Q table, 4 actions per state.
+    /// The Q table, 4 actions per state (Double Q's first).
     table: &'a mut [f64],
+    /// Double Q's second table; empty for the others.
+    second: &'a mut [f64],
+    /// The reward addend of each (state, action), or empty for none.
+    terms: &'a [f64],
     epsilon: f64,
+}
+
+impl<'a> WideLearner<'a> {
+    /// A learner of one table and no reward addend.
+    fn single(kind: WideKind, table: &'a mut QTable, epsilon: f64) -> Self {
+        Self {
+            kind,
+            table: &mut table.values,
+            second: &mut [],
+            terms: &[],
+            epsilon,
+        }
+    }
 }
 
 /// The learner side of the episode loop.
@@ -401,22 +424,21 @@ fn run_lanes<A: Agent, O: Observer>(
         .collect()
 }
 
-/// Whether eight lanes of `algorithm` ([`train_lanes`] with eight seeds) run in the AVX-512
-/// kernel on this CPU (Q-learning and SARSA on 4-connected grids, on a CPU with AVX-512), rather
-/// than the scalar loop; either way they give the same bits.
-pub fn avx512_lanes(algorithm: &Algorithm) -> bool {
-    struct HasKernel;
-    impl WithAgent for HasKernel {
-        type Output = bool;
-        fn run<A: Agent>(self, _: impl Fn(&Mdp) -> A) -> bool {
-            A::WIDE
-        }
-    }
+/// Whether eight lanes of `algorithm` on `mdp` ([`train_lanes`] with eight seeds) run in the
+/// AVX-512 kernel on this CPU, rather than the scalar loop (either way they give the same
+/// bits): Q-learning, SARSA, Expected SARSA, Double Q, and `improved-ql` (or `shaped-ql`)
+/// without a reduction in a reading that adds to the reward, on 4-connected grids.
+pub fn avx512_lanes(algorithm: &Algorithm, mdp: &Mdp) -> bool {
+    let has_kernel = match &algorithm.variant {
+        Variant::QLearning | Variant::Sarsa | Variant::ExpectedSarsa | Variant::DoubleQ => true,
+        Variant::Improved(config) => guided::is_q_learning_with_addend(config),
+        Variant::DynaQ { .. } | Variant::Haql { .. } | Variant::RnhQl(_) => false,
+    };
     #[cfg(target_arch = "x86_64")]
     let available = avx512::available();
     #[cfg(not(target_arch = "x86_64"))]
     let available = false;
-    available && with_agent(algorithm, HasKernel)
+    has_kernel && available && mdp.n_actions() == 4
 }
 
 /// Steps `live` with the AVX-512 kernel until a lane ends its episode, when there are exactly
@@ -434,6 +456,7 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
     {
         return None;
     }
+    live[0].1.agent.wide()?;
     let (alpha, gamma) = (live[0].1.agent.common().alpha, live[0].1.gamma);
     let mut kind = None;
     let mut lanes = Vec::with_capacity(avx512::WIDTH);
@@ -461,6 +484,8 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
             episode_cap: *episode_cap,
             epsilon: learner.epsilon,
             table: learner.table,
+            second: learner.second,
+            terms: learner.terms,
         });
     }
     let lanes: &mut [avx512::WideLane<'_>; avx512::WIDTH] = lanes.as_mut_slice().try_into().ok()?;

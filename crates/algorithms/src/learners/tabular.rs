@@ -55,11 +55,11 @@ impl Policy for QLearning {
 impl Agent for QLearning {
     const WIDE: bool = true;
     fn wide(&mut self) -> Option<WideLearner<'_>> {
-        Some(WideLearner {
-            kind: WideKind::QLearning,
-            table: &mut self.table.values,
-            epsilon: self.epsilon,
-        })
+        Some(WideLearner::single(
+            WideKind::QLearning,
+            &mut self.table,
+            self.epsilon,
+        ))
     }
     fn common(&self) -> &Common {
         &self.common
@@ -97,11 +97,11 @@ impl Agent for Sarsa {
     const WIDE: bool = true;
     fn wide(&mut self) -> Option<WideLearner<'_>> {
         let inner = &mut self.0;
-        Some(WideLearner {
-            kind: WideKind::Sarsa,
-            table: &mut inner.table.values,
-            epsilon: inner.epsilon,
-        })
+        Some(WideLearner::single(
+            WideKind::Sarsa,
+            &mut inner.table,
+            inner.epsilon,
+        ))
     }
     fn common(&self) -> &Common {
         &self.0.common
@@ -148,6 +148,15 @@ impl Policy for ExpectedSarsa {
 }
 
 impl Agent for ExpectedSarsa {
+    const WIDE: bool = true;
+    fn wide(&mut self) -> Option<WideLearner<'_>> {
+        let inner = &mut self.0;
+        Some(WideLearner::single(
+            WideKind::ExpectedSarsa,
+            &mut inner.table,
+            inner.epsilon,
+        ))
+    }
     fn common(&self) -> &Common {
         &self.0.common
     }
@@ -221,6 +230,16 @@ impl Policy for DoubleQ {
 }
 
 impl Agent for DoubleQ {
+    const WIDE: bool = true;
+    fn wide(&mut self) -> Option<WideLearner<'_>> {
+        Some(WideLearner {
+            kind: WideKind::DoubleQ,
+            table: &mut self.first.values,
+            second: &mut self.second.values,
+            terms: &[],
+            epsilon: self.epsilon,
+        })
+    }
     fn common(&self) -> &Common {
         &self.common
     }
