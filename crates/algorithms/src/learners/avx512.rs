@@ -7,13 +7,11 @@
 //! gather, the updates go back by scatter (never two to one table: a lane writes only its own),
 //! the generator's four words are four vectors, and the ε-greedy masks come from vector
 //! compares. The arithmetic is the scalar loop's, operation for operation in the same order,
-//! in IEEE double precision: the same bits. The scalar loop forms products near zero in
-//! integers ([`subnormal`](crate::subnormal)), as the hardware's product with a subnormal input
-//! or output takes a slow path (here ~160 cycles for a vector multiply, against 4); the kernel
-//! lets the hardware take it, once per instruction for all eight lanes. (Forming the TD
-//! update's products by α and γ in 52-bit integer halves, with IFMA, did not change Double Q's
-//! time in the regime where its values are subnormal, 25 ns per env step, and cost SARSA 1–2
-//! ns: not kept; see docs/speed-history.md.)
+//! in IEEE double precision: the same bits. A product with a subnormal input or output takes
+//! the hardware's slow path (~160 cycles for a vector multiply here, against 4), and in a run
+//! that never reaches the goal Double Q's values are subnormal at most steps; so the products by
+//! α and γ are formed in integers for inputs that small ([`Factor`]), as the scalar loop does
+//! ([`subnormal`](crate::subnormal)), with the hardware's result.
 //!
 //! The kernel steps all eight lanes until at least one ends its episode, and hands back:
 //! episode ends, observers and budgets stay in the scalar loop ([`super::run_lanes`]).
@@ -45,11 +43,13 @@ pub(super) struct WideLane<'a> {
     pub(super) terms: &'a [f64],
 }
 
-/// Whether this CPU runs the kernel (AVX-512 F and DQ, and VPOPCNTDQ for the ε-greedy's counts).
+/// Whether this CPU runs the kernel (AVX-512 F and DQ, VPOPCNTDQ for the ε-greedy's counts and
+/// IFMA for [`Factor`]'s products).
 pub(super) fn available() -> bool {
     std::is_x86_feature_detected!("avx512f")
         && std::is_x86_feature_detected!("avx512dq")
         && std::is_x86_feature_detected!("avx512vpopcntdq")
+        && std::is_x86_feature_detected!("avx512ifma")
 }
 
 /// Steps every lane of `lanes` (all one learner of `kind`, with `alpha` and `gamma`, in `mdp`
@@ -199,6 +199,89 @@ fn largest([q0, q1, q2, q3]: [__m512d; 4]) -> __m512d {
     _mm512_max_pd(_mm512_max_pd(q0, q1), _mm512_max_pd(q2, q3))
 }
 
+/// A constant rate or discount `c` as a factor: `x · c` for every lane, the hardware's result, but
+/// for inputs below 2⁻¹⁰²¹ formed in integers, where the hardware's product takes its slow path.
+/// There a double's bits count its units of 2⁻¹⁰⁷⁴; the product of that count by c's 53-bit
+/// significand is formed from 52-bit halves (IFMA's 104-bit products), and scaled back to units
+/// rounding to nearest, ties to even: IEEE's rounding, as the spacing of doubles below 2⁻¹⁰²¹
+/// is one unit. For 2⁻⁶⁰ ≤ c < 1 (the scalar loop's `subnormal::fraction`); other factors
+/// multiply in hardware throughout.
+#[derive(Clone, Copy)]
+struct Factor {
+    c: __m512d,
+    /// c's significand without its leading bit, when it is emulated.
+    fraction: Option<u64>,
+    /// c = (2⁵² + fraction) · 2⁻⁽⁵²⁺ᵏ⁾: k, from 1 to 60.
+    shift: u64,
+}
+
+impl Factor {
+    #[target_feature(enable = "avx512f")]
+    fn new(c: f64) -> Self {
+        let bits = c.to_bits();
+        let exponent = (bits >> 52) as i64 - 1023;
+        let emulated = (2f64.powi(-60)..1.0).contains(&c);
+        Self {
+            c: _mm512_set1_pd(c),
+            fraction: emulated.then_some(bits & MANTISSA),
+            shift: (-exponent).clamp(1, 60) as u64,
+        }
+    }
+
+    #[target_feature(enable = "avx512f,avx512dq,avx512ifma")]
+    fn times(self, x: __m512d) -> __m512d {
+        let bits = _mm512_castpd_si512(x);
+        let magnitude = _mm512_andnot_si512(_mm512_set1_epi64(i64::MIN), bits);
+        // Nonzero and below 2⁻¹⁰²¹: the bits are the count of units, from 1 to 2⁵³ − 1 (a zero
+        // multiplies fast, and most values of a stalled Q-learning run are zeros).
+        let small = _mm512_cmplt_epu64_mask(
+            _mm512_sub_epi64(magnitude, _mm512_set1_epi64(1)),
+            _mm512_set1_epi64((1 << 53) - 1),
+        );
+        let Some(fraction) = self.fraction.filter(|_| small != 0) else {
+            return _mm512_mul_pd(x, self.c);
+        };
+        // The others in hardware, with the small inputs zeroed so no lane takes the slow path.
+        // Zeroed in the integer domain: from a select the compiler multiplies first and selects
+        // after, and the slow path is taken all the same (50 ns for a chain of these products
+        // on subnormals, against 12 this way).
+        let keep = _mm512_movm_epi64(!small);
+        let safe = _mm512_castsi512_pd(_mm512_and_si512(bits, keep));
+        let hardware = _mm512_mul_pd(safe, self.c);
+        // units · (2⁵² + f) = 2⁵² · (units_hi · (2⁵² + f) + units_lo + hi) + lo, where
+        // units = units_hi · 2⁵² + units_lo and units_lo · f = hi · 2⁵² + lo.
+        let f = _mm512_set1_epi64(fraction as i64);
+        let zero = _mm512_setzero_si512();
+        let units_lo = _mm512_and_si512(magnitude, _mm512_set1_epi64(MANTISSA as i64));
+        let lo = _mm512_madd52lo_epu64(zero, units_lo, f);
+        let hi = _mm512_madd52hi_epu64(zero, units_lo, f);
+        let above_2_52 = _mm512_cmpge_epu64_mask(magnitude, _mm512_set1_epi64(1 << 52));
+        let significand = _mm512_set1_epi64((fraction | 1 << 52) as i64);
+        let whole = _mm512_mask_add_epi64(
+            _mm512_add_epi64(units_lo, hi),
+            above_2_52,
+            _mm512_add_epi64(units_lo, hi),
+            significand,
+        );
+        // (whole + lo / 2⁵²) / 2ᵏ, to the nearest unit, ties to even.
+        let shift = _mm_cvtsi64_si128(self.shift as i64);
+        let quotient = _mm512_srl_epi64(whole, shift);
+        let remainder = _mm512_and_si512(whole, _mm512_set1_epi64((1 << self.shift) - 1));
+        let half = _mm512_set1_epi64(1 << (self.shift - 1));
+        let odd = _mm512_test_epi64_mask(quotient, _mm512_set1_epi64(1));
+        let tie = _mm512_cmpeq_epi64_mask(remainder, half);
+        let round_up = _mm512_cmpgt_epu64_mask(remainder, half)
+            | (tie & (_mm512_test_epi64_mask(lo, lo) | odd));
+        let units = _mm512_mask_add_epi64(quotient, round_up, quotient, _mm512_set1_epi64(1));
+        let sign = _mm512_and_si512(bits, _mm512_set1_epi64(i64::MIN));
+        let emulated = _mm512_castsi512_pd(_mm512_or_si512(units, sign));
+        _mm512_mask_blend_pd(small, hardware, emulated)
+    }
+}
+
+/// A double's significand bits, below its exponent.
+const MANTISSA: u64 = (1 << 52) - 1;
+
 /// The sum of each lane's two rows, value by value (Double Q's preference).
 #[target_feature(enable = "avx512f")]
 fn sum([a0, a1, a2, a3]: [__m512d; 4], [b0, b1, b2, b3]: [__m512d; 4]) -> [__m512d; 4] {
@@ -293,7 +376,7 @@ fn lane_mask(lanes: &[WideLane<'_>; WIDTH], test: impl Fn(&WideLane<'_>) -> bool
     (0..WIDTH).fold(0, |mask, i| mask | u8::from(test(&lanes[i])) << i)
 }
 
-#[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq,avx512ifma")]
 unsafe fn run(
     kind: Kind,
     mdp: &Mdp,
@@ -327,7 +410,7 @@ unsafe fn run(
         CollisionMode::Stay => 0,
         CollisionMode::Terminate => 0xFF,
     };
-    let (alpha, gamma) = (_mm512_set1_pd(alpha), _mm512_set1_pd(gamma));
+    let (alpha, gamma) = (Factor::new(alpha), Factor::new(gamma));
     let goal = _mm512_set1_epi64(mdp.goal() as i64);
     let collision = _mm512_set1_epi64(i64::from(COLLISION));
     let one = _mm512_set1_epi64(1);
@@ -366,7 +449,7 @@ unsafe fn run(
         );
         discounted_return = _mm512_add_pd(discounted_return, discounted);
         if settled != 0xFF {
-            let next_discount = _mm512_mask_mul_pd(discount, !settled, discount, gamma);
+            let next_discount = _mm512_mask_blend_pd(!settled, discount, gamma.times(discount));
             settled |= _mm512_cmpeq_epi64_mask(
                 _mm512_castpd_si512(next_discount),
                 _mm512_castpd_si512(discount),
@@ -400,7 +483,7 @@ unsafe fn run(
                 }
             }
         };
-        let bootstrapped = _mm512_add_pd(reward, _mm512_mul_pd(gamma, next_value));
+        let bootstrapped = _mm512_add_pd(reward, gamma.times(next_value));
         let target = _mm512_mask_blend_pd(terminal, bootstrapped, reward);
         let addend = if has_terms {
             // SAFETY: as above; `terms` is as long as the table (asserted).
@@ -411,7 +494,7 @@ unsafe fn run(
         let target = _mm512_add_pd(target, addend);
         // SAFETY: as above.
         let q = unsafe { learner.get(states, actions) };
-        let updated = _mm512_add_pd(q, _mm512_mul_pd(alpha, _mm512_sub_pd(target, q)));
+        let updated = _mm512_add_pd(q, alpha.times(_mm512_sub_pd(target, q)));
         // SAFETY: as above.
         unsafe { learner.set(states, actions, updated) };
         states = next;
@@ -448,4 +531,68 @@ unsafe fn run(
         }
     }
     ended
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// `Factor::times` on eight values, against the hardware's products one by one.
+    fn check(c: f64, xs: [f64; WIDTH]) -> Result<(), TestCaseError> {
+        if !available() {
+            return Ok(());
+        }
+        // SAFETY: `available` checked the target features.
+        let products = unsafe {
+            let factor = Factor::new(c);
+            doubles(factor.times(_mm512_loadu_pd(xs.as_ptr())))
+        };
+        for (x, product) in xs.iter().zip(products) {
+            prop_assert_eq!(product.to_bits(), (x * c).to_bits(), "{:e} × {:e}", x, c);
+        }
+        Ok(())
+    }
+
+    /// Doubles of every size near zero: subnormals, normals below 2⁻¹⁰²¹ and above, zeros.
+    fn near_zero() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            (0u64..1 << 53).prop_map(f64::from_bits),
+            (0u64..1 << 53).prop_map(|b| -f64::from_bits(b)),
+            (0u64..1 << 52).prop_map(|b| f64::from_bits(b | 2 << 52)),
+            Just(0.0),
+            Just(-0.0),
+            (-1e3..1e3f64),
+        ]
+    }
+
+    proptest! {
+        #[test]
+        fn products_are_the_hardwares(
+            c in prop_oneof![Just(0.9), Just(0.5), Just(0.01), Just(0.25), Just(1.0), 2f64.powi(-60)..1.0],
+            xs in proptest::array::uniform8(near_zero()),
+        ) {
+            check(c, xs)?;
+        }
+    }
+
+    #[test]
+    fn ties_round_to_even() {
+        // 1, 3, 5 units × 0.5: halves, to 0, 2, 2 units; then the largest counts.
+        let units = |n: u64| f64::from_bits(n);
+        check(
+            0.5,
+            [
+                units(1),
+                units(3),
+                units(5),
+                units(7),
+                units((1 << 53) - 1),
+                units(1 << 52),
+                -units(3),
+                units(2),
+            ],
+        )
+        .unwrap();
+    }
 }
