@@ -257,12 +257,13 @@ fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
                 "improved-ql",
                 &[("heuristic_use", "penalty"), ("reduction", "off")],
             ),
+            ("haql", &[]),
             // No kernel: eight lanes in the scalar loop.
             (
                 "improved-ql",
                 &[("heuristic_use", "penalty"), ("reduction", "paper")],
             ),
-            ("haql", &[]),
+            ("dyna-q", &[]),
         ] {
             let mut algo = algorithm(name, &[&[("alpha", "0.5")], params].concat());
             algo.common.q_init = q_init;

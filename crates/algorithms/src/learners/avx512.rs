@@ -1,5 +1,5 @@
 //! Eight lanes of one learner (Q-learning and its reward-addend readings, SARSA, Expected
-//! SARSA, Double Q) stepped together in AVX-512 registers, bit for bit the scalar lanes.
+//! SARSA, Double Q, HAQL) stepped together in AVX-512 registers, bit for bit the scalar lanes.
 //!
 //! Four scalar lanes already retire ~5.4 instructions per cycle, near this core's limit, so
 //! what remains is fewer instructions per env step: here one instruction does a step's piece
@@ -41,6 +41,8 @@ pub(super) struct WideLane<'a> {
     pub(super) second: &'a mut [f64],
     /// The reward addend per (state, action), or empty for none.
     pub(super) terms: &'a [f64],
+    /// HAQL's preferred action per state (`u32::MAX` for none), or empty.
+    pub(super) preferred: &'a [u32],
 }
 
 /// Whether this CPU runs the kernel (AVX-512 F and DQ, VPOPCNTDQ for the ε-greedy's counts and
@@ -52,8 +54,8 @@ pub(super) fn available() -> bool {
         && std::is_x86_feature_detected!("avx512ifma")
 }
 
-/// Steps every lane of `lanes` (all one learner of `kind`, with `alpha` and `gamma`, in `mdp`
-/// with 4 actions) until at least one ends its episode; returns the mask of those that did
+/// Steps every lane of `lanes` (all one learner of `kind`, with `alpha` and `gamma`, HAQL's
+/// ξ and η in `bias`, in `mdp` with 4 actions) until at least one ends its episode; returns the mask of those that did
 /// (bit `i` for `lanes[i]`), whose stats then say how. Each lane is left where its scalar
 /// [`Lane::step`](super::Lane) calls would leave it.
 ///
@@ -65,6 +67,7 @@ pub(super) fn step_until_an_episode_ends(
     mdp: &Mdp,
     alpha: f64,
     gamma: f64,
+    bias: (f64, f64),
     lanes: &mut [WideLane<'_>; WIDTH],
 ) -> u8 {
     assert!(available(), "the CPU has no AVX-512");
@@ -73,15 +76,25 @@ pub(super) fn step_until_an_episode_ends(
     let second_len = if kind == Kind::DoubleQ { table_len } else { 0 };
     let terms_len = lanes[0].terms.len();
     assert!(terms_len == 0 || (kind == Kind::QLearning && terms_len == table_len));
+    let preferred_len = if kind == Kind::Haql {
+        mdp.n_states()
+    } else {
+        0
+    };
+    assert!(
+        lanes
+            .iter()
+            .all(|lane| lane.preferred.len() == preferred_len)
+    );
     assert!(lanes.iter().all(|lane| lane.table.len() == table_len
         && lane.second.len() == second_len
         && lane.terms.len() == terms_len));
     assert_eq!(mdp.transition_table().len(), table_len);
     // SAFETY: `available` checked the target features. Every gather and scatter reads or
     // writes entry `state · 4 + action` of a lane's own table or of the transition table, all
-    // `n_states · 4` long (asserted): `action < 4`, and every state is the start, a state the
+    // `n_states · 4` long, or entry `state` of HAQL's preferred actions (asserted): `action < 4`, and every state is the start, a state the
     // transition table names, or a state kept on a collision, so below `n_states`.
-    unsafe { run(kind, mdp, alpha, gamma, lanes) }
+    unsafe { run(kind, mdp, alpha, gamma, bias, lanes) }
 }
 
 /// The generator's four words, lane by lane.
@@ -171,6 +184,14 @@ impl Tables {
             base: self.base,
             offsets: _mm512_mask_blend_epi64(mask, self.offsets, other.offsets),
         }
+    }
+
+    /// Each lane's entry `state` of a table of `u32`s (HAQL's preferred actions).
+    #[target_feature(enable = "avx512f")]
+    unsafe fn actions(self, states: __m512i) -> __m512i {
+        let at = _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<2>(states));
+        // SAFETY: the caller's.
+        _mm512_cvtepu32_epi64(unsafe { _mm512_i64gather_epi32::<1>(at, self.base.cast()) })
     }
 
     #[target_feature(enable = "avx512f")]
@@ -293,6 +314,32 @@ fn sum([a0, a1, a2, a3]: [__m512d; 4], [b0, b1, b2, b3]: [__m512d; 4]) -> [__m51
     ]
 }
 
+/// HAQL's preferences from each lane's `row` and `preferred` action: Q, but for the preferred
+/// action Q + ξ·((max Q − Q) + η), as the scalar `Haql::biased` (none when `preferred` is
+/// `u32::MAX`).
+#[target_feature(enable = "avx512f")]
+fn haql_preferences(
+    row: [__m512d; 4],
+    preferred: __m512i,
+    xi: __m512d,
+    eta: __m512d,
+) -> [__m512d; 4] {
+    let best = largest(row);
+    let is = |a: i64| _mm512_cmpeq_epi64_mask(preferred, _mm512_set1_epi64(a));
+    let q = row.iter().enumerate().fold(row[3], |q, (a, &value)| {
+        _mm512_mask_blend_pd(is(a as i64), q, value)
+    });
+    let biased = _mm512_add_pd(
+        q,
+        _mm512_mul_pd(xi, _mm512_add_pd(_mm512_sub_pd(best, q), eta)),
+    );
+    let mut preferences = row;
+    for (a, preference) in preferences.iter_mut().enumerate() {
+        *preference = _mm512_mask_blend_pd(is(a as i64), *preference, biased);
+    }
+    preferences
+}
+
 /// ε-greedy on each lane's `row`, ties broken at random, from one draw per lane: the scalar
 /// `epsilon_greedy` with every action allowed. Only lanes in `active` draw; the others' actions
 /// are meaningless (but below 4).
@@ -382,6 +429,7 @@ unsafe fn run(
     mdp: &Mdp,
     alpha: f64,
     gamma: f64,
+    (xi, eta): (f64, f64),
     lanes: &mut [WideLane<'_>; WIDTH],
 ) -> u8 {
     let mut generators = Generators([
@@ -395,6 +443,8 @@ unsafe fn run(
     let second = tables(lanes, base, |l| l.second.as_ptr());
     let terms = tables(lanes, base, |l| l.terms.as_ptr());
     let has_terms = !lanes[0].terms.is_empty();
+    let preferred = tables(lanes, base, |l| l.preferred.as_ptr().cast());
+    let (xi, eta) = (_mm512_set1_pd(xi), _mm512_set1_pd(eta));
     let transitions = mdp.transition_table().as_ptr().cast::<i32>();
     let mut states = gather_integers(lanes, |l| *l.state as u64);
     let mut actions = gather_integers(lanes, |l| *l.action as u64);
@@ -419,6 +469,7 @@ unsafe fn run(
     let behaviour_row = |states| unsafe {
         match kind {
             Kind::DoubleQ => sum(first.rows(states), second.rows(states)),
+            Kind::Haql => haql_preferences(first.rows(states), preferred.actions(states), xi, eta),
             _ => first.rows(states),
         }
     };
@@ -463,7 +514,7 @@ unsafe fn run(
         // SAFETY: states and actions in range, as above.
         let (next_value, next_actions) = unsafe {
             match kind {
-                Kind::QLearning => (largest(first.rows(next)), actions),
+                Kind::QLearning | Kind::Haql => (largest(first.rows(next)), actions),
                 Kind::Sarsa => {
                     let next_actions =
                         epsilon_greedy(&mut generators, first.rows(next), epsilon, !terminal);

@@ -92,17 +92,18 @@ pub(crate) struct Haql {
     q_learning: QLearning,
     xi: f64,
     eta: f64,
-    /// The heuristic's preferred action per state; `NONE` where no move gets closer.
-    preferred: Vec<u8>,
+    /// The heuristic's preferred action per state; `NONE` where no move gets closer. A `u32`
+    /// per state, as the AVX-512 kernel gathers them four bytes at a time.
+    preferred: Vec<u32>,
 }
 
-const NONE: u8 = u8::MAX;
+const NONE: u32 = u32::MAX;
 
 impl Haql {
     pub(crate) fn new(mdp: &Mdp, common: Common, heuristic: Heuristic, xi: f64, eta: f64) -> Self {
         let preferred = haql_preferred(mdp, heuristic)
             .into_iter()
-            .map(|a| a.map_or(NONE, |a| a as u8))
+            .map(|a| a.map_or(NONE, |a| a as u32))
             .collect();
         Self {
             q_learning: QLearning::new(mdp, common),
@@ -134,6 +135,14 @@ impl Policy for Haql {
 }
 
 impl Agent for Haql {
+    const WIDE: bool = true;
+    fn wide(&mut self) -> Option<WideLearner<'_>> {
+        let QLearning { table, epsilon, .. } = &mut self.q_learning;
+        let mut learner = WideLearner::single(WideKind::Haql, table, *epsilon);
+        learner.preferred = &self.preferred;
+        learner.bias = (self.xi, self.eta);
+        Some(learner)
+    }
     fn common(&self) -> &Common {
         self.q_learning.common()
     }
@@ -146,7 +155,7 @@ impl Agent for Haql {
     #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         let row = self.q_learning.table.row(state);
-        let preferred = usize::from(self.preferred[state]);
+        let preferred = self.preferred[state] as usize;
         // Any value serves where no action is preferred (`NONE`): no action then equals it.
         let biased = self.biased(state, row[preferred.min(row.len() - 1)]);
         epsilon_greedy(
@@ -394,6 +403,8 @@ impl Agent for Improved {
             table: &mut self.q_learning.table.values,
             second: &mut [],
             terms: &self.terms,
+            preferred: &[],
+            bias: (0.0, 0.0),
             epsilon: self.q_learning.epsilon,
         })
     }

@@ -229,6 +229,8 @@ pub(crate) enum WideKind {
     ExpectedSarsa,
     /// A coin picks which table learns, from the other's value of its own best next action.
     DoubleQ,
+    /// Q-learning acting on HAQL's biased preferences.
+    Haql,
 }
 
 /// What the AVX-512 lanes kernel reads and writes of a learner.
@@ -240,6 +242,10 @@ pub(crate) struct WideLearner<'a> {
     second: &'a mut [f64],
     /// The reward addend of each (state, action), or empty for none.
     terms: &'a [f64],
+    /// HAQL's preferred action per state (`u32::MAX` for none), or empty.
+    preferred: &'a [u32],
+    /// HAQL's ξ and η.
+    bias: (f64, f64),
     epsilon: f64,
 }
 
@@ -251,6 +257,8 @@ impl<'a> WideLearner<'a> {
             table: &mut table.values,
             second: &mut [],
             terms: &[],
+            preferred: &[],
+            bias: (0.0, 0.0),
             epsilon,
         }
     }
@@ -426,13 +434,14 @@ fn run_lanes<A: Agent, O: Observer>(
 
 /// Whether eight lanes of `algorithm` on `mdp` ([`train_lanes`] with eight seeds) run in the
 /// AVX-512 kernel on this CPU, rather than the scalar loop (either way they give the same
-/// bits): Q-learning, SARSA, Expected SARSA, Double Q, and `improved-ql` (or `shaped-ql`)
-/// without a reduction in a reading that adds to the reward, on 4-connected grids.
+/// bits): Q-learning, SARSA, Expected SARSA, Double Q, HAQL, and `improved-ql` (or
+/// `shaped-ql`) without a reduction in a reading that adds to the reward, on 4-connected grids.
 pub fn avx512_lanes(algorithm: &Algorithm, mdp: &Mdp) -> bool {
     let has_kernel = match &algorithm.variant {
         Variant::QLearning | Variant::Sarsa | Variant::ExpectedSarsa | Variant::DoubleQ => true,
+        Variant::Haql { .. } => true,
         Variant::Improved(config) => guided::is_q_learning_with_addend(config),
-        Variant::DynaQ { .. } | Variant::Haql { .. } | Variant::RnhQl(_) => false,
+        Variant::DynaQ { .. } | Variant::RnhQl(_) => false,
     };
     #[cfg(target_arch = "x86_64")]
     let available = avx512::available();
@@ -458,7 +467,7 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
     }
     live[0].1.agent.wide()?;
     let (alpha, gamma) = (live[0].1.agent.common().alpha, live[0].1.gamma);
-    let mut kind = None;
+    let (mut kind, mut bias) = (None, (0.0, 0.0));
     let mut lanes = Vec::with_capacity(avx512::WIDTH);
     for (_, lane) in live.iter_mut() {
         let Lane {
@@ -486,11 +495,13 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
             table: learner.table,
             second: learner.second,
             terms: learner.terms,
+            preferred: learner.preferred,
         });
+        bias = learner.bias;
     }
     let lanes: &mut [avx512::WideLane<'_>; avx512::WIDTH] = lanes.as_mut_slice().try_into().ok()?;
     Some(avx512::step_until_an_episode_ends(
-        kind?, mdp, alpha, gamma, lanes,
+        kind?, mdp, alpha, gamma, bias, lanes,
     ))
 }
 

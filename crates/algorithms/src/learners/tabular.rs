@@ -237,6 +237,8 @@ impl Agent for DoubleQ {
             table: &mut self.first.values,
             second: &mut self.second.values,
             terms: &[],
+            preferred: &[],
+            bias: (0.0, 0.0),
             epsilon: self.epsilon,
         })
     }
