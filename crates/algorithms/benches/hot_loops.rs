@@ -1,13 +1,14 @@
 //! Criterion benches of every learner's training loop on the workshop, a bare hand-written
-//! Q-learning loop as the yardstick, K-lane training against one lane, the planners, and D* Lite replanning against fresh A*.
+//! Q-learning loop as the yardstick, K-lane training against one lane, 4 scalar lanes against the
+//! 8-lane AVX-512 kernel, the planners, and D* Lite replanning against fresh A*.
 //! Each bench also checks its answer.
 
 // criterion's macros expand to undocumented functions.
 #![allow(missing_docs)]
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use qpath_algorithms::{
-    ALGORITHM_NAMES, Algorithm, DStarLite, NoObserver, Planner, plan, train_lanes_steps,
-    train_steps, yardstick::bare_q_learning,
+    ALGORITHM_NAMES, Algorithm, DStarLite, NoObserver, Planner, avx512_lanes, plan,
+    train_lanes_steps, train_steps, yardstick::bare_q_learning,
 };
 use qpath_environments::{Cell, CollisionMode, Connectivity, Mdp, MdpConfig, load_map};
 
@@ -63,6 +64,42 @@ fn lanes(c: &mut Criterion) {
                 trained
             })
         });
+    }
+    group.finish();
+}
+
+/// 4 scalar lanes against 8 lanes of every learner the AVX-512 kernel steps (the kernel on a CPU
+/// with AVX-512, the scalar loop elsewhere; the bench's name says which), on the workshop.
+fn kernel_lanes(c: &mut Criterion) {
+    let mdp = workshop();
+    let mut group = c.benchmark_group("kernel_lanes_200k_steps");
+    group.sample_size(10);
+    for name in [
+        "q-learning",
+        "sarsa",
+        "expected-sarsa",
+        "double-q",
+        "haql",
+        "shaped-ql",
+    ] {
+        let algorithm = Algorithm::from_params(name, &[]).expect("defaults are valid");
+        let kernel = if avx512_lanes(&algorithm, &mdp) {
+            "avx512"
+        } else {
+            "scalar"
+        };
+        for (k, label) in [(4u64, "scalar"), (8, kernel)] {
+            let seeds: Vec<u64> = (1..=k).collect();
+            let per_lane = STEPS / k;
+            group.throughput(Throughput::Elements(per_lane * k));
+            group.bench_function(format!("{name} x{k} {label}"), |b| {
+                b.iter(|| {
+                    let trained = train_lanes_steps(&mdp, &algorithm, per_lane, &seeds);
+                    assert!(trained.iter().all(|run| run.env_steps == per_lane));
+                    trained
+                })
+            });
+        }
     }
     group.finish();
 }
@@ -149,7 +186,7 @@ criterion_group! {
     name = benches;
     // plotters is built without system fonts (ab_glyph), so criterion's own plots are off.
     config = Criterion::default().without_plots();
-    targets = learners, lanes, planners, replanning
+    targets = learners, lanes, kernel_lanes, planners, replanning
 }
 criterion_main!(benches);
 

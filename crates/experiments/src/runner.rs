@@ -150,8 +150,9 @@ impl Shard {
 const LANES: usize = 4;
 
 /// Runs per job for learners the AVX-512 kernel steps ([`avx512_lanes`]): its eight lanes, one
-/// per element of a register (session 13: Q-learning on random-32-32-20 10.7 → 6.9 ns per env
-/// step against 8 scalar lanes, SARSA on the 128×128 warehouse 15.7 → 6.9).
+/// per element of a register (session 13, ns per env step against 8 scalar lanes: Q-learning
+/// on random-32-32-20 11.8–15.8 → 7.2–8.5; on the stalled 128×128 warehouse SARSA 11.6–12.0 →
+/// 5.9–6.1, Expected SARSA 21–26 → 8.4–9.8, Double Q 33–40 → 14–15, HAQL 38–42 → 15–16).
 const AVX512_LANES: usize = 8;
 
 /// Above this size of one Q table, lanes only for [`lanes_pay_on_large_tables`].
