@@ -4,9 +4,12 @@
 use proptest::prelude::*;
 use qpath_algorithms::{
     Algorithm, EpisodeStats, NoObserver, Observer, Planner, Policy, greedy_path, plan, train,
-    train_lanes,
+    train_lanes, train_lanes_steps, train_steps,
 };
-use qpath_environments::{Cell, CollisionMode, Connectivity, Grid, Mdp, MdpConfig, parse_map};
+use qpath_environments::{
+    Cell, CollisionMode, Connectivity, Family, Grid, Mdp, MdpConfig, far_endpoints, generate,
+    parse_map,
+};
 
 fn mdp(map: &str, start: Cell, goal: Cell, collision: CollisionMode, step_cap: usize) -> Mdp {
     let grid = parse_map(map, "test.map".as_ref()).unwrap();
@@ -180,10 +183,14 @@ fn lanes_give_every_seed_the_run_it_gets_alone() {
 }
 
 /// Every episode's stats, bit for bit, and a sum of Q values' bits at episode ends, from an
-/// observer that asks for neither paths nor visits (the AVX-512 lanes kernel steps only such
-/// lanes).
+/// observer that asks for no visits and for the path of every `paths_every`-th episode only
+/// (0: none): the AVX-512 lanes kernel steps only lanes that record neither, so recording
+/// episodes hand lanes between the kernel and the scalar loop mid-run.
 #[derive(Default, Clone, PartialEq, Debug)]
-struct StatsTranscript(Vec<EpisodeBits>);
+struct StatsTranscript {
+    paths_every: usize,
+    episodes: Vec<EpisodeBits>,
+}
 
 #[derive(Clone, PartialEq, Debug)]
 struct EpisodeBits {
@@ -191,10 +198,14 @@ struct EpisodeBits {
     stats: EpisodeStats,
     total_reward: u64,
     discounted_return: u64,
+    path: Vec<usize>,
     q_bits_sum: u64,
 }
 
 impl Observer for StatsTranscript {
+    fn wants_path(&mut self, episode: usize) -> bool {
+        self.paths_every != 0 && episode.is_multiple_of(self.paths_every)
+    }
     fn wants_visits(&self) -> bool {
         false
     }
@@ -202,15 +213,16 @@ impl Observer for StatsTranscript {
         &mut self,
         episode: usize,
         stats: &EpisodeStats,
-        _: &[usize],
+        path: &[usize],
         _: &[u32],
         policy: &dyn Policy,
     ) {
-        self.0.push(EpisodeBits {
+        self.episodes.push(EpisodeBits {
             episode,
             stats: *stats,
             total_reward: stats.total_reward.to_bits(),
             discounted_return: stats.discounted_return.to_bits(),
+            path: path.to_vec(),
             q_bits_sum: (0..64)
                 .map(|s| policy.q(s, s % 4).to_bits())
                 .fold(0, u64::wrapping_add),
@@ -218,16 +230,68 @@ impl Observer for StatsTranscript {
     }
 }
 
-/// Eight lanes of every learner the AVX-512 kernel steps (when the CPU has it, see
-/// `avx512_lanes`), and of two it does not, against each seed alone: the same episodes and the same Q table, bit for
-/// bit, in both collision modes, on a map where episodes end early and often, and from subnormal
-/// Q values of both signs, where every product takes the hardware's slow path (the kernel) or
-/// integer arithmetic (the scalar loop).
+/// Every Q entry's bits.
+fn q_bits(run: &qpath_algorithms::Trained, world: &Mdp) -> Vec<u64> {
+    (0..world.n_states() * 4)
+        .map(|i| run.policy.q(i / 4, i % 4).to_bits())
+        .collect()
+}
+
+/// A learner's name and parameters.
+type Learner = (&'static str, &'static [(&'static str, &'static str)]);
+
+/// The learners of the eight-lane tests, with whether the AVX-512 kernel steps them.
+const EIGHT_LANE_LEARNERS: [(Learner, bool); 11] = [
+    (("q-learning", &[]), true),
+    (("sarsa", &[]), true),
+    (("expected-sarsa", &[]), true),
+    (("double-q", &[]), true),
+    (("haql", &[]), true),
+    (("shaped-ql", &[]), true),
+    (
+        (
+            "improved-ql",
+            &[("heuristic_use", "bonus"), ("reduction", "off")],
+        ),
+        true,
+    ),
+    (
+        (
+            "improved-ql",
+            &[("heuristic_use", "penalty"), ("reduction", "off")],
+        ),
+        true,
+    ),
+    // An ε that differs from lane to lane once they are at different episodes.
+    (
+        (
+            "q-learning",
+            &[
+                ("epsilon_schedule", "linear"),
+                ("epsilon_decay_episodes", "20"),
+                ("epsilon", "0.5"),
+            ],
+        ),
+        true,
+    ),
+    (
+        (
+            "improved-ql",
+            &[("heuristic_use", "penalty"), ("reduction", "paper")],
+        ),
+        false,
+    ),
+    (("dyna-q", &[]), false),
+];
+
+/// Eight lanes of every learner the AVX-512 kernel steps (when the CPU has it), and of two it
+/// does not, against each seed alone: the same episodes (stats, and the paths of those
+/// recorded) and the same Q table, bit for bit. In both collision modes; on a map where
+/// episodes end early and often; from subnormal Q values of both signs, where every product
+/// takes the kernel's integer path or the scalar loop's; with lanes that record paths now and
+/// then; and on a warehouse whose episodes run past step 7051, where γᵗ settles, at α = 0.3.
 #[test]
 fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
-    if !qpath_algorithms::avx512_lanes(&algorithm("q-learning", &[]), &rooms()) {
-        eprintln!("no AVX-512 on this CPU: eight lanes run the scalar loop, as five do above");
-    }
     let seeds = [42, 7, 1000, 3, 99, 5, 6, 123_456_789];
     let stay = rooms();
     let terminate = mdp(
@@ -237,52 +301,84 @@ fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
         CollisionMode::Terminate,
         300,
     );
-    for (world, q_init, episodes) in [
-        (&stay, 0.0, 80),
-        (&terminate, 0.0, 80),
-        (&stay, 3e-310, 6),
-        (&stay, -2.5e-312, 6),
+    let grid = generate(Family::Warehouse, 48, 48, 3).unwrap();
+    let (start, goal) = far_endpoints(&grid).unwrap();
+    let config = MdpConfig {
+        connectivity: Connectivity::Four,
+        collision: CollisionMode::Stay,
+        step_cap: 9000,
+    };
+    let warehouse = Mdp::new(grid, start, goal, config).unwrap();
+    let cpu_has_kernel = qpath_algorithms::avx512_lanes(&algorithm("q-learning", &[]), &stay);
+    if !cpu_has_kernel {
+        eprintln!("no AVX-512 on this CPU: eight lanes run the scalar loop, as five do above");
+    }
+    let mut longest_episode = 0;
+    for (world, alpha, q_init, episodes, paths_every) in [
+        (&stay, "0.5", 0.0, 80, 0),
+        (&stay, "0.5", 0.0, 80, 7),
+        (&terminate, "0.5", 0.0, 80, 0),
+        (&stay, "0.5", 3e-310, 6, 0),
+        (&stay, "0.5", -2.5e-312, 6, 0),
+        (&warehouse, "0.3", 0.0, 3, 0),
     ] {
-        for (name, params) in [
-            ("q-learning", &[][..]),
-            ("sarsa", &[]),
-            ("expected-sarsa", &[]),
-            ("double-q", &[]),
-            ("shaped-ql", &[]),
-            (
-                "improved-ql",
-                &[("heuristic_use", "bonus"), ("reduction", "off")],
-            ),
-            (
-                "improved-ql",
-                &[("heuristic_use", "penalty"), ("reduction", "off")],
-            ),
-            ("haql", &[]),
-            // No kernel: eight lanes in the scalar loop.
-            (
-                "improved-ql",
-                &[("heuristic_use", "penalty"), ("reduction", "paper")],
-            ),
-            ("dyna-q", &[]),
-        ] {
-            let mut algo = algorithm(name, &[&[("alpha", "0.5")], params].concat());
+        for ((name, params), has_kernel) in EIGHT_LANE_LEARNERS {
+            let mut algo = algorithm(name, &[&[("alpha", alpha)], params].concat());
             algo.common.q_init = q_init;
-            let mut together = vec![StatsTranscript::default(); seeds.len()];
+            let case = format!("{name} {params:?}, α = {alpha}, Q₀ = {q_init:e}");
+            assert_eq!(
+                qpath_algorithms::avx512_lanes(&algo, world),
+                cpu_has_kernel && has_kernel,
+                "{case}"
+            );
+            let observer = StatsTranscript {
+                paths_every,
+                episodes: Vec::new(),
+            };
+            let mut together = vec![observer.clone(); seeds.len()];
             let lanes = train_lanes(world, &algo, episodes, &seeds, &mut together);
             for ((seed, lane), transcript) in seeds.iter().zip(&lanes).zip(&together) {
-                let mut alone = StatsTranscript::default();
+                let mut alone = observer.clone();
                 let single = train(world, &algo, episodes, *seed, &mut alone);
-                let case = format!("{name} {params:?}, Q₀ = {q_init:e}, seed {seed}");
+                let case = format!("{case}, seed {seed}");
                 assert_eq!(lane.env_steps, single.env_steps, "{case}");
-                assert_eq!(transcript.0.len(), episodes, "{case}");
+                assert_eq!(transcript.episodes.len(), episodes, "{case}");
                 assert_eq!(*transcript, alone, "{case}: same episodes");
-                let q = |run: &qpath_algorithms::Trained| -> Vec<u64> {
-                    (0..world.n_states() * 4)
-                        .map(|i| run.policy.q(i / 4, i % 4).to_bits())
-                        .collect()
-                };
-                assert_eq!(q(lane), q(&single), "{case}: same Q");
+                assert_eq!(
+                    q_bits(lane, world),
+                    q_bits(&single, world),
+                    "{case}: same Q"
+                );
+                longest_episode = transcript
+                    .episodes
+                    .iter()
+                    .fold(longest_episode, |longest, e| longest.max(e.stats.steps));
             }
+        }
+    }
+    assert!(
+        longest_episode > 7051,
+        "no episode reached γᵗ's fixed point"
+    );
+}
+
+/// Eight lanes with a budget of env steps (`train_lanes_steps`, as `qpath bench`), each lane
+/// against `train_steps` of its seed.
+#[test]
+fn eight_lanes_of_a_step_budget_give_every_seed_its_run() {
+    let world = rooms();
+    let seeds: Vec<u64> = (11..19).collect();
+    for ((name, params), _) in EIGHT_LANE_LEARNERS {
+        let algo = algorithm(name, &[&[("alpha", "0.3")], params].concat());
+        let lanes = train_lanes_steps(&world, &algo, 5_000, &seeds);
+        for (seed, lane) in seeds.iter().zip(&lanes) {
+            let single = train_steps(&world, &algo, 5_000, *seed, &mut NoObserver);
+            assert_eq!(lane.env_steps, 5_000, "{name} {params:?}, seed {seed}");
+            assert_eq!(
+                q_bits(lane, &world),
+                q_bits(&single, &world),
+                "{name} {params:?}, seed {seed}: same Q"
+            );
         }
     }
 }

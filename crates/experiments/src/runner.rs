@@ -145,8 +145,9 @@ impl Shard {
     pub const ALL: Shard = Shard { index: 0, count: 1 };
 }
 
-/// Runs of one learner trained together on one core ([`train_lanes`]): on random-32-32-20, 4
-/// lanes of Q-learning step 1.65× as fast as the bare loop, 8 no faster (README, speed).
+/// Runs of one learner trained together on one core ([`train_lanes`]) in the scalar loop: on
+/// random-32-32-20, 4 lanes of Q-learning step 1.65× as fast as the bare loop, 8 scalar lanes no
+/// faster (README, speed).
 const LANES: usize = 4;
 
 /// Runs per job for learners the AVX-512 kernel steps ([`avx512_lanes`]): its eight lanes, one
@@ -183,9 +184,10 @@ fn lanes_pay_on_large_tables(variant: &Variant) -> bool {
 /// (algorithm-major, then seed), so the result does not depend on the thread count.
 /// `recording` keeps snapshots of seed 0 for the Rerun recording.
 ///
-/// Consecutive seeds of one learner are trained as lanes of one job, up to [`LANES`] at a time;
-/// a lane's run is bit for bit the run it would be alone, so neither the lanes nor the shards
-/// change a result. Learners that train among movers run one seed per job, and so do the
+/// Consecutive seeds of one learner are trained as lanes of one job, up to [`LANES`] at a time
+/// ([`AVX512_LANES`] for the learners the AVX-512 kernel steps, with seed 0 alone when it is
+/// recorded, as a recorded lane stays in the scalar loop); a lane's run is bit for bit the run
+/// it would be alone, so neither the lanes nor the shards change a result. Learners that train among movers run one seed per job, and so do the
 /// others on maps whose Q table exceeds [`LANE_TABLE_BYTES`], but for
 /// [`lanes_pay_on_large_tables`].
 pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
@@ -210,7 +212,12 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
             } else {
                 LANES
             };
-            group.chunks(lanes)
+            let recorded = usize::from(recording && lanes == AVX512_LANES && group[0].1 == 0);
+            let (alone, rest) = group.split_at(recorded);
+            (!alone.is_empty())
+                .then_some(alone)
+                .into_iter()
+                .chain(rest.chunks(lanes))
         })
         .collect();
     let progress =

@@ -55,9 +55,9 @@ pub(super) fn available() -> bool {
 }
 
 /// Steps every lane of `lanes` (all one learner of `kind`, with `alpha` and `gamma`, HAQL's
-/// ξ and η in `bias`, in `mdp` with 4 actions) until at least one ends its episode; returns the mask of those that did
-/// (bit `i` for `lanes[i]`), whose stats then say how. Each lane is left where its scalar
-/// [`Lane::step`](super::Lane) calls would leave it.
+/// ξ and η in `bias`, in `mdp` with 4 actions) until at least one ends its episode; returns
+/// the mask of those that did (bit `i` for `lanes[i]`), whose stats then say how. Each lane is
+/// left where its scalar [`Lane::step`](super::Lane) calls would leave it.
 ///
 /// # Panics
 /// If the CPU lacks the kernel's instructions ([`available`]), the MDP has other than 4
@@ -90,10 +90,19 @@ pub(super) fn step_until_an_episode_ends(
         && lane.second.len() == second_len
         && lane.terms.len() == terms_len));
     assert_eq!(mdp.transition_table().len(), table_len);
+    assert!(
+        lanes
+            .iter()
+            .all(|lane| *lane.state < mdp.n_states() && *lane.action < 4)
+    );
     // SAFETY: `available` checked the target features. Every gather and scatter reads or
     // writes entry `state · 4 + action` of a lane's own table or of the transition table, all
-    // `n_states · 4` long, or entry `state` of HAQL's preferred actions (asserted): `action < 4`, and every state is the start, a state the
-    // transition table names, or a state kept on a collision, so below `n_states`.
+    // `n_states · 4` long, or entry `state` of HAQL's preferred actions (asserted): states and
+    // actions start in range (asserted), every action is one of the 4, and every next state is
+    // one the transition table names or the state kept on a collision. Each lane's tables are
+    // reached as a byte offset from lanes[0]'s table: the address is the lane's own allocation,
+    // formed in integers inside the gather and scatter instructions (no Rust pointer to another
+    // allocation is ever offset or dereferenced).
     unsafe { run(kind, mdp, alpha, gamma, bias, lanes) }
 }
 
@@ -620,7 +629,11 @@ mod tests {
     proptest! {
         #[test]
         fn products_are_the_hardwares(
-            c in prop_oneof![Just(0.9), Just(0.5), Just(0.01), Just(0.25), Just(1.0), 2f64.powi(-60)..1.0],
+            c in prop_oneof![
+                Just(0.9), Just(0.5), Just(0.01), Just(0.25), Just(1.0),
+                // Every shift from 1 to 60, with any significand.
+                (1i32..=60, 0u64..1 << 52).prop_map(|(k, f)| f64::from_bits(f | ((1023 - k) as u64) << 52)),
+            ],
             xs in proptest::array::uniform8(near_zero()),
         ) {
             check(c, xs)?;

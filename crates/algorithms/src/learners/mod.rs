@@ -218,6 +218,7 @@ fn with_agent<J: WithAgent>(algorithm: &Algorithm, job: J) -> J::Output {
 
 /// The learners the AVX-512 lanes kernel steps (`avx512`, x86-64 only), by how they bootstrap.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) enum WideKind {
     /// From the next state's best value, plus the reward addend of `terms` when it has one
     /// (Q-learning; `improved-ql` and `shaped-ql` without a reduction, in the readings that
@@ -234,6 +235,7 @@ pub(crate) enum WideKind {
 }
 
 /// What the AVX-512 lanes kernel reads and writes of a learner.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) struct WideLearner<'a> {
     kind: WideKind,
     /// The Q table, 4 actions per state (Double Q's first).
@@ -268,10 +270,12 @@ impl<'a> WideLearner<'a> {
 pub(crate) trait Agent: Policy + Send + Sync + 'static {
     /// On-policy learners (SARSA) need the next action before they update.
     const ON_POLICY: bool = false;
-    /// Whether [`Agent::wide`] gives the learner to the AVX-512 lanes kernel: a constant, so
-    /// the lanes loop of every other learner carries no test for it.
+    /// Whether [`Agent::wide`] may give the learner to the AVX-512 lanes kernel: a constant, so
+    /// the lanes loop of every other learner carries no test for it (`improved-ql` has it, and
+    /// `wide` says per configuration).
     const WIDE: bool = false;
     /// The learner as the AVX-512 lanes kernel steps it, for learners with `WIDE`.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     fn wide(&mut self) -> Option<WideLearner<'_>> {
         None
     }
