@@ -54,18 +54,29 @@ fn lanes(c: &mut Criterion) {
     let mut group = c.benchmark_group("train_lanes_200k_steps");
     group.sample_size(10);
     for k in [1u64, 2, 4, 8] {
-        let seeds: Vec<u64> = (1..=k).collect();
-        let per_lane = STEPS / k;
-        group.throughput(Throughput::Elements(per_lane * k));
-        group.bench_function(format!("q-learning x{k}"), |b| {
-            b.iter(|| {
-                let trained = train_lanes_steps(&mdp, &algorithm, per_lane, &seeds);
-                assert!(trained.iter().all(|run| run.env_steps == per_lane));
-                trained
-            })
-        });
+        bench_lanes(&mut group, &format!("q-learning x{k}"), &mdp, &algorithm, k);
     }
     group.finish();
+}
+
+/// `k` seeds of `algorithm` stepped as lanes for [`STEPS`] env steps in all, as bench `name`.
+fn bench_lanes(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    mdp: &Mdp,
+    algorithm: &Algorithm,
+    k: u64,
+) {
+    let seeds: Vec<u64> = (1..=k).collect();
+    let per_lane = STEPS / k;
+    group.throughput(Throughput::Elements(per_lane * k));
+    group.bench_function(name, |b| {
+        b.iter(|| {
+            let trained = train_lanes_steps(mdp, algorithm, per_lane, &seeds);
+            assert!(trained.iter().all(|run| run.env_steps == per_lane));
+            trained
+        })
+    });
 }
 
 /// 4 scalar lanes against 8 lanes of every learner the AVX-512 kernel steps (the kernel on a CPU
@@ -89,16 +100,13 @@ fn kernel_lanes(c: &mut Criterion) {
             "scalar"
         };
         for (k, label) in [(4u64, "scalar"), (8, kernel)] {
-            let seeds: Vec<u64> = (1..=k).collect();
-            let per_lane = STEPS / k;
-            group.throughput(Throughput::Elements(per_lane * k));
-            group.bench_function(format!("{name} x{k} {label}"), |b| {
-                b.iter(|| {
-                    let trained = train_lanes_steps(&mdp, &algorithm, per_lane, &seeds);
-                    assert!(trained.iter().all(|run| run.env_steps == per_lane));
-                    trained
-                })
-            });
+            bench_lanes(
+                &mut group,
+                &format!("{name} x{k} {label}"),
+                &mdp,
+                &algorithm,
+                k,
+            );
         }
     }
     group.finish();

@@ -137,8 +137,7 @@ impl Policy for Haql {
 impl Agent for Haql {
     const WIDE: bool = true;
     fn wide(&mut self) -> Option<WideLearner<'_>> {
-        let QLearning { table, epsilon, .. } = &mut self.q_learning;
-        let mut learner = WideLearner::single(WideKind::Haql, table, *epsilon);
+        let mut learner = self.q_learning.wide_as(WideKind::Haql);
         learner.preferred = &self.preferred;
         learner.bias = (self.xi, self.eta);
         Some(learner)

@@ -23,6 +23,13 @@ impl QLearning {
         }
     }
 
+    /// The table and ε as the AVX-512 kernel steps them, bootstrapping as `kind` says (Q-learning
+    /// and the learners built on its table).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    pub(super) fn wide_as(&mut self, kind: WideKind) -> WideLearner<'_> {
+        WideLearner::single(kind, &mut self.table, self.epsilon)
+    }
+
     /// ε-greedy on Q.
     #[inline(always)]
     fn behave(&self, state: usize, rng: &mut Rng) -> usize {
@@ -55,11 +62,7 @@ impl Policy for QLearning {
 impl Agent for QLearning {
     const WIDE: bool = true;
     fn wide(&mut self) -> Option<WideLearner<'_>> {
-        Some(WideLearner::single(
-            WideKind::QLearning,
-            &mut self.table,
-            self.epsilon,
-        ))
+        Some(self.wide_as(WideKind::QLearning))
     }
     fn common(&self) -> &Common {
         &self.common
@@ -96,12 +99,7 @@ impl Agent for Sarsa {
     const ON_POLICY: bool = true;
     const WIDE: bool = true;
     fn wide(&mut self) -> Option<WideLearner<'_>> {
-        let inner = &mut self.0;
-        Some(WideLearner::single(
-            WideKind::Sarsa,
-            &mut inner.table,
-            inner.epsilon,
-        ))
+        Some(self.0.wide_as(WideKind::Sarsa))
     }
     fn common(&self) -> &Common {
         &self.0.common
@@ -150,12 +148,7 @@ impl Policy for ExpectedSarsa {
 impl Agent for ExpectedSarsa {
     const WIDE: bool = true;
     fn wide(&mut self) -> Option<WideLearner<'_>> {
-        let inner = &mut self.0;
-        Some(WideLearner::single(
-            WideKind::ExpectedSarsa,
-            &mut inner.table,
-            inner.epsilon,
-        ))
+        Some(self.0.wide_as(WideKind::ExpectedSarsa))
     }
     fn common(&self) -> &Common {
         &self.0.common
