@@ -241,7 +241,7 @@ fn q_bits(run: &qpath_algorithms::Trained, world: &Mdp) -> Vec<u64> {
 type Learner = (&'static str, &'static [(&'static str, &'static str)]);
 
 /// The learners of the eight-lane tests, with whether the AVX-512 kernel steps them.
-const EIGHT_LANE_LEARNERS: [(Learner, bool); 11] = [
+const EIGHT_LANE_LEARNERS: [(Learner, bool); 14] = [
     (("q-learning", &[]), true),
     (("sarsa", &[]), true),
     (("expected-sarsa", &[]), true),
@@ -274,10 +274,36 @@ const EIGHT_LANE_LEARNERS: [(Learner, bool); 11] = [
         ),
         true,
     ),
+    // The reductions: moves deleted as the learner visits states, or before it starts.
     (
         (
             "improved-ql",
             &[("heuristic_use", "penalty"), ("reduction", "paper")],
+        ),
+        true,
+    ),
+    (
+        (
+            "improved-ql",
+            &[
+                ("heuristic_use", "potential"),
+                ("reduction", "paper-bump-guard"),
+            ],
+        ),
+        true,
+    ),
+    (
+        (
+            "improved-ql",
+            &[("heuristic_use", "bonus"), ("reduction", "safe")],
+        ),
+        true,
+    ),
+    // No kernel: eight lanes in the scalar loop.
+    (
+        (
+            "improved-ql",
+            &[("heuristic_use", "action-bias"), ("reduction", "paper")],
         ),
         false,
     ),

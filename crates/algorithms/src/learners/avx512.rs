@@ -43,6 +43,10 @@ pub(super) struct WideLane<'a> {
     pub(super) terms: &'a [f64],
     /// HAQL's preferred action per state (`u32::MAX` for none), or empty.
     pub(super) preferred: &'a [u32],
+    /// Which moves a reduction allows, per (state, action), or empty for all.
+    pub(super) allowed: &'a [bool],
+    /// The paper's reduction: visited flags per state, and the states first visited this episode.
+    pub(super) visits: Option<(&'a mut [u32], &'a mut Vec<usize>)>,
 }
 
 /// Whether this CPU runs the kernel (AVX-512 F and DQ, VPOPCNTDQ for the ε-greedy's counts and
@@ -90,6 +94,12 @@ pub(super) fn step_until_an_episode_ends(
         && lane.second.len() == second_len
         && lane.terms.len() == terms_len));
     assert_eq!(mdp.transition_table().len(), table_len);
+    let allowed_len = lanes[0].allowed.len();
+    assert!(allowed_len == 0 || (kind == Kind::QLearning && allowed_len == table_len));
+    let marks_visits = lanes[0].visits.is_some();
+    assert!(lanes.iter().all(|lane| lane.allowed.len() == allowed_len
+        && lane.visits.as_ref().map(|(visited, _)| visited.len())
+            == marks_visits.then_some(mdp.n_states())));
     assert!(
         lanes
             .iter()
@@ -358,29 +368,65 @@ fn epsilon_greedy(
     row: [__m512d; 4],
     epsilon: __m512d,
     active: __mmask8,
+    allowed: Option<__m512i>,
 ) -> __m512i {
     let bits = generators.draw(active);
+    // Moves a reduction deletes count as −∞ and are never candidates (the scalar `masks`).
+    let allowed_moves = allowed.unwrap_or(_mm512_set1_epi64(0xF));
+    let mut row = row;
+    if allowed.is_some() {
+        for (a, q) in row.iter_mut().enumerate() {
+            let kept = _mm512_test_epi64_mask(allowed_moves, _mm512_set1_epi64(1 << a));
+            *q = _mm512_mask_blend_pd(kept, _mm512_set1_pd(f64::NEG_INFINITY), *q);
+        }
+    }
     let best = largest(row);
     let mut maximisers = _mm512_setzero_si512();
     for (a, q) in row.into_iter().enumerate() {
         let with_a = _mm512_or_si512(maximisers, _mm512_set1_epi64(1 << a));
         maximisers = _mm512_mask_mov_epi64(maximisers, _mm512_cmpeq_pd_mask(q, best), with_a);
     }
+    let maximisers = _mm512_and_si512(maximisers, allowed_moves);
     // `rng::unit`: the top 53 bits, exactly, scaled by 2⁻⁵³.
     let unit = _mm512_mul_pd(
         _mm512_cvtepu64_pd(_mm512_srli_epi64::<11>(bits)),
         _mm512_set1_pd(1.0 / (1u64 << 53) as f64),
     );
     let explore = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(unit, epsilon);
-    let candidates = _mm512_mask_blend_epi64(explore, maximisers, _mm512_set1_epi64(0xF));
+    let candidates = _mm512_mask_blend_epi64(explore, maximisers, allowed_moves);
     // `rng::pick` of the count, from the low 11 bits.
     let count = _mm512_popcnt_epi64(candidates);
     let low = _mm512_and_si512(bits, _mm512_set1_epi64(0x7FF));
     let j = _mm512_srli_epi64::<11>(_mm512_mullo_epi64(low, count));
     let at = _mm512_add_epi64(_mm512_slli_epi64::<2>(candidates), j);
-    // SAFETY: `candidates < 16` and `j < count ≤ 4`, so `at < 64`.
-    unsafe { _mm512_i64gather_epi64::<8>(at, CANDIDATE.as_ptr().cast()) }
+    // SAFETY: `candidates < 16` and `j < count ≤ 4` (0 when the count is), so `at < 64`.
+    let action = unsafe { _mm512_i64gather_epi64::<8>(at, CANDIDATE.as_ptr().cast()) };
+    // Every move deleted: any of the 4, by `rng::pick` (the reductions never leave a state so).
+    let none = _mm512_cmpeq_epi64_mask(count, _mm512_setzero_si512());
+    let any = _mm512_srli_epi64::<11>(_mm512_slli_epi64::<2>(low));
+    _mm512_mask_blend_epi64(none, action, any)
 }
+
+/// Each lane's moves that a reduction allows in `states`, as a 4-bit mask, from its table of a
+/// `bool` per (state, action).
+#[target_feature(enable = "avx512f")]
+unsafe fn allowed_moves(allowed: Tables, states: __m512i) -> __m512i {
+    let at = _mm512_add_epi64(allowed.offsets, _mm512_slli_epi64::<2>(states));
+    // SAFETY: the caller's: the table has 4 bytes per state.
+    let bytes =
+        _mm512_cvtepu32_epi64(unsafe { _mm512_i64gather_epi32::<1>(at, allowed.base.cast()) });
+    let move_bit = |byte: i64| {
+        let shifted = _mm512_srlv_epi64(bytes, _mm512_set1_epi64(7 * byte));
+        _mm512_and_si512(shifted, _mm512_set1_epi64(1 << byte))
+    };
+    _mm512_or_si512(
+        _mm512_or_si512(move_bit(0), move_bit(1)),
+        _mm512_or_si512(move_bit(2), move_bit(3)),
+    )
+}
+
+/// States a lane can note as first visited before the kernel hands back.
+const MARKS: usize = 64;
 
 /// Expected SARSA's mean of each lane's `row` (largest `best`) under ε-greedy: the scalar
 /// `expectation`, from −0 in the same order.
@@ -453,6 +499,19 @@ unsafe fn run(
     let terms = tables(lanes, base, |l| l.terms.as_ptr());
     let has_terms = !lanes[0].terms.is_empty();
     let preferred = tables(lanes, base, |l| l.preferred.as_ptr().cast());
+    let allowed =
+        (!lanes[0].allowed.is_empty()).then(|| tables(lanes, base, |l| l.allowed.as_ptr().cast()));
+    let visited = lanes[0].visits.is_some().then(|| {
+        tables(lanes, base, |l| {
+            l.visits
+                .as_ref()
+                .map_or(std::ptr::null(), |(v, _)| v.as_ptr().cast())
+        })
+    });
+    // States first visited, per lane, in order, until the writeback adds them to the lanes'
+    // lists; the kernel hands back when one lane's buffer is full.
+    let mut marks = [[0usize; MARKS]; WIDTH];
+    let mut marked = [0usize; WIDTH];
     let (xi, eta) = (_mm512_set1_pd(xi), _mm512_set1_pd(eta));
     let transitions = mdp.transition_table().as_ptr().cast::<i32>();
     let mut states = gather_integers(lanes, |l| *l.state as u64);
@@ -526,7 +585,7 @@ unsafe fn run(
                 Kind::QLearning | Kind::Haql => (largest(first.rows(next)), actions),
                 Kind::Sarsa => {
                     let next_actions =
-                        epsilon_greedy(&mut generators, first.rows(next), epsilon, !terminal);
+                        epsilon_greedy(&mut generators, first.rows(next), epsilon, !terminal, None);
                     (first.get(next, next_actions), next_actions)
                 }
                 Kind::ExpectedSarsa => {
@@ -538,7 +597,8 @@ unsafe fn run(
                     learner = first.blend(coin, second);
                     let judge = second.blend(coin, first);
                     let zero = _mm512_setzero_pd();
-                    let best = epsilon_greedy(&mut generators, learner.rows(next), zero, 0xFF);
+                    let best =
+                        epsilon_greedy(&mut generators, learner.rows(next), zero, 0xFF, None);
                     (judge.get(next, best), actions)
                 }
             }
@@ -559,11 +619,49 @@ unsafe fn run(
         unsafe { learner.set(states, actions, updated) };
         states = next;
         let ended = terminal | _mm512_cmpge_epu64_mask(steps, episode_cap);
+        // The paper's reduction notes the states that the lanes going on select in for the
+        // first time (the scalar `Improved::select`).
+        let mut full = false;
+        if let Some(visited) = visited {
+            let at = _mm512_add_epi64(visited.offsets, _mm512_slli_epi64::<2>(states));
+            // SAFETY: states in range; the table has one `u32` per state.
+            let flags = unsafe { _mm512_i64gather_epi32::<1>(at, visited.base.cast()) };
+            let unvisited =
+                _mm512_cmpeq_epi64_mask(_mm512_cvtepu32_epi64(flags), _mm512_setzero_si512());
+            let first_visits = !ended & unvisited;
+            if first_visits != 0 {
+                // SAFETY: as above; each lane writes its own table.
+                unsafe {
+                    _mm512_mask_i64scatter_epi32::<1>(
+                        visited.base.cast(),
+                        first_visits,
+                        at,
+                        _mm256_set1_epi32(1),
+                    );
+                }
+                let now = integers(states);
+                for i in (0..WIDTH).filter(|i| first_visits & (1 << i) != 0) {
+                    marks[i][marked[i]] = now[i] as usize;
+                    marked[i] += 1;
+                    full |= marked[i] == MARKS;
+                }
+            }
+        }
+        let kept = allowed.map(|allowed| {
+            // SAFETY: states in range; the table has 4 bytes per state.
+            unsafe { allowed_moves(allowed, states) }
+        });
         actions = match kind {
             Kind::Sarsa => next_actions,
-            _ => epsilon_greedy(&mut generators, behaviour_row(states), epsilon, !ended),
+            _ => epsilon_greedy(
+                &mut generators,
+                behaviour_row(states),
+                epsilon,
+                !ended,
+                kept,
+            ),
         };
-        if ended != 0 {
+        if ended != 0 || full {
             break (ended, terminal);
         }
     };
@@ -580,6 +678,9 @@ unsafe fn run(
         *lane.action = actions[i] as usize;
         *lane.discount = discount[i];
         *lane.discount_settled = settled & (1 << i) != 0;
+        if let Some((_, newly_visited)) = lane.visits.as_mut() {
+            newly_visited.extend_from_slice(&marks[i][..marked[i]]);
+        }
         let stats = &mut *lane.stats;
         stats.steps = steps[i] as usize;
         stats.collisions = collisions[i] as usize;

@@ -189,7 +189,9 @@ pub(crate) struct Improved {
     free: Vec<bool>,
     /// States first visited in the current episode; their moves away are deleted next episode.
     newly_visited: Vec<usize>,
-    visited: Vec<bool>,
+    /// 1 for a state visited under the paper's reduction, else 0: a `u32` per state, as the
+    /// AVX-512 kernel gathers them four bytes at a time.
+    visited: Vec<u32>,
 }
 
 impl Improved {
@@ -216,7 +218,7 @@ impl Improved {
             farther,
             free,
             newly_visited: Vec::with_capacity(mdp.n_states()),
-            visited: vec![false; mdp.n_states()],
+            visited: vec![0; mdp.n_states()],
         }
     }
 
@@ -365,14 +367,13 @@ fn biased_preference(heuristic_use: HeuristicUse, q: f64, term: f64) -> f64 {
     }
 }
 
-/// Whether `config` makes `improved-ql` Q-learning with a reward addend per (state, action):
-/// no reduction, so every move stays allowed, and a reading that adds its term to the reward.
+/// Whether `config` makes `improved-ql` Q-learning with a reward addend per (state, action),
+/// among the moves its reduction allows: a reading that adds its term to the reward.
 pub(crate) fn is_q_learning_with_addend(config: &ImprovedConfig) -> bool {
-    config.reduction == Reduction::Off
-        && matches!(
-            config.heuristic_use,
-            HeuristicUse::Bonus | HeuristicUse::Penalty | HeuristicUse::Potential
-        )
+    matches!(
+        config.heuristic_use,
+        HeuristicUse::Bonus | HeuristicUse::Penalty | HeuristicUse::Potential
+    )
 }
 
 impl Policy for Improved {
@@ -397,14 +398,20 @@ impl Agent for Improved {
     /// On the static map a collision's term is the precomputed one (see `learn`), so the
     /// kernel reads every term from the table.
     fn wide(&mut self) -> Option<WideLearner<'_>> {
-        is_q_learning_with_addend(&self.config).then(|| WideLearner {
-            kind: WideKind::QLearning,
-            table: &mut self.q_learning.table.values,
-            second: &mut [],
-            terms: &self.terms,
-            preferred: &[],
-            bias: (0.0, 0.0),
-            epsilon: self.q_learning.epsilon,
+        let marks_visits = matches!(
+            self.config.reduction,
+            Reduction::Paper | Reduction::PaperBumpGuard
+        );
+        is_q_learning_with_addend(&self.config).then(|| {
+            let mut learner = self.q_learning.wide_as(WideKind::QLearning);
+            learner.terms = &self.terms;
+            if self.config.reduction != Reduction::Off {
+                learner.allowed = &self.allowed;
+            }
+            if marks_visits {
+                learner.visits = Some((&mut self.visited, &mut self.newly_visited));
+            }
+            learner
         })
     }
     fn common(&self) -> &Common {
@@ -424,9 +431,9 @@ impl Agent for Improved {
         if matches!(
             self.config.reduction,
             Reduction::Paper | Reduction::PaperBumpGuard
-        ) && !self.visited[state]
+        ) && self.visited[state] == 0
         {
-            self.visited[state] = true;
+            self.visited[state] = 1;
             self.newly_visited.push(state);
         }
         // The state's rows taken once, not a bounds check and a match on the heuristic's use

@@ -248,6 +248,11 @@ pub(crate) struct WideLearner<'a> {
     preferred: &'a [u32],
     /// HAQL's ξ and η.
     bias: (f64, f64),
+    /// Which moves a reduction allows, per (state, action), or empty for all.
+    allowed: &'a [bool],
+    /// The paper's reduction: the visited flag per state, and the states first visited this
+    /// episode, to which the kernel adds as the scalar `select` does.
+    visits: Option<(&'a mut [u32], &'a mut Vec<usize>)>,
     epsilon: f64,
 }
 
@@ -261,6 +266,8 @@ impl<'a> WideLearner<'a> {
             terms: &[],
             preferred: &[],
             bias: (0.0, 0.0),
+            allowed: &[],
+            visits: None,
             epsilon,
         }
     }
@@ -439,7 +446,7 @@ fn run_lanes<A: Agent, O: Observer>(
 /// Whether eight lanes of `algorithm` on `mdp` ([`train_lanes`] with eight seeds) run in the
 /// AVX-512 kernel on this CPU, rather than the scalar loop (either way they give the same
 /// bits): Q-learning, SARSA, Expected SARSA, Double Q, HAQL, and `improved-ql` (or
-/// `shaped-ql`) without a reduction in a reading that adds to the reward, on 4-connected grids.
+/// `shaped-ql`) in a reading that adds to the reward, on 4-connected grids.
 pub fn avx512_lanes(algorithm: &Algorithm, mdp: &Mdp) -> bool {
     let has_kernel = match &algorithm.variant {
         Variant::QLearning | Variant::Sarsa | Variant::ExpectedSarsa | Variant::DoubleQ => true,
@@ -500,6 +507,8 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
             second: learner.second,
             terms: learner.terms,
             preferred: learner.preferred,
+            allowed: learner.allowed,
+            visits: learner.visits,
         });
         bias = learner.bias;
     }

@@ -232,6 +232,8 @@ impl Agent for DoubleQ {
             terms: &[],
             preferred: &[],
             bias: (0.0, 0.0),
+            allowed: &[],
+            visits: None,
             epsilon: self.epsilon,
         })
     }
