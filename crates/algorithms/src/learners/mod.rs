@@ -221,8 +221,8 @@ fn with_agent<J: WithAgent>(algorithm: &Algorithm, job: J) -> J::Output {
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) enum WideKind {
     /// From the next state's best value, plus the reward addend of `terms` when it has one
-    /// (Q-learning; `improved-ql` and `shaped-ql` without a reduction, in the readings that
-    /// add to the reward).
+    /// (Q-learning; `improved-ql` and `shaped-ql` in the readings that add to the reward, among
+    /// the moves their reduction allows).
     QLearning,
     /// From the value of the next action the behaviour policy takes.
     Sarsa,
