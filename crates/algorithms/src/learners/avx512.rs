@@ -20,7 +20,7 @@ use std::arch::x86_64::*;
 
 use qpath_environments::{COLLISION, CollisionMode, Mdp};
 
-use super::{EpisodeStats, WideKind as Kind};
+use super::{EpisodeStats, WideKind as Kind, WideLearner};
 
 /// Lanes in one kernel: one per 64-bit element of a 512-bit register.
 pub(super) const WIDTH: usize = 8;
@@ -34,19 +34,7 @@ pub(super) struct WideLane<'a> {
     pub(super) discount: &'a mut f64,
     pub(super) discount_settled: &'a mut bool,
     pub(super) episode_cap: usize,
-    pub(super) epsilon: f64,
-    /// The learner's Q table, four actions per state (Double Q's first).
-    pub(super) table: &'a mut [f64],
-    /// Double Q's second table; empty for the others.
-    pub(super) second: &'a mut [f64],
-    /// The reward addend per (state, action), or empty for none.
-    pub(super) terms: &'a [f64],
-    /// HAQL's preferred action per state (`u32::MAX` for none), or empty.
-    pub(super) preferred: &'a [u32],
-    /// Which moves a reduction allows, per (state, action), or empty for all.
-    pub(super) allowed: &'a [bool],
-    /// The paper's reduction: visited flags per state, and the states first visited this episode.
-    pub(super) visits: Option<(&'a mut [u32], &'a mut Vec<usize>)>,
+    pub(super) learner: WideLearner<'a>,
 }
 
 /// Whether this CPU runs the kernel (AVX-512 F and DQ, VPOPCNTDQ for the ε-greedy's counts and
@@ -58,8 +46,8 @@ pub(super) fn available() -> bool {
         && std::is_x86_feature_detected!("avx512ifma")
 }
 
-/// Steps every lane of `lanes` (all one learner of `kind`, with `alpha` and `gamma`, HAQL's
-/// ξ and η in `bias`, in `mdp` with 4 actions) until at least one ends its episode; returns
+/// Steps every lane of `lanes` (all one learner, of one kind, with `alpha` and `gamma`, in
+/// `mdp` with 4 actions) until at least one ends its episode; returns
 /// the mask of those that did (bit `i` for `lanes[i]`), whose stats then say how. Each lane is
 /// left where its scalar [`Lane::step`](super::Lane) calls would leave it.
 ///
@@ -67,18 +55,22 @@ pub(super) fn available() -> bool {
 /// If the CPU lacks the kernel's instructions ([`available`]), the MDP has other than 4
 /// actions, or a table is not `n_states · 4` long.
 pub(super) fn step_until_an_episode_ends(
-    kind: Kind,
     mdp: &Mdp,
     alpha: f64,
     gamma: f64,
-    bias: (f64, f64),
     lanes: &mut [WideLane<'_>; WIDTH],
 ) -> u8 {
+    let (kind, bias) = (lanes[0].learner.kind, lanes[0].learner.bias);
+    assert!(
+        lanes
+            .iter()
+            .all(|lane| lane.learner.kind == kind && lane.learner.bias == bias)
+    );
     assert!(available(), "the CPU has no AVX-512");
     assert_eq!(mdp.n_actions(), 4, "the kernel steps 4-connected grids");
     let table_len = mdp.n_states() * 4;
     let second_len = if kind == Kind::DoubleQ { table_len } else { 0 };
-    let terms_len = lanes[0].terms.len();
+    let terms_len = lanes[0].learner.terms.len();
     assert!(terms_len == 0 || (kind == Kind::QLearning && terms_len == table_len));
     let preferred_len = if kind == Kind::Haql {
         mdp.n_states()
@@ -88,18 +80,28 @@ pub(super) fn step_until_an_episode_ends(
     assert!(
         lanes
             .iter()
-            .all(|lane| lane.preferred.len() == preferred_len)
+            .all(|lane| lane.learner.preferred.len() == preferred_len)
     );
-    assert!(lanes.iter().all(|lane| lane.table.len() == table_len
-        && lane.second.len() == second_len
-        && lane.terms.len() == terms_len));
+    assert!(
+        lanes
+            .iter()
+            .all(|lane| lane.learner.table.len() == table_len
+                && lane.learner.second.len() == second_len
+                && lane.learner.terms.len() == terms_len)
+    );
     assert_eq!(mdp.transition_table().len(), table_len);
-    let allowed_len = lanes[0].allowed.len();
+    let allowed_len = lanes[0].learner.allowed.len();
     assert!(allowed_len == 0 || (kind == Kind::QLearning && allowed_len == table_len));
-    let marks_visits = lanes[0].visits.is_some();
-    assert!(lanes.iter().all(|lane| lane.allowed.len() == allowed_len
-        && lane.visits.as_ref().map(|(visited, _)| visited.len())
-            == marks_visits.then_some(mdp.n_states())));
+    let marks_visits = lanes[0].learner.visits.is_some();
+    assert!(lanes.iter().all(|lane| {
+        lane.learner.allowed.len() == allowed_len
+            && lane
+                .learner
+                .visits
+                .as_ref()
+                .map(|(visited, _)| visited.len())
+                == marks_visits.then_some(mdp.n_states())
+    }));
     assert!(
         lanes
             .iter()
@@ -425,9 +427,6 @@ unsafe fn allowed_moves(allowed: Tables, states: __m512i) -> __m512i {
     )
 }
 
-/// States a lane can note as first visited before the kernel hands back.
-const MARKS: usize = 64;
-
 /// Expected SARSA's mean of each lane's `row` (largest `best`) under ε-greedy: the scalar
 /// `expectation`, from −0 in the same order.
 #[target_feature(enable = "avx512f")]
@@ -493,25 +492,22 @@ unsafe fn run(
         gather_integers(lanes, |l| l.rng[2]),
         gather_integers(lanes, |l| l.rng[3]),
     ]);
-    let base = lanes[0].table.as_mut_ptr();
-    let first = tables(lanes, base, |l| l.table.as_ptr());
-    let second = tables(lanes, base, |l| l.second.as_ptr());
-    let terms = tables(lanes, base, |l| l.terms.as_ptr());
-    let has_terms = !lanes[0].terms.is_empty();
-    let preferred = tables(lanes, base, |l| l.preferred.as_ptr().cast());
-    let allowed =
-        (!lanes[0].allowed.is_empty()).then(|| tables(lanes, base, |l| l.allowed.as_ptr().cast()));
-    let visited = lanes[0].visits.is_some().then(|| {
+    let base = lanes[0].learner.table.as_mut_ptr();
+    let first = tables(lanes, base, |l| l.learner.table.as_ptr());
+    let second = tables(lanes, base, |l| l.learner.second.as_ptr());
+    let terms = tables(lanes, base, |l| l.learner.terms.as_ptr());
+    let has_terms = !lanes[0].learner.terms.is_empty();
+    let preferred = tables(lanes, base, |l| l.learner.preferred.as_ptr().cast());
+    let allowed = (!lanes[0].learner.allowed.is_empty())
+        .then(|| tables(lanes, base, |l| l.learner.allowed.as_ptr().cast()));
+    let visited = lanes[0].learner.visits.is_some().then(|| {
         tables(lanes, base, |l| {
-            l.visits
+            l.learner
+                .visits
                 .as_ref()
                 .map_or(std::ptr::null(), |(v, _)| v.as_ptr().cast())
         })
     });
-    // States first visited, per lane, in order, until the writeback adds them to the lanes'
-    // lists; the kernel hands back when one lane's buffer is full.
-    let mut marks = [[0usize; MARKS]; WIDTH];
-    let mut marked = [0usize; WIDTH];
     let (xi, eta) = (_mm512_set1_pd(xi), _mm512_set1_pd(eta));
     let transitions = mdp.transition_table().as_ptr().cast::<i32>();
     let mut states = gather_integers(lanes, |l| *l.state as u64);
@@ -523,7 +519,7 @@ unsafe fn run(
     let mut discount = gather_doubles(lanes, |l| *l.discount);
     let mut settled = lane_mask(lanes, |l| *l.discount_settled);
     let episode_cap = gather_integers(lanes, |l| l.episode_cap as u64);
-    let epsilon = gather_doubles(lanes, |l| l.epsilon);
+    let epsilon = gather_doubles(lanes, |l| l.learner.epsilon);
     let terminal_on_collision: __mmask8 = match mdp.config().collision {
         CollisionMode::Stay => 0,
         CollisionMode::Terminate => 0xFF,
@@ -621,7 +617,6 @@ unsafe fn run(
         let ended = terminal | _mm512_cmpge_epu64_mask(steps, episode_cap);
         // The paper's reduction notes the states that the lanes going on select in for the
         // first time (the scalar `Improved::select`).
-        let mut full = false;
         if let Some(visited) = visited {
             let at = _mm512_add_epi64(visited.offsets, _mm512_slli_epi64::<2>(states));
             // SAFETY: states in range; the table has one `u32` per state.
@@ -641,9 +636,9 @@ unsafe fn run(
                 }
                 let now = integers(states);
                 for i in (0..WIDTH).filter(|i| first_visits & (1 << i) != 0) {
-                    marks[i][marked[i]] = now[i] as usize;
-                    marked[i] += 1;
-                    full |= marked[i] == MARKS;
+                    if let Some((_, newly_visited)) = lanes[i].learner.visits.as_mut() {
+                        newly_visited.push(now[i] as usize);
+                    }
                 }
             }
         }
@@ -661,7 +656,7 @@ unsafe fn run(
                 kept,
             ),
         };
-        if ended != 0 || full {
+        if ended != 0 {
             break (ended, terminal);
         }
     };
@@ -678,9 +673,6 @@ unsafe fn run(
         *lane.action = actions[i] as usize;
         *lane.discount = discount[i];
         *lane.discount_settled = settled & (1 << i) != 0;
-        if let Some((_, newly_visited)) = lane.visits.as_mut() {
-            newly_visited.extend_from_slice(&marks[i][..marked[i]]);
-        }
         let stats = &mut *lane.stats;
         stats.steps = steps[i] as usize;
         stats.collisions = collisions[i] as usize;

@@ -251,7 +251,7 @@ pub(crate) struct WideLearner<'a> {
     /// Which moves a reduction allows, per (state, action), or empty for all.
     allowed: &'a [bool],
     /// The paper's reduction: the visited flag per state, and the states first visited this
-    /// episode, to which the kernel adds as the scalar `select` does.
+    /// episode, which the kernel sets and adds to as the scalar `select` does.
     visits: Option<(&'a mut [u32], &'a mut Vec<usize>)>,
     epsilon: f64,
 }
@@ -449,8 +449,11 @@ fn run_lanes<A: Agent, O: Observer>(
 /// `shaped-ql`) in a reading that adds to the reward, on 4-connected grids.
 pub fn avx512_lanes(algorithm: &Algorithm, mdp: &Mdp) -> bool {
     let has_kernel = match &algorithm.variant {
-        Variant::QLearning | Variant::Sarsa | Variant::ExpectedSarsa | Variant::DoubleQ => true,
-        Variant::Haql { .. } => true,
+        Variant::QLearning
+        | Variant::Sarsa
+        | Variant::ExpectedSarsa
+        | Variant::DoubleQ
+        | Variant::Haql { .. } => true,
         Variant::Improved(config) => guided::is_q_learning_with_addend(config),
         Variant::DynaQ { .. } | Variant::RnhQl(_) => false,
     };
@@ -478,7 +481,6 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
     }
     live[0].1.agent.wide()?;
     let (alpha, gamma) = (live[0].1.agent.common().alpha, live[0].1.gamma);
-    let (mut kind, mut bias) = (None, (0.0, 0.0));
     let mut lanes = Vec::with_capacity(avx512::WIDTH);
     for (_, lane) in live.iter_mut() {
         let Lane {
@@ -492,8 +494,6 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
             episode_cap,
             ..
         } = lane;
-        let learner = agent.wide()?;
-        kind = Some(learner.kind);
         lanes.push(avx512::WideLane {
             rng: &mut rng.words,
             state,
@@ -502,20 +502,11 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
             discount,
             discount_settled,
             episode_cap: *episode_cap,
-            epsilon: learner.epsilon,
-            table: learner.table,
-            second: learner.second,
-            terms: learner.terms,
-            preferred: learner.preferred,
-            allowed: learner.allowed,
-            visits: learner.visits,
+            learner: agent.wide()?,
         });
-        bias = learner.bias;
     }
     let lanes: &mut [avx512::WideLane<'_>; avx512::WIDTH] = lanes.as_mut_slice().try_into().ok()?;
-    Some(avx512::step_until_an_episode_ends(
-        kind?, mdp, alpha, gamma, bias, lanes,
-    ))
+    Some(avx512::step_until_an_episode_ends(mdp, alpha, gamma, lanes))
 }
 
 /// One run in progress: the learner, its generator, its counters and the episode it is in.
