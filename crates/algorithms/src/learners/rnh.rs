@@ -33,6 +33,16 @@ pub(crate) struct RnhQl {
     /// `n_centres × n_actions` weights.
     weights: Vec<f64>,
     shaping: Vec<f64>,
+    /// The row [`Agent::select`] last worked out, until the next update changes the weights:
+    /// the runner learns from the state it selected in, so the update's Q(s, a) is read from
+    /// it rather than summed again (the same sum, so the same bits; on a 32×32 warehouse
+    /// 50–53 → 44–46 ns per env step at σ = 0.4, 84–87 → 72–74 at σ = 0.75).
+    selected: Option<Selected>,
+}
+
+struct Selected {
+    state: usize,
+    row: [f64; 8],
 }
 
 impl RnhQl {
@@ -108,6 +118,7 @@ impl RnhQl {
                 config.shaping_weight,
                 common.gamma,
             ),
+            selected: None,
         }
     }
 
@@ -119,24 +130,54 @@ impl RnhQl {
             .map(|(&c, &a)| (c as usize, a))
     }
 
-    /// Q(s, ·) for every action in one pass over the features (a centre's weights for all
-    /// actions are adjacent); each sum runs in feature order, as [`Policy::q`]'s does, so the
-    /// values are the same bit for bit.
-    #[inline]
-    fn q_row(&self, state: usize) -> [f64; 8] {
+    /// Q(s, ·) for every action in one pass over the features (a centre's `N` weights are
+    /// adjacent, so each feature is one multiply and one add of `N` lanes); each sum runs in
+    /// feature order, as [`Policy::q`]'s does, so the values are the same bit for bit. `N` is a
+    /// constant so the lanes are vector registers (RNH-QL on a 32×32 warehouse at σ = 0.75,
+    /// 21 features per cell: 132–145 → 84–87 ns per env step; at σ = 0.4, 5 features: 60–63 → 50–53).
+    #[inline(always)]
+    fn q_row<const N: usize>(&self, state: usize) -> [f64; N] {
+        let weights = self.weights.as_chunks::<N>().0;
         // −0.0, the start of `f64::sum`: the same first addition as `Policy::q`.
-        let mut row = [-0.0; 8];
+        let mut row = [-0.0; N];
         for (c, phi) in self.features(state) {
-            let weights = &self.weights[c * self.n_actions..(c + 1) * self.n_actions];
-            for (q, w) in row.iter_mut().zip(weights) {
+            for (q, w) in row.iter_mut().zip(&weights[c]) {
                 *q += phi * w;
             }
         }
         row
     }
 
-    fn max_q(&self, state: usize) -> f64 {
-        largest(&self.q_row(state)[..self.n_actions])
+    #[inline(always)]
+    fn select_n<const N: usize>(&mut self, state: usize, rng: &mut Rng) -> usize {
+        let row = self.q_row::<N>(state);
+        let mut selected = Selected {
+            state,
+            row: [0.0; 8],
+        };
+        selected.row[..N].copy_from_slice(&row);
+        self.selected = Some(selected);
+        epsilon_greedy(N, self.epsilon, rng, |a| row[a], |_| true)
+    }
+
+    #[inline(always)]
+    fn learn_n<const N: usize>(&mut self, state: usize, action: usize, outcome: &Outcome) {
+        let shaping = self.shaping[state * N + action];
+        let next_value = largest(&self.q_row::<N>(outcome.next));
+        let target = td_target(outcome, self.common.gamma, next_value) + shaping;
+        let q = match self.selected.take() {
+            Some(selected) if selected.state == state => selected.row[action],
+            _ => self.q(state, action),
+        };
+        let step = self.common.alpha * (target - q);
+        let range = self.offsets[state] as usize..self.offsets[state + 1] as usize;
+        let weights = self.weights.as_chunks_mut::<N>().0;
+        for (&c, &phi) in self.centres[range.clone()]
+            .iter()
+            .zip(&self.activations[range])
+        {
+            weights[c as usize][action] += step * phi;
+        }
     }
 }
 
@@ -156,19 +197,17 @@ impl Agent for RnhQl {
         self.epsilon = self.common.epsilon.at(episode);
     }
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
-        let row = self.q_row(state);
-        epsilon_greedy(self.n_actions, self.epsilon, rng, |a| row[a], |_| true)
+        match self.n_actions {
+            4 => self.select_n::<4>(state, rng),
+            8 => self.select_n::<8>(state, rng),
+            _ => unreachable!("grids have 4 or 8 moves"),
+        }
     }
     fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
-        let shaping = self.shaping[state * self.n_actions + action];
-        let target = td_target(&outcome, self.common.gamma, self.max_q(outcome.next)) + shaping;
-        let step = self.common.alpha * (target - self.q(state, action));
-        let range = self.offsets[state] as usize..self.offsets[state + 1] as usize;
-        for (&c, &phi) in self.centres[range.clone()]
-            .iter()
-            .zip(&self.activations[range])
-        {
-            self.weights[c as usize * self.n_actions + action] += step * phi;
+        match self.n_actions {
+            4 => self.learn_n::<4>(state, action, &outcome),
+            8 => self.learn_n::<8>(state, action, &outcome),
+            _ => unreachable!("grids have 4 or 8 moves"),
         }
     }
 }
