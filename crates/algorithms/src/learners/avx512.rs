@@ -335,6 +335,48 @@ fn sum([a0, a1, a2, a3]: [__m512d; 4], [b0, b1, b2, b3]: [__m512d; 4]) -> [__m51
     ]
 }
 
+/// Each lane's entry of `rows` at its action.
+#[target_feature(enable = "avx512f")]
+fn entry(rows: [__m512d; 4], actions: __m512i) -> __m512d {
+    (1..4).fold(rows[0], |value, a| {
+        let here = _mm512_cmpeq_epi64_mask(actions, _mm512_set1_epi64(a as i64));
+        _mm512_mask_blend_pd(here, value, rows[a])
+    })
+}
+
+/// `rows` with each lane of `lanes` holding `value` at its action instead.
+#[target_feature(enable = "avx512f")]
+fn with_entry(
+    rows: [__m512d; 4],
+    lanes: __mmask8,
+    actions: __m512i,
+    value: __m512d,
+) -> [__m512d; 4] {
+    std::array::from_fn(|a| {
+        let here = lanes & _mm512_cmpeq_epi64_mask(actions, _mm512_set1_epi64(a as i64));
+        _mm512_mask_blend_pd(here, rows[a], value)
+    })
+}
+
+/// `first`'s rows for lanes outside `mask`, `second`'s for those in it.
+#[target_feature(enable = "avx512f")]
+fn blend_rows(mask: __mmask8, first: [__m512d; 4], second: [__m512d; 4]) -> [__m512d; 4] {
+    std::array::from_fn(|a| _mm512_mask_blend_pd(mask, first[a], second[a]))
+}
+
+/// The rows of Q at the next states that a step read before its update.
+#[derive(Clone, Copy)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "vector registers in the hot loop, which a box would send to memory"
+)]
+enum NextRows {
+    None,
+    One([__m512d; 4]),
+    /// Double Q's two tables, and the lanes in which the second one learns.
+    Two([__m512d; 4], [__m512d; 4], __mmask8),
+}
+
 /// HAQL's preferences from each lane's `row` and `preferred` action: Q, but for the preferred
 /// action Q + ξ·((max Q − Q) + η), as the scalar `Haql::biased` (none when `preferred` is
 /// `u32::MAX`).
@@ -345,20 +387,12 @@ fn haql_preferences(
     xi: __m512d,
     eta: __m512d,
 ) -> [__m512d; 4] {
-    let best = largest(row);
-    let is = |a: i64| _mm512_cmpeq_epi64_mask(preferred, _mm512_set1_epi64(a));
-    let q = row.iter().enumerate().fold(row[3], |q, (a, &value)| {
-        _mm512_mask_blend_pd(is(a as i64), q, value)
-    });
+    let q = entry(row, preferred);
     let biased = _mm512_add_pd(
         q,
-        _mm512_mul_pd(xi, _mm512_add_pd(_mm512_sub_pd(best, q), eta)),
+        _mm512_mul_pd(xi, _mm512_add_pd(_mm512_sub_pd(largest(row), q), eta)),
     );
-    let mut preferences = row;
-    for (a, preference) in preferences.iter_mut().enumerate() {
-        *preference = _mm512_mask_blend_pd(is(a as i64), *preference, biased);
-    }
-    preferences
+    with_entry(row, 0xFF, preferred, biased)
 }
 
 /// ε-greedy on each lane's `row`, ties broken at random, from one draw per lane: the scalar
@@ -528,14 +562,11 @@ unsafe fn run(
     let goal = _mm512_set1_epi64(mdp.goal() as i64);
     let collision = _mm512_set1_epi64(i64::from(COLLISION));
     let one = _mm512_set1_epi64(1);
-    // The behaviour policy: ε-greedy on Q, or on the two tables' sum for Double Q.
-    // SAFETY (both closures' callers): states in range, see `step_until_an_episode_ends`.
-    let behaviour_row = |states| unsafe {
-        match kind {
-            Kind::DoubleQ => sum(first.rows(states), second.rows(states)),
-            Kind::Haql => haql_preferences(first.rows(states), preferred.actions(states), xi, eta),
-            _ => first.rows(states),
-        }
+    // What the behaviour policy is ε-greedy on, from its Q rows at `states`.
+    // SAFETY (the closure's callers): states in range, see `step_until_an_episode_ends`.
+    let preferences = |states, rows| match kind {
+        Kind::Haql => haql_preferences(rows, unsafe { preferred.actions(states) }, xi, eta),
+        _ => rows,
     };
     let (ended, terminal) = loop {
         // The environment step (`Mdp::step`).
@@ -575,27 +606,36 @@ unsafe fn run(
         // The learner's update (`Agent::learn`, then `QTable::td_update`), its draws in the
         // scalar order.
         let mut learner = first;
+        // Q at `next` before this update, read to bootstrap from: for Double Q both tables'
+        // rows and the coin that says which one learns.
+        let mut next_rows = NextRows::None;
         // SAFETY: states and actions in range, as above.
         let (next_value, next_actions) = unsafe {
             match kind {
-                Kind::QLearning | Kind::Haql => (largest(first.rows(next)), actions),
+                Kind::QLearning | Kind::Haql => {
+                    let rows = first.rows(next);
+                    next_rows = NextRows::One(rows);
+                    (largest(rows), actions)
+                }
                 Kind::Sarsa => {
                     let next_actions =
                         epsilon_greedy(&mut generators, first.rows(next), epsilon, !terminal, None);
                     (first.get(next, next_actions), next_actions)
                 }
                 Kind::ExpectedSarsa => {
-                    let row = first.rows(next);
-                    (expectation(row, largest(row), epsilon), actions)
+                    let rows = first.rows(next);
+                    next_rows = NextRows::One(rows);
+                    (expectation(rows, largest(rows), epsilon), actions)
                 }
                 Kind::DoubleQ => {
                     let coin = _mm512_test_epi64_mask(generators.draw(0xFF), one);
                     learner = first.blend(coin, second);
-                    let judge = second.blend(coin, first);
+                    let (firsts, seconds) = (first.rows(next), second.rows(next));
                     let zero = _mm512_setzero_pd();
-                    let best =
-                        epsilon_greedy(&mut generators, learner.rows(next), zero, 0xFF, None);
-                    (judge.get(next, best), actions)
+                    let learners = blend_rows(coin, firsts, seconds);
+                    let best = epsilon_greedy(&mut generators, learners, zero, 0xFF, None);
+                    next_rows = NextRows::Two(firsts, seconds, coin);
+                    (entry(blend_rows(coin, seconds, firsts), best), actions)
                 }
             }
         };
@@ -613,6 +653,20 @@ unsafe fn run(
         let updated = _mm512_add_pd(q, alpha.times(_mm512_sub_pd(target, q)));
         // SAFETY: as above.
         unsafe { learner.set(states, actions, updated) };
+        // The behaviour policy reads Q at `next` after the update, which changed it only in the
+        // lanes that stayed in place (a collision), at their action: so the rows read before it
+        // serve, patched there, instead of gathers after the scatter (stalled 128×128
+        // warehouse, 8 lanes, ns per env step: Expected SARSA 19.4–21.0 → 12.5–12.6).
+        let stayed = _mm512_cmpeq_epi64_mask(next, states);
+        let behaviour_rows = match next_rows {
+            // SARSA picked its next action as it learnt.
+            NextRows::None => None,
+            NextRows::One(rows) => Some(with_entry(rows, stayed, actions, updated)),
+            NextRows::Two(firsts, seconds, coin) => Some(sum(
+                with_entry(firsts, stayed & !coin, actions, updated),
+                with_entry(seconds, stayed & coin, actions, updated),
+            )),
+        };
         states = next;
         let ended = terminal | _mm512_cmpge_epu64_mask(steps, episode_cap);
         // The paper's reduction notes the states that the lanes going on select in for the
@@ -646,11 +700,11 @@ unsafe fn run(
             // SAFETY: states in range; the table has 4 bytes per state.
             unsafe { allowed_moves(allowed, states) }
         });
-        actions = match kind {
-            Kind::Sarsa => next_actions,
-            _ => epsilon_greedy(
+        actions = match behaviour_rows {
+            None => next_actions,
+            Some(rows) => epsilon_greedy(
                 &mut generators,
-                behaviour_row(states),
+                preferences(states, rows),
                 epsilon,
                 !ended,
                 kept,
