@@ -369,28 +369,47 @@ impl Agent for DynaQ {
             }
             slot => self.seen[slot as usize] = remembered,
         }
-        // The replays' picks depend only on the generator and the list's length, which
-        // planning does not change: so a batch of them is drawn first and its entries read
-        // together, and the reads overlap instead of each waiting on the last update.
-        let len = self.seen.len() as u128;
-        let mut remaining = self.planning_steps;
-        while remaining > 0 {
-            let batch = remaining.min(REPLAY_BATCH);
-            remaining -= batch;
-            for replay in &mut self.replays[..batch] {
-                let bits = rng::draw(rng);
-                // `pick` is exact only for 16-bit ranges; the seen list can be longer.
-                *replay = self.seen[(((bits >> 11) as u128 * len) >> 53) as usize];
-            }
-            let replays = self.replays[..batch]
-                .iter()
-                .map(|remembered| (remembered.pair as usize, remembered.outcome()));
-            let QLearning { common, table, .. } = &mut self.q_learning;
-            match table.n_actions() {
-                4 => table.q_learning_updates::<4>(common, replays),
-                8 => table.q_learning_updates::<8>(common, replays),
-                _ => unreachable!("grids have 4 or 8 moves"),
-            }
+        let QLearning { common, table, .. } = &mut self.q_learning;
+        // A copy that the table's stores cannot alias, so α and γ stay in registers.
+        let common = *common;
+        let (seen, batch, steps) = (&self.seen, &mut self.replays, self.planning_steps);
+        match table.n_actions() {
+            4 => replay::<4>(table, &common, seen, batch, steps, rng),
+            8 => replay::<8>(table, &common, seen, batch, steps, rng),
+            _ => unreachable!("grids have 4 or 8 moves"),
         }
+    }
+}
+
+/// `planning_steps` Q-learning updates from pairs drawn uniformly from `seen`. The picks depend
+/// only on the generator and the list's length, which planning does not change: so a batch of
+/// them is drawn first and its entries read together, and the reads overlap instead of each
+/// waiting on the last update.
+#[inline(always)]
+fn replay<const N: usize>(
+    table: &mut QTable,
+    common: &Common,
+    seen: &[Remembered],
+    batch: &mut [Remembered; REPLAY_BATCH],
+    planning_steps: usize,
+    rng: &mut Rng,
+) {
+    let len = seen.len() as u64;
+    let mut remaining = planning_steps;
+    while remaining > 0 {
+        let size = remaining.min(REPLAY_BATCH);
+        remaining -= size;
+        for replay in &mut batch[..size] {
+            // ⌊u · len⌋ for u the draw's top 53 bits over 2⁵³ (`pick` is exact only for 16-bit
+            // ranges; the list can be longer): the high word of those bits times `len`.
+            let bits = rng::draw(rng) & !0x7FF;
+            *replay = seen[((u128::from(bits) * u128::from(len)) >> 64) as usize];
+        }
+        table.q_learning_updates::<N>(
+            common,
+            batch[..size]
+                .iter()
+                .map(|remembered| (remembered.pair as usize, remembered.outcome())),
+        );
     }
 }
