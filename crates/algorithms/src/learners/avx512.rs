@@ -618,9 +618,10 @@ unsafe fn run(
                     (largest(rows), actions)
                 }
                 Kind::Sarsa => {
+                    let rows = first.rows(next);
                     let next_actions =
-                        epsilon_greedy(&mut generators, first.rows(next), epsilon, !terminal, None);
-                    (first.get(next, next_actions), next_actions)
+                        epsilon_greedy(&mut generators, rows, epsilon, !terminal, None);
+                    (entry(rows, next_actions), next_actions)
                 }
                 Kind::ExpectedSarsa => {
                     let rows = first.rows(next);
