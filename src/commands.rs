@@ -7,8 +7,9 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use qpath_algorithms::{
-    Algorithm, GreedyEvaluations, Heuristic, NoObserver, Planner, check_scenarios, greedy_path,
-    plan, solve, train, train_lanes_steps, train_steps, yardstick::bare_q_learning,
+    Algorithm, Arithmetic, GreedyEvaluations, Heuristic, NoObserver, Planner, Trained,
+    check_scenarios, greedy_path, near_zero_arithmetic, plan, solve, train, train_lanes_steps,
+    train_steps, use_near_zero_arithmetic, yardstick::bare_q_learning,
 };
 use qpath_environments::{
     Cell, CollisionMode, Connectivity, Family, Grid, Mdp, MdpConfig, far_endpoints, generate,
@@ -20,8 +21,21 @@ use serde_json::json;
 #[derive(Debug, Parser)]
 #[command(name = "qpath", version, about)]
 pub(crate) struct Cli {
+    /// How updates near zero do their arithmetic: `auto` measures this CPU once and takes the
+    /// faster; both give the same bits, so this changes only the speed.
+    #[arg(long, global = true, value_enum, default_value = "auto")]
+    near_zero: NearZeroArg,
     #[command(subcommand)]
     command: Command,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum NearZeroArg {
+    Auto,
+    /// In integers where the hardware takes a slow path on subnormals.
+    Emulated,
+    /// The hardware's operators throughout.
+    Hardware,
 }
 
 #[derive(Debug, Subcommand)]
@@ -253,6 +267,11 @@ fn parse_key_value(text: &str) -> Result<(String, String), String> {
 }
 
 pub(crate) fn execute(cli: Cli) -> Result<()> {
+    match cli.near_zero {
+        NearZeroArg::Auto => {}
+        NearZeroArg::Emulated => use_near_zero_arithmetic(Arithmetic::Emulated),
+        NearZeroArg::Hardware => use_near_zero_arithmetic(Arithmetic::Hardware),
+    }
     match cli.command {
         Command::Plan(args) => plan_command(args),
         Command::Validate(args) => validate_command(args),
@@ -499,18 +518,22 @@ fn bench_command(args: BenchArgs) -> Result<()> {
     let lanes = args.lanes.get();
     let per_lane = args.steps.get().div_ceil(lanes);
     let seeds: Vec<u64> = (0..lanes).map(|i| args.seed.wrapping_add(i)).collect();
-    let (env_steps, seconds) = timed(|| {
+    let (runs, seconds) = timed(|| {
         // One lane through `train_steps`: the single-run loop, whose state stays in registers,
         // is what `--lanes 1` is meant to time (same results as one lane of `train_lanes_steps`).
         if lanes == 1 {
-            train_steps(&mdp, &algorithm, per_lane, args.seed, &mut NoObserver).env_steps
+            vec![train_steps(
+                &mdp,
+                &algorithm,
+                per_lane,
+                args.seed,
+                &mut NoObserver,
+            )]
         } else {
             train_lanes_steps(&mdp, &algorithm, per_lane, &seeds)
-                .iter()
-                .map(|run| run.env_steps)
-                .sum()
         }
     });
+    let env_steps: u64 = runs.iter().map(|run| run.env_steps).sum();
     let ns_per_step = seconds * 1e9 / env_steps as f64;
     let mut report = json!({
         "algo": algorithm.name,
@@ -518,6 +541,9 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         "env_steps": env_steps,
         "ns_per_step": ns_per_step,
         "env_steps_per_sec": env_steps as f64 / seconds,
+        "near_zero": near_zero_arithmetic().name(),
+        "q_checksum": q_checksum(&mdp, &runs),
+        "subnormal_q": q_values(&mdp, &runs).filter(|q| q.is_subnormal()).count(),
     });
     if args.bare {
         let (checksum, bare_seconds) = timed(|| bare_q_learning(&mdp, env_steps, args.seed));
@@ -528,6 +554,25 @@ fn bench_command(args: BenchArgs) -> Result<()> {
     }
     print(report);
     Ok(())
+}
+
+/// BLAKE3 of every run's Q(s, a) ([`q_values`]): what a speed change must leave as it was
+/// (hex, 16 digits).
+fn q_checksum(mdp: &Mdp, runs: &[Trained]) -> String {
+    let mut hasher = blake3::Hasher::new();
+    for q in q_values(mdp, runs) {
+        hasher.update(&q.to_bits().to_le_bytes());
+    }
+    hasher.finalize().to_hex()[..16].to_string()
+}
+
+/// Every run's Q(s, a), in seed order, state by state.
+fn q_values<'a>(mdp: &'a Mdp, runs: &'a [Trained]) -> impl Iterator<Item = f64> + 'a {
+    runs.iter().flat_map(move |run| {
+        (0..mdp.n_states())
+            .flat_map(move |state| (0..mdp.n_actions()).map(move |action| (state, action)))
+            .map(|(state, action)| run.policy.q(state, action))
+    })
 }
 
 /// Runs `work` and returns its result with the wall seconds it took.

@@ -320,6 +320,63 @@ fn bench_reports_steps() {
     assert!(out["ns_per_step"].as_f64().unwrap() > 0.0);
 }
 
+/// The exact near-zero paths and the hardware's operators learn the same bits, in one lane, in
+/// scalar lanes and in the AVX-512 kernel's eight (where the CPU has it), on a stalled
+/// warehouse whose Double Q values turn subnormal: so `--near-zero` changes only the speed.
+#[test]
+fn near_zero_arithmetic_changes_no_bit_of_what_is_learned() {
+    let dir = tempfile::tempdir().unwrap();
+    let generated = qpath(&["generate", "--family", "warehouse", "--size", "128x128"]);
+    assert!(generated.status.success());
+    let map = dir.path().join("warehouse.map");
+    std::fs::write(&map, &generated.stdout).unwrap();
+    let map = map.to_str().unwrap();
+    for (algo, lanes, steps) in [
+        ("double-q", "1", "3000000"),
+        ("double-q", "8", "24000000"),
+        ("expected-sarsa", "2", "3000000"),
+        ("sarsa", "2", "3000000"),
+        ("dyna-q", "2", "1000000"),
+    ] {
+        let learned = |arithmetic: &str| {
+            let out = json(&qpath(&[
+                "--near-zero",
+                arithmetic,
+                "bench",
+                "--map",
+                map,
+                "--step-cap",
+                "20000",
+                "--set",
+                "alpha=0.5",
+                "--algo",
+                algo,
+                "--lanes",
+                lanes,
+                "--steps",
+                steps,
+            ]));
+            assert_eq!(out["near_zero"], arithmetic, "{algo}");
+            (
+                out["q_checksum"].clone(),
+                out["subnormal_q"].as_u64().unwrap(),
+            )
+        };
+        let (emulated, subnormals) = learned("emulated");
+        assert_eq!(
+            learned("hardware"),
+            (emulated, subnormals),
+            "{algo}, {lanes} lanes"
+        );
+        if algo == "double-q" {
+            assert!(
+                subnormals > 0,
+                "{lanes} lanes of Double Q reach no subnormal"
+            );
+        }
+    }
+}
+
 const SPEC: &str = r#"
 name = "tiny"
 title = "tiny test spec"

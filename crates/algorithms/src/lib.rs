@@ -59,3 +59,4 @@ pub use planners::{
     PlannedPath, Planner, ScenarioCheck, ScenarioSizeError, check_scenarios, path_length, plan,
 };
 pub use solve::{Objective, Solution, solve, solve_objective};
+pub use subnormal::{Arithmetic, near_zero_arithmetic, use_near_zero_arithmetic};

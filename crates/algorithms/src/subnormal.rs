@@ -14,6 +14,122 @@
 //! Numbers near zero are counted in *units* of 2⁻¹⁰⁷⁴, the smallest subnormal. A count is a
 //! normal double, so sums and products of counts are fast and round as the operation itself
 //! would; what is left is to bring the count back, rounded to a whole unit below 2⁵² units.
+//!
+//! Not every CPU has the slow path: an AMD Zen 4 multiplies a subnormal in 1.4 ns against 1.0
+//! for a normal, and there these paths only cost (two scalar lanes of Double Q on a stalled
+//! 128×128 warehouse: 37–39 ns per step in hardware, 49–51 emulated). So whether
+//! [`near_zero`] sends an update here is the process's [`Arithmetic`], measured once on the CPU
+//! it runs on ([`near_zero_arithmetic`]) unless chosen ([`use_near_zero_arithmetic`]). Both
+//! give the same bits, so the choice is one of speed only, like a CPU feature test.
+
+use std::sync::atomic::{AtomicU8, Ordering};
+
+/// How `+` and `×` near zero are formed: the same bits either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arithmetic {
+    /// In integers, by this module, where the hardware would take its slow path.
+    Emulated,
+    /// By the hardware's operators, slow path or not.
+    Hardware,
+}
+
+impl Arithmetic {
+    /// Its name on the command line and in `bench` output.
+    pub fn name(self) -> &'static str {
+        match self {
+            Arithmetic::Emulated => "emulated",
+            Arithmetic::Hardware => "hardware",
+        }
+    }
+}
+
+/// The process's [`Arithmetic`]: 0 until measured or chosen, else 1 + its index. A process-wide
+/// value as the CPU is process-wide; it cannot change a result, only how fast it comes.
+static ARITHMETIC: AtomicU8 = AtomicU8::new(0);
+
+/// Makes `arithmetic` the process's, in place of the measured one (the instruction-count gate
+/// needs one that does not depend on a timing).
+pub fn use_near_zero_arithmetic(arithmetic: Arithmetic) {
+    ARITHMETIC.store(1 + arithmetic as u8, Ordering::Relaxed);
+}
+
+/// The process's [`Arithmetic`]: as chosen, or else measured on first use. Emulated when a
+/// chain of TD steps among subnormals takes more than twice as long in hardware as emulated;
+/// the learners' emulated paths cost more than the chain's integer core (a call, the tests
+/// that lead there), hence the margin. The CPUs seen so far lie far to either side of it:
+/// 1.3× on a Zen 4, ~15× on the host whose multiply took 40 ns on subnormals.
+pub fn near_zero_arithmetic() -> Arithmetic {
+    match ARITHMETIC.load(Ordering::Relaxed) {
+        1 => Arithmetic::Emulated,
+        2 => Arithmetic::Hardware,
+        _ => {
+            let measured = measure_arithmetic();
+            // A choice made meanwhile stands.
+            let _ = ARITHMETIC.compare_exchange(
+                0,
+                1 + measured as u8,
+                Ordering::Relaxed,
+                Ordering::Relaxed,
+            );
+            near_zero_arithmetic()
+        }
+    }
+}
+
+/// Whether updates near zero take this module's paths. A load and a test: the hot loops read it
+/// once per run and are compiled for either answer, as a test per update costs more here than
+/// the hardware's slow path (Double Q on a stalled 128×128 warehouse: 56 instructions per step).
+#[inline(always)]
+pub(crate) fn emulating() -> bool {
+    match ARITHMETIC.load(Ordering::Relaxed) {
+        1 => true,
+        2 => false,
+        _ => first_use() == Arithmetic::Emulated,
+    }
+}
+
+/// [`near_zero_arithmetic`] out of the hot loops, which reach it once.
+#[cold]
+#[inline(never)]
+fn first_use() -> Arithmetic {
+    near_zero_arithmetic()
+}
+
+/// Times [`td_step_among_subnormals`] against the hardware's `q + α·(γ·v − q)` on the same
+/// subnormals, each a dependent chain, the best of several tries each (a preempted try only
+/// slows one). Well under a millisecond, once per process.
+#[cold]
+#[expect(
+    clippy::disallowed_methods,
+    reason = "times two arithmetics that give the same bits, to pick the faster: no result depends on it"
+)]
+fn measure_arithmetic() -> Arithmetic {
+    use std::hint::black_box;
+    const STEPS: usize = 2000;
+    let (alpha, gamma) = (black_box(0.5), black_box(0.99));
+    let next_value = black_box(-3e-310);
+    fn chain(step: impl Fn(f64) -> f64) -> std::time::Duration {
+        let started = std::time::Instant::now();
+        let mut q = black_box(-1e-310);
+        for _ in 0..STEPS {
+            q = step(black_box(q));
+        }
+        black_box(q);
+        started.elapsed()
+    }
+    let (mut hardware, mut emulated) = (std::time::Duration::MAX, std::time::Duration::MAX);
+    for _ in 0..5 {
+        hardware = hardware.min(chain(|q| q + alpha * ((0.0 + gamma * next_value) - q)));
+        emulated = emulated.min(chain(|q| {
+            td_step_among_subnormals(q, next_value, gamma, alpha)
+        }));
+    }
+    if hardware > 2 * emulated {
+        Arithmetic::Emulated
+    } else {
+        Arithmetic::Hardware
+    }
+}
 
 const SIGN: u64 = 1 << 63;
 const MANTISSA: u64 = (1 << 52) - 1;
@@ -46,10 +162,10 @@ fn small_normal(bits: u64) -> bool {
     bits.wrapping_sub(NORMAL) < ADD_LIMIT - NORMAL
 }
 
-/// Whether `x` is nonzero and below 2⁻⁹⁶⁰. Learners test their inputs with this once per
-/// update and use [`add`] and [`mul`] only then: the plain operators are exact too, and on
-/// inputs this far from zero an update has no subnormal step but by a rare cancellation, which
-/// the hardware then handles, slowly.
+/// Whether `x` is nonzero and below 2⁻⁹⁶⁰. Learners that emulate test their inputs with this
+/// once per update and use [`add`] and [`mul`] only then: the plain operators are exact too, and
+/// on inputs this far from zero an update has no subnormal step but by a rare cancellation,
+/// which the hardware then handles, slowly.
 #[inline(always)]
 pub(crate) fn near_zero(x: f64) -> bool {
     small_nonzero(x.to_bits() & !SIGN, NEAR_ZERO)

@@ -9,9 +9,10 @@
 //! compares. The arithmetic is the scalar loop's, operation for operation in the same order,
 //! in IEEE double precision: the same bits. A product with a subnormal input or output takes
 //! the hardware's slow path (~160 cycles for a vector multiply here, against 4), and in a run
-//! that never reaches the goal Double Q's values are subnormal at most steps; so the products by
-//! α and γ are formed in integers for inputs that small ([`Factor`]), as the scalar loop does
-//! ([`subnormal`](crate::subnormal)), with the hardware's result.
+//! that never reaches the goal Double Q's values are subnormal at most steps; so where the CPU
+//! has that slow path (`subnormal::Arithmetic`), the products by α and γ are formed in integers
+//! for inputs that small ([`Factor`]), as the scalar loop does ([`subnormal`](crate::subnormal)),
+//! with the hardware's result.
 //!
 //! The kernel steps all eight lanes until at least one ends its episode, and hands back:
 //! episode ends, observers and budgets stay in the scalar loop ([`super::run_lanes`]).
@@ -246,8 +247,8 @@ fn largest([q0, q1, q2, q3]: [__m512d; 4]) -> __m512d {
 /// There a double's bits count its units of 2⁻¹⁰⁷⁴; the product of that count by c's 53-bit
 /// significand is formed from 52-bit halves (IFMA's 104-bit products), and scaled back to units
 /// rounding to nearest, ties to even: IEEE's rounding, as the spacing of doubles below 2⁻¹⁰²¹
-/// is one unit. For 2⁻⁶⁰ ≤ c < 1 (the scalar loop's `subnormal::fraction`); other factors
-/// multiply in hardware throughout.
+/// is one unit. For 2⁻⁶⁰ ≤ c < 1 (the scalar loop's `subnormal::fraction`) when the process
+/// is emulating (`subnormal::Arithmetic`); other factors multiply in hardware throughout.
 #[derive(Clone, Copy)]
 struct Factor {
     c: __m512d,
@@ -259,10 +260,10 @@ struct Factor {
 
 impl Factor {
     #[target_feature(enable = "avx512f")]
-    fn new(c: f64) -> Self {
+    fn new(c: f64, emulating: bool) -> Self {
         let bits = c.to_bits();
         let exponent = (bits >> 52) as i64 - 1023;
-        let emulated = (2f64.powi(-60)..1.0).contains(&c);
+        let emulated = emulating && (2f64.powi(-60)..1.0).contains(&c);
         Self {
             c: _mm512_set1_pd(c),
             fraction: emulated.then_some(bits & MANTISSA),
@@ -558,7 +559,8 @@ unsafe fn run(
         CollisionMode::Stay => 0,
         CollisionMode::Terminate => 0xFF,
     };
-    let (alpha, gamma) = (Factor::new(alpha), Factor::new(gamma));
+    let emulating = crate::subnormal::emulating();
+    let (alpha, gamma) = (Factor::new(alpha, emulating), Factor::new(gamma, emulating));
     let goal = _mm512_set1_epi64(mdp.goal() as i64);
     let collision = _mm512_set1_epi64(i64::from(COLLISION));
     let one = _mm512_set1_epi64(1);
@@ -753,7 +755,7 @@ mod tests {
         }
         // SAFETY: `available` checked the target features.
         let products = unsafe {
-            let factor = Factor::new(c);
+            let factor = Factor::new(c, true);
             doubles(factor.times(_mm512_loadu_pd(xs.as_ptr())))
         };
         for (x, product) in xs.iter().zip(products) {

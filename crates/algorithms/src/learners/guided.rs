@@ -166,8 +166,16 @@ impl Agent for Haql {
         )
     }
     #[inline(always)]
-    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, next: usize, rng: &mut Rng) {
-        self.q_learning.learn(state, action, outcome, next, rng);
+    fn learn<const EMULATE: bool>(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: Outcome,
+        next: usize,
+        rng: &mut Rng,
+    ) {
+        self.q_learning
+            .learn::<EMULATE>(state, action, outcome, next, rng);
     }
 }
 
@@ -455,7 +463,14 @@ impl Agent for Improved {
         )
     }
     #[inline(always)]
-    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
+    fn learn<const EMULATE: bool>(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: Outcome,
+        _: usize,
+        _: &mut Rng,
+    ) {
         let term = if outcome.collided {
             // The robot stayed: on the static map this is the precomputed wall bump, among
             // movers it may be a move that the table thinks succeeded.
@@ -475,11 +490,16 @@ impl Agent for Improved {
         match self.config.heuristic_use {
             HeuristicUse::Literal => {
                 let alpha = self.q_learning.common.alpha;
-                self.q_learning.table.update(state, action, alpha, term);
+                self.q_learning
+                    .table
+                    .update::<EMULATE>(state, action, alpha, term);
             }
-            HeuristicUse::ActionBias => self.q_learning.q_update(state, action, &outcome, 0.0),
+            HeuristicUse::ActionBias => self
+                .q_learning
+                .q_update::<EMULATE>(state, action, &outcome, 0.0),
             HeuristicUse::Bonus | HeuristicUse::Penalty | HeuristicUse::Potential => {
-                self.q_learning.q_update(state, action, &outcome, term);
+                self.q_learning
+                    .q_update::<EMULATE>(state, action, &outcome, term);
             }
         }
     }

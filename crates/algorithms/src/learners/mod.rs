@@ -16,7 +16,7 @@ use crate::rng::{self, Rng};
 use wide::f64x4;
 
 use crate::subnormal::{
-    add, fraction, mul, near_zero, subnormal_or_zero, td_step_among_subnormals,
+    add, emulating, fraction, mul, near_zero, subnormal_or_zero, td_step_among_subnormals,
 };
 
 /// What a trained learner exposes: Q values and how it picks its greedy action.
@@ -292,8 +292,10 @@ pub(crate) trait Agent: Policy + Send + Sync + 'static {
     fn begin_episode(&mut self, episode: usize);
     /// The behaviour policy's action in `state`.
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize;
-    /// Learns from one transition; `next_action` is meaningful only when `ON_POLICY`.
-    fn learn(
+    /// Learns from one transition; `next_action` is meaningful only when `ON_POLICY`. `EMULATE`:
+    /// whether updates near zero take [`subnormal`](crate::subnormal)'s paths, a constant of the
+    /// loop so that it carries no test for it.
+    fn learn<const EMULATE: bool>(
         &mut self,
         state: usize,
         action: usize,
@@ -313,12 +315,26 @@ fn run<A: Agent, E: Environment>(
     observer: &mut dyn Observer,
 ) -> Trained {
     let mut lane = Lane::new(env.mdp(), agent, budget, seed, observer.wants_visits());
-    while lane.begin_episode(env, observer) {
-        // No call leaves this loop, so the lane's fields stay in registers.
-        while !lane.step(env) {}
-        lane.end_episode(observer);
+    if emulating() {
+        run_lane::<true, A, E>(env, &mut lane, observer);
+    } else {
+        run_lane::<false, A, E>(env, &mut lane, observer);
     }
     lane.finish()
+}
+
+/// [`run`]'s episodes, in the arithmetic `EMULATE` says ([`Agent::learn`]).
+#[inline(always)]
+fn run_lane<const EMULATE: bool, A: Agent, E: Environment>(
+    env: &mut E,
+    lane: &mut Lane<A>,
+    observer: &mut dyn Observer,
+) {
+    while lane.begin_episode(env, observer) {
+        // No call leaves this loop, so the lane's fields stay in registers.
+        while !lane.step::<EMULATE, E>(env) {}
+        lane.end_episode(observer);
+    }
 }
 
 /// Trains one run per seed in `seeds`, stepped in turn on one core: each step is a chain of
@@ -397,6 +413,21 @@ fn run_lanes<A: Agent, O: Observer>(
     seeds: &[u64],
     observers: &mut [O],
 ) -> Vec<Trained> {
+    if emulating() {
+        run_lanes_in::<true, A, O>(mdp, agents, budget, seeds, observers)
+    } else {
+        run_lanes_in::<false, A, O>(mdp, agents, budget, seeds, observers)
+    }
+}
+
+/// [`run_lanes`] in the arithmetic `EMULATE` says ([`Agent::learn`]).
+fn run_lanes_in<const EMULATE: bool, A: Agent, O: Observer>(
+    mdp: &Mdp,
+    agents: impl Iterator<Item = A>,
+    budget: Budget,
+    seeds: &[u64],
+    observers: &mut [O],
+) -> Vec<Trained> {
     let mut env = mdp;
     let mut live: Vec<(usize, Lane<A>)> = Vec::with_capacity(seeds.len());
     let mut done: Vec<Option<Trained>> = seeds.iter().map(|_| None).collect();
@@ -427,7 +458,7 @@ fn run_lanes<A: Agent, O: Observer>(
         let mut position = 0;
         while position < live.len() {
             let (index, lane) = &mut live[position];
-            if lane.step(&mut env) {
+            if lane.step::<EMULATE, _>(&mut env) {
                 lane.end_episode(&mut observers[*index]);
                 if !lane.begin_episode(&mut env, &mut observers[*index]) {
                     let (index, lane) = live.swap_remove(position);
@@ -584,7 +615,7 @@ impl<A: Agent> Lane<A> {
 
     /// One step; `true` when it ended the episode.
     #[inline(always)]
-    fn step<E: Environment>(&mut self, env: &mut E) -> bool {
+    fn step<const EMULATE: bool, E: Environment>(&mut self, env: &mut E) -> bool {
         let state = self.state;
         if let Some(count) = self.visits.get_mut(state) {
             *count = count.saturating_add(1);
@@ -615,7 +646,7 @@ impl<A: Agent> Lane<A> {
             0
         };
         self.agent
-            .learn(state, self.action, outcome, next_action, &mut self.rng);
+            .learn::<EMULATE>(state, self.action, outcome, next_action, &mut self.rng);
         self.state = outcome.next;
         if outcome.terminal || self.stats.steps >= self.episode_cap {
             self.stats.reached_goal = self.state == self.goal;
@@ -694,16 +725,22 @@ impl QTable {
 
     /// Moves Q(s, a) a step α toward `target`.
     #[inline]
-    pub(crate) fn update(&mut self, state: usize, action: usize, alpha: f64, target: f64) {
+    pub(crate) fn update<const EMULATE: bool>(
+        &mut self,
+        state: usize,
+        action: usize,
+        alpha: f64,
+        target: f64,
+    ) {
         let q = &mut self.values[state * self.n_actions + action];
-        *q = step(*q, target, alpha);
+        *q = step::<EMULATE>(*q, target, alpha);
     }
 
     /// Moves Q(`pair`) a step α toward the TD target of `outcome` ([`td_target`], with
     /// `next_value` for v(s′)) plus `extra_reward` (`0.0` without shaping: no reward is −0, so
     /// no target is, and adding +0 leaves it as it is).
     #[inline(always)]
-    pub(crate) fn td_update(
+    pub(crate) fn td_update<const EMULATE: bool>(
         &mut self,
         pair: usize,
         common: &Common,
@@ -712,14 +749,14 @@ impl QTable {
         extra_reward: f64,
     ) {
         let q = &mut self.values[pair];
-        *q = td_step(*q, common, outcome, next_value, extra_reward);
+        *q = td_step::<EMULATE>(*q, common, outcome, next_value, extra_reward);
     }
 
     /// Q-learning updates of `(pair, outcome)` in turn, for rows of the constant width `N`
     /// (Dyna-Q's replays: one bounds check per row and an unrolled maximum, where
     /// [`QTable::max`] and [`QTable::td_update`] take the width at run time).
     #[inline(always)]
-    pub(crate) fn q_learning_updates<const N: usize>(
+    pub(crate) fn q_learning_updates<const EMULATE: bool, const N: usize>(
         &mut self,
         common: &Common,
         transitions: impl Iterator<Item = (usize, Outcome)>,
@@ -728,27 +765,33 @@ impl QTable {
         for (pair, outcome) in transitions {
             let next_value = largest(&self.values.as_chunks::<N>().0[outcome.next]);
             let q = &mut self.values[pair];
-            *q = td_step(*q, common, &outcome, next_value, 0.0);
+            *q = td_step::<EMULATE>(*q, common, &outcome, next_value, 0.0);
         }
     }
 }
 
 /// `q` after the TD update of [`QTable::td_update`].
 #[inline(always)]
-fn td_step(q: f64, common: &Common, outcome: &Outcome, next_value: f64, extra_reward: f64) -> f64 {
-    if !outcome.terminal && near_zero(next_value) {
+fn td_step<const EMULATE: bool>(
+    q: f64,
+    common: &Common,
+    outcome: &Outcome,
+    next_value: f64,
+    extra_reward: f64,
+) -> f64 {
+    if EMULATE && !outcome.terminal && near_zero(next_value) {
         td_step_near_zero(q, common, outcome.reward, next_value, extra_reward)
     } else {
-        let target = td_target(outcome, common.gamma, next_value) + extra_reward;
-        step(q, target, common.alpha)
+        let target = td_target::<EMULATE>(outcome, common.gamma, next_value) + extra_reward;
+        step::<EMULATE>(q, target, common.alpha)
     }
 }
 
 /// `q` moved a step α toward `target`.
 #[inline(always)]
-fn step(q: f64, target: f64, alpha: f64) -> f64 {
+fn step<const EMULATE: bool>(q: f64, target: f64, alpha: f64) -> f64 {
     // Subnormal steps need both ends near zero; a small target is the sign of it.
-    if near_zero(target) {
+    if EMULATE && near_zero(target) {
         step_near_zero(q, target, alpha)
     } else {
         q + alpha * (target - q)
@@ -768,10 +811,14 @@ pub(crate) fn largest(values: &[f64]) -> f64 {
 /// The TD target r + γ·v(s′), with no bootstrap past a terminal step. A step-cap truncation is
 /// not terminal: the episode was cut, the state still has a future.
 #[inline]
-pub(crate) fn td_target(outcome: &Outcome, gamma: f64, next_value: f64) -> f64 {
+pub(crate) fn td_target<const EMULATE: bool>(
+    outcome: &Outcome,
+    gamma: f64,
+    next_value: f64,
+) -> f64 {
     if outcome.terminal {
         outcome.reward
-    } else if near_zero(next_value) {
+    } else if EMULATE && near_zero(next_value) {
         add(outcome.reward, mul(next_value, gamma))
     } else {
         outcome.reward + gamma * next_value
@@ -800,7 +847,7 @@ fn td_step_near_zero(
         td_step_among_subnormals(q, next_value, common.gamma, common.alpha)
     } else {
         let target = add(reward, mul(next_value, common.gamma)) + extra_reward;
-        step(q, target, common.alpha)
+        step::<true>(q, target, common.alpha)
     }
 }
 

@@ -161,10 +161,15 @@ impl RnhQl {
     }
 
     #[inline(always)]
-    fn learn_n<const N: usize>(&mut self, state: usize, action: usize, outcome: &Outcome) {
+    fn learn_n<const EMULATE: bool, const N: usize>(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: &Outcome,
+    ) {
         let shaping = self.shaping[state * N + action];
         let next_value = largest(&self.q_row::<N>(outcome.next));
-        let target = td_target(outcome, self.common.gamma, next_value) + shaping;
+        let target = td_target::<EMULATE>(outcome, self.common.gamma, next_value) + shaping;
         let q = match self.selected.take() {
             Some(selected) if selected.state == state => selected.row[action],
             _ => self.q(state, action),
@@ -203,10 +208,17 @@ impl Agent for RnhQl {
             _ => unreachable!("grids have 4 or 8 moves"),
         }
     }
-    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
+    fn learn<const EMULATE: bool>(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: Outcome,
+        _: usize,
+        _: &mut Rng,
+    ) {
         match self.n_actions {
-            4 => self.learn_n::<4>(state, action, &outcome),
-            8 => self.learn_n::<8>(state, action, &outcome),
+            4 => self.learn_n::<EMULATE, 4>(state, action, &outcome),
+            8 => self.learn_n::<EMULATE, 8>(state, action, &outcome),
             _ => unreachable!("grids have 4 or 8 moves"),
         }
     }

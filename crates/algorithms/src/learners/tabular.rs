@@ -39,7 +39,7 @@ impl QLearning {
 
     /// One Q-learning update, `extra_reward` added to the environment's reward (shaping).
     #[inline(always)]
-    pub(super) fn q_update(
+    pub(super) fn q_update<const EMULATE: bool>(
         &mut self,
         state: usize,
         action: usize,
@@ -49,7 +49,7 @@ impl QLearning {
         let pair = state * self.table.n_actions() + action;
         let next_value = self.table.max(outcome.next);
         self.table
-            .td_update(pair, &self.common, outcome, next_value, extra_reward);
+            .td_update::<EMULATE>(pair, &self.common, outcome, next_value, extra_reward);
     }
 }
 
@@ -75,8 +75,15 @@ impl Agent for QLearning {
         self.behave(state, rng)
     }
     #[inline(always)]
-    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
-        self.q_update(state, action, &outcome, 0.0);
+    fn learn<const EMULATE: bool>(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: Outcome,
+        _: usize,
+        _: &mut Rng,
+    ) {
+        self.q_update::<EMULATE>(state, action, &outcome, 0.0);
     }
 }
 
@@ -112,7 +119,7 @@ impl Agent for Sarsa {
         self.0.behave(state, rng)
     }
     #[inline(always)]
-    fn learn(
+    fn learn<const EMULATE: bool>(
         &mut self,
         state: usize,
         action: usize,
@@ -125,7 +132,7 @@ impl Agent for Sarsa {
         let pair = state * inner.table.n_actions() + action;
         inner
             .table
-            .td_update(pair, &inner.common, &outcome, next_q, 0.0);
+            .td_update::<EMULATE>(pair, &inner.common, &outcome, next_q, 0.0);
     }
 }
 
@@ -161,19 +168,26 @@ impl Agent for ExpectedSarsa {
         self.0.behave(state, rng)
     }
     #[inline(always)]
-    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, _: &mut Rng) {
+    fn learn<const EMULATE: bool>(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: Outcome,
+        _: usize,
+        _: &mut Rng,
+    ) {
         let inner = &mut self.0;
         let row = inner.table.row(outcome.next);
         let best = inner.table.max(outcome.next);
         // The usual width, 4, as a constant, so the loops unroll.
         let expected = match row.len() {
-            4 => expectation(&row[..4], best, inner.epsilon),
-            _ => expectation(row, best, inner.epsilon),
+            4 => expectation::<EMULATE>(&row[..4], best, inner.epsilon),
+            _ => expectation::<EMULATE>(row, best, inner.epsilon),
         };
         let pair = state * inner.table.n_actions() + action;
         inner
             .table
-            .td_update(pair, &inner.common, &outcome, expected, 0.0);
+            .td_update::<EMULATE>(pair, &inner.common, &outcome, expected, 0.0);
     }
 }
 
@@ -181,11 +195,11 @@ impl Agent for ExpectedSarsa {
 /// uniformly; the greedy 1−ε goes to maximisers, all worth `best`. The sum starts from −0.0,
 /// and dividing by the power of two 4 or 8 is multiplying by its inverse, exactly.
 #[inline(always)]
-fn expectation(row: &[f64], best: f64, epsilon: f64) -> f64 {
+fn expectation<const EMULATE: bool>(row: &[f64], best: f64, epsilon: f64) -> f64 {
     // The plain operators give the same bits as `add` and `mul`, and are slow only near zero:
     // so they are used unless a value is near zero, one test for the row instead of one per
     // operation (a run that never reaches the goal has its values far from zero).
-    if row.iter().fold(false, |any, &q| any | near_zero(q)) {
+    if EMULATE && row.iter().fold(false, |any, &q| any | near_zero(q)) {
         let sum = row.iter().fold(-0.0, |sum, &q| add(sum, q));
         let mean = mul(sum, 1.0 / row.len() as f64);
         add(mul(mean, epsilon), mul(best, 1.0 - epsilon))
@@ -252,7 +266,14 @@ impl Agent for DoubleQ {
         epsilon_greedy(a.len(), self.epsilon, rng, |i| a[i] + b[i], |_| true)
     }
     #[inline(always)]
-    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, rng: &mut Rng) {
+    fn learn<const EMULATE: bool>(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: Outcome,
+        _: usize,
+        rng: &mut Rng,
+    ) {
         let (learner, judge) = if rng::draw(rng) & 1 == 0 {
             (&mut self.first, &self.second)
         } else {
@@ -264,7 +285,7 @@ impl Agent for DoubleQ {
         let best = epsilon_greedy(row.len(), 0.0, rng, |a| row[a], |_| true);
         let next_value = judge.get(outcome.next, best);
         let pair = state * learner.n_actions() + action;
-        learner.td_update(pair, &self.common, &outcome, next_value, 0.0);
+        learner.td_update::<EMULATE>(pair, &self.common, &outcome, next_value, 0.0);
     }
 }
 
@@ -358,8 +379,16 @@ impl Agent for DynaQ {
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
         self.q_learning.behave(state, rng)
     }
-    fn learn(&mut self, state: usize, action: usize, outcome: Outcome, _: usize, rng: &mut Rng) {
-        self.q_learning.q_update(state, action, &outcome, 0.0);
+    fn learn<const EMULATE: bool>(
+        &mut self,
+        state: usize,
+        action: usize,
+        outcome: Outcome,
+        _: usize,
+        rng: &mut Rng,
+    ) {
+        self.q_learning
+            .q_update::<EMULATE>(state, action, &outcome, 0.0);
         let pair = state * self.q_learning.table.n_actions() + action;
         let remembered = Remembered::new(pair, &outcome);
         match self.slot[pair] {
@@ -374,8 +403,8 @@ impl Agent for DynaQ {
         let common = *common;
         let (seen, batch, steps) = (&self.seen, &mut self.replays, self.planning_steps);
         match table.n_actions() {
-            4 => replay::<4>(table, &common, seen, batch, steps, rng),
-            8 => replay::<8>(table, &common, seen, batch, steps, rng),
+            4 => replay::<EMULATE, 4>(table, &common, seen, batch, steps, rng),
+            8 => replay::<EMULATE, 8>(table, &common, seen, batch, steps, rng),
             _ => unreachable!("grids have 4 or 8 moves"),
         }
     }
@@ -386,7 +415,7 @@ impl Agent for DynaQ {
 /// them is drawn first and its entries read together, and the reads overlap instead of each
 /// waiting on the last update.
 #[inline(always)]
-fn replay<const N: usize>(
+fn replay<const EMULATE: bool, const N: usize>(
     table: &mut QTable,
     common: &Common,
     seen: &[Remembered],
@@ -405,7 +434,7 @@ fn replay<const N: usize>(
             let bits = rng::draw(rng) & !0x7FF;
             *replay = seen[((u128::from(bits) * u128::from(len)) >> 64) as usize];
         }
-        table.q_learning_updates::<N>(
+        table.q_learning_updates::<EMULATE, N>(
             common,
             batch[..size]
                 .iter()
