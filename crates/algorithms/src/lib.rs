@@ -49,7 +49,7 @@ pub use evaluate::{GreedyEvaluations, GreedyPath, greedy_path, greedy_reaches_wi
 pub use heuristic::Heuristic;
 pub use learners::{
     EpisodeStats, NoObserver, Observer, Policy, Trained, avx512_lanes, reduced_moves, train,
-    train_in, train_lanes, train_lanes_steps, train_steps,
+    train_in, train_lanes, train_lanes_on, train_lanes_steps, train_steps,
 };
 pub use params::{
     ALGORITHM_NAMES, Algorithm, Common, EpsilonSchedule, HeuristicUse, ImprovedConfig, ParamError,

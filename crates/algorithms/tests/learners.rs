@@ -388,6 +388,54 @@ fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
     );
 }
 
+/// Eight lanes on three maps of different sizes, goals and collision modes (`train_lanes_on`,
+/// as the runner packs a map set's leftover seeds into one kernel), each lane against its seed
+/// alone on its map: the same episodes and the same Q table.
+#[test]
+fn eight_lanes_on_different_maps_give_every_seed_its_run_there() {
+    let seeds = [42, 7, 1000, 3, 99, 5, 6, 123_456_789];
+    let stay = rooms();
+    let terminate = mdp(
+        ROOMS,
+        Cell::new(0, 0),
+        Cell::new(4, 4),
+        CollisionMode::Terminate,
+        300,
+    );
+    let grid = generate(Family::Warehouse, 24, 24, 5).unwrap();
+    let (start, goal) = far_endpoints(&grid).unwrap();
+    let config = MdpConfig {
+        connectivity: Connectivity::Four,
+        collision: CollisionMode::Stay,
+        step_cap: 2000,
+    };
+    let warehouse = Mdp::new(grid, start, goal, config).unwrap();
+    let worlds = [&stay, &warehouse, &terminate];
+    let mdps: Vec<&Mdp> = (0..seeds.len()).map(|i| worlds[i % worlds.len()]).collect();
+    for ((name, params), _) in EIGHT_LANE_LEARNERS {
+        let algo = algorithm(name, &[&[("alpha", "0.5")], params].concat());
+        let observer = StatsTranscript {
+            paths_every: 0,
+            episodes: Vec::new(),
+        };
+        let mut together = vec![observer.clone(); seeds.len()];
+        let lanes = qpath_algorithms::train_lanes_on(&mdps, &algo, 40, &seeds, &mut together);
+        for (((seed, world), lane), transcript) in
+            seeds.iter().zip(&mdps).zip(&lanes).zip(&together)
+        {
+            let mut alone = observer.clone();
+            let single = train(world, &algo, 40, *seed, &mut alone);
+            let case = format!("{name} {params:?}, seed {seed}");
+            assert_eq!(*transcript, alone, "{case}: same episodes");
+            assert_eq!(
+                q_bits(lane, world),
+                q_bits(&single, world),
+                "{case}: same Q"
+            );
+        }
+    }
+}
+
 /// Eight lanes with a budget of env steps (`train_lanes_steps`, as `qpath bench`), each lane
 /// against `train_steps` of its seed.
 #[test]

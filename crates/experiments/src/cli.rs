@@ -6,7 +6,7 @@ use crate::analysis::SpecOutcome;
 use crate::output::{OutputError, Staging, write_atomic};
 use crate::produce::{LiveViewer, ProduceOptions, produce, produce_set};
 use crate::report;
-use crate::runner::{RunResult, Shard, run_spec};
+use crate::runner::{RunResult, Shard, run_specs};
 use crate::scaling::SetOutcome;
 use crate::shards::{ShardError, read_manifests, read_results, spec_digest, write_shard};
 use crate::spec::{Spec, SpecError, load_specs};
@@ -159,13 +159,8 @@ fn produce_file(
 /// The runs of every spec of a file (`shard` of each), the specs' jobs in one pool at once: a
 /// map set's maps then share the cores instead of each map waiting for its slowest job.
 fn run_file(pool: &rayon::ThreadPool, specs: &[Spec], shard: Shard) -> Vec<Vec<RunResult>> {
-    use rayon::prelude::*;
-    pool.install(|| {
-        specs
-            .par_iter()
-            .map(|spec| run_spec(spec, shard, spec.recording))
-            .collect()
-    })
+    let recording: Vec<bool> = specs.iter().map(|spec| spec.recording).collect();
+    pool.install(|| run_specs(specs, shard, &recording))
 }
 
 /// Runs one spec file (one spec, or every map of a map set) into `args.out`.

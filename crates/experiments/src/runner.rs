@@ -5,7 +5,7 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qpath_algorithms::{
     EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, Reduction, Trained, Variant,
-    avx512_lanes, execute, greedy_path, policy_moves, train_in, train_lanes,
+    avx512_lanes, execute, greedy_path, policy_moves, train_in, train_lanes_on,
 };
 use qpath_environments::{DynamicMdp, Mdp};
 use rayon::prelude::*;
@@ -183,24 +183,55 @@ fn lanes_pay_on_large_tables(variant: &Variant) -> bool {
 /// Runs the spec's jobs of `shard` in parallel (rayon) and returns them in job order
 /// (algorithm-major, then seed), so the result does not depend on the thread count.
 /// `recording` keeps snapshots of seed 0 for the Rerun recording.
+pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
+    run_specs(std::slice::from_ref(spec), shard, &[recording])
+        .pop()
+        .expect("one spec, one list of runs")
+}
+
+/// One run of a spec file: its spec, learner and seed, by index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct RunId {
+    spec: usize,
+    learner: usize,
+    seed: usize,
+}
+
+/// [`run_spec`] for every spec of a file (a map set's maps), their jobs in one pool at once, so
+/// that the maps share the cores instead of each waiting for its slowest job; `recording[i]`
+/// for `specs[i]`. Returns each spec's runs, in its job order.
 ///
 /// Consecutive seeds of one learner are trained as lanes of one job, up to [`LANES`] at a time
 /// ([`AVX512_LANES`] for the learners the AVX-512 kernel steps, with seed 0 alone when it is
 /// recorded, as a recorded lane stays in the scalar loop); a lane's run is bit for bit the run
-/// it would be alone, so neither the lanes nor the shards change a result. Learners that train among movers run one seed per job, and so do the
-/// others on maps whose Q table exceeds [`LANE_TABLE_BYTES`], but for
-/// [`lanes_pay_on_large_tables`].
-pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
-    let runs: Vec<(usize, usize)> = (0..spec.learners.len())
-        .flat_map(|a| (0..spec.seeds.get()).map(move |s| (a, s)))
-        .enumerate()
-        .filter(|(j, _)| j % shard.count == shard.index)
-        .map(|(_, job)| job)
-        .collect();
-    let jobs: Vec<&[(usize, usize)]> = runs
-        .chunk_by(|a, b| a.0 == b.0)
-        .flat_map(|group| {
-            let learner = &spec.learners[group[0].0];
+/// it would be alone, so neither the lanes nor the shards change a result. Learners that train
+/// among movers run one seed per job, and so do the others on maps whose Q table exceeds
+/// [`LANE_TABLE_BYTES`], but for [`lanes_pay_on_large_tables`]. The kernel's seeds that a map
+/// leaves over after its eights (two of a set's ten) fill kernels together with the same
+/// learner's on the file's other maps ([`train_lanes_on`]): in two scalar lanes they cost
+/// 26–61 ns per env step against the kernel's 10–21, a third of those learners' time in the
+/// scaling set. Largest maps first: a kernel with a lane whose run has ended falls back to the
+/// scalar loop, and the largest maps' runs are the longest (the stalled ones, at their whole
+/// budget), so they fill kernels together.
+pub fn run_specs(specs: &[Spec], shard: Shard, recording: &[bool]) -> Vec<Vec<RunResult>> {
+    let mut jobs: Vec<Vec<RunId>> = Vec::new();
+    // Per learner index, the kernel jobs short of eight lanes, to be packed across specs.
+    let mut short: Vec<Vec<Vec<RunId>>> = Vec::new();
+    for (spec_index, spec) in specs.iter().enumerate() {
+        let runs: Vec<RunId> = (0..spec.learners.len())
+            .flat_map(|learner| {
+                (0..spec.seeds.get()).map(move |seed| RunId {
+                    spec: spec_index,
+                    learner,
+                    seed,
+                })
+            })
+            .enumerate()
+            .filter(|(j, _)| j % shard.count == shard.index)
+            .map(|(_, run)| run)
+            .collect();
+        for group in runs.chunk_by(|a, b| a.learner == b.learner) {
+            let learner = &spec.learners[group[0].learner];
             let table_bytes = spec.mdp.n_states() * spec.mdp.n_actions() * 8;
             let lanes = if (spec.dynamic.is_some() && learner.online)
                 || (table_bytes > LANE_TABLE_BYTES
@@ -212,63 +243,91 @@ pub fn run_spec(spec: &Spec, shard: Shard, recording: bool) -> Vec<RunResult> {
             } else {
                 LANES
             };
-            let recorded = usize::from(recording && lanes == AVX512_LANES && group[0].1 == 0);
+            let recorded =
+                usize::from(recording[spec_index] && lanes == AVX512_LANES && group[0].seed == 0);
             let (alone, rest) = group.split_at(recorded);
-            (!alone.is_empty())
-                .then_some(alone)
-                .into_iter()
-                .chain(rest.chunks(lanes))
-        })
-        .collect();
-    let progress =
-        ProgressBar::with_draw_target(Some(runs.len() as u64), ProgressDrawTarget::stderr());
+            if !alone.is_empty() {
+                jobs.push(alone.to_vec());
+            }
+            for chunk in rest.chunks(lanes) {
+                let packable = lanes == AVX512_LANES
+                    && chunk.len() < AVX512_LANES
+                    && specs.iter().all(|other| {
+                        other.learners.len() == spec.learners.len()
+                            && other.learners[chunk[0].learner].algorithm == learner.algorithm
+                            && other.episodes == spec.episodes
+                    });
+                if packable {
+                    if short.len() <= chunk[0].learner {
+                        short.resize(chunk[0].learner + 1, Vec::new());
+                    }
+                    short[chunk[0].learner].push(chunk.to_vec());
+                } else {
+                    jobs.push(chunk.to_vec());
+                }
+            }
+        }
+    }
+    for mut chunks in short {
+        chunks.sort_by_key(|chunk| std::cmp::Reverse(specs[chunk[0].spec].mdp.n_states()));
+        let runs: Vec<RunId> = chunks.concat();
+        jobs.extend(runs.chunks(AVX512_LANES).map(<[RunId]>::to_vec));
+    }
+    let total = jobs.iter().map(Vec::len).sum::<usize>();
+    let progress = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr());
     progress.set_style(
         ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} runs {elapsed}")
             .expect("static template")
             .progress_chars("=> "),
     );
-    progress.set_prefix(spec.name.clone());
-    let results: Vec<Vec<RunResult>> = jobs
+    progress.set_prefix(specs.first().map_or("", Spec::file_name).to_string());
+    let results: Vec<Vec<(RunId, RunResult)>> = jobs
         .par_iter()
         .map(|job| {
-            let algorithm_index = job[0].0;
-            let seed_indices: Vec<usize> = job.iter().map(|&(_, s)| s).collect();
-            let results = run_job(spec, algorithm_index, &seed_indices, recording);
+            let results = run_job(specs, job, recording);
             progress.inc(job.len() as u64);
             results
         })
         .collect();
     progress.finish_and_clear();
-    results.into_iter().flatten().collect()
+    let mut by_spec: Vec<Vec<(RunId, RunResult)>> = specs.iter().map(|_| Vec::new()).collect();
+    for (id, result) in results.into_iter().flatten() {
+        by_spec[id.spec].push((id, result));
+    }
+    by_spec
+        .into_iter()
+        .map(|mut runs| {
+            runs.sort_by_key(|(id, _)| (id.learner, id.seed));
+            runs.into_iter().map(|(_, result)| result).collect()
+        })
+        .collect()
 }
 
-/// Trains `learners[algorithm_index]` on every seed of `seed_indices` (as lanes on a static
-/// MDP) and evaluates each run.
-fn run_job(
-    spec: &Spec,
-    algorithm_index: usize,
-    seed_indices: &[usize],
-    recording: bool,
-) -> Vec<RunResult> {
-    let learner = &spec.learners[algorithm_index];
+/// Trains the runs of `job` (one learner, as lanes on static MDPs) and evaluates each.
+fn run_job(specs: &[Spec], job: &[RunId], recording: &[bool]) -> Vec<(RunId, RunResult)> {
+    let first = &specs[job[0].spec];
+    let learner = &first.learners[job[0].learner];
     let algorithm = &learner.algorithm;
-    let episodes = spec.episodes.get();
-    let seeds: Vec<u64> = seed_indices
+    let episodes = first.episodes.get();
+    let seeds: Vec<u64> = job
         .iter()
-        .map(|&index| run_seed(spec.seed, index))
+        .map(|id| run_seed(specs[id.spec].seed, id.seed))
         .collect();
-    let mut collectors: Vec<Collector> = seed_indices
+    let mut collectors: Vec<Collector> = job
         .iter()
-        .map(|&index| Collector {
-            mdp: &spec.mdp,
-            evaluations: GreedyEvaluations::new(
-                &spec.mdp,
-                spec.eval_every,
-                spec.convergence_tolerance,
-            ),
-            record_every: (recording && index == 0).then(|| spec.record_every.get()),
-            episodes: Vec::with_capacity(episodes),
-            snapshots: Vec::new(),
+        .map(|id| {
+            let spec = &specs[id.spec];
+            Collector {
+                mdp: &spec.mdp,
+                evaluations: GreedyEvaluations::new(
+                    &spec.mdp,
+                    spec.eval_every,
+                    spec.convergence_tolerance,
+                ),
+                record_every: (recording[id.spec] && id.seed == 0).then(|| spec.record_every.get()),
+                episodes: Vec::with_capacity(episodes),
+                snapshots: Vec::new(),
+            }
         })
         .collect();
     #[expect(
@@ -276,13 +335,13 @@ fn run_job(
         reason = "wall_s of a run: *_timing tables only"
     )]
     let started = Instant::now();
-    let trained: Vec<Trained> = match &spec.dynamic {
+    let trained: Vec<Trained> = match &first.dynamic {
         Some(dynamic) if learner.online => seeds
             .iter()
             .zip(&mut collectors)
             .map(|(&seed, collector)| {
                 train_in(
-                    &mut DynamicMdp::new(&spec.mdp, &dynamic.movers, seed),
+                    &mut DynamicMdp::new(&first.mdp, &dynamic.movers, seed),
                     algorithm,
                     episodes,
                     seed,
@@ -290,19 +349,22 @@ fn run_job(
                 )
             })
             .collect(),
-        _ => train_lanes(&spec.mdp, algorithm, episodes, &seeds, &mut collectors),
+        _ => {
+            let mdps: Vec<&Mdp> = job.iter().map(|id| &specs[id.spec].mdp).collect();
+            train_lanes_on(&mdps, algorithm, episodes, &seeds, &mut collectors)
+        }
     };
     // Lanes share the core, so each run is charged an equal part of the job's time.
     let wall_s = started.elapsed().as_secs_f64() / seeds.len() as f64;
-    seed_indices
-        .iter()
+    job.iter()
         .zip(seeds)
         .zip(trained.into_iter().zip(collectors))
-        .map(|((&seed_index, seed), (trained, collector))| {
+        .map(|((&id, seed), (trained, collector))| {
+            let spec = &specs[id.spec];
             let drive =
                 spec.dynamic
                     .as_ref()
-                    .zip(spec.traffic(seed_index))
+                    .zip(spec.traffic(id.seed))
                     .map(|(dynamic, traffic)| {
                         let grid = spec.mdp.grid();
                         execute(
@@ -315,10 +377,10 @@ fn run_job(
                         )
                     });
             let greedy = greedy_path(&spec.mdp, trained.policy.as_ref());
-            RunResult {
-                algorithm_index,
-                label: learner.label.clone(),
-                seed_index,
+            let result = RunResult {
+                algorithm_index: id.learner,
+                label: spec.learners[id.learner].label.clone(),
+                seed_index: id.seed,
                 seed,
                 evaluations: collector.evaluations.points().to_vec(),
                 converged_episode: collector.evaluations.converged_episode(),
@@ -329,7 +391,8 @@ fn run_job(
                 wall_s,
                 snapshots: collector.snapshots,
                 drive,
-            }
+            };
+            (id, result)
         })
         .collect()
 }
@@ -350,6 +413,32 @@ mod tests {
         spec.learners.retain(|l| l.label == "QL");
         assert_eq!(spec.learners.len(), 1, "{file} has one QL");
         spec
+    }
+
+    /// What a run learned and did, without its timing.
+    fn outcome(run: &RunResult) -> impl PartialEq + std::fmt::Debug + '_ {
+        (
+            (run.algorithm_index, &run.label, run.seed_index, run.seed),
+            (&run.episodes, &run.evaluations, run.converged_episode),
+            (&run.final_path, run.final_length, run.env_steps),
+        )
+    }
+
+    #[test]
+    fn a_map_sets_leftover_seeds_packed_across_maps_run_as_each_map_alone() {
+        // The quick scaling set: 10 maps, 2 seeds each, so every kernel learner's runs are
+        // packed into 8 + 8 + 4 lanes across maps; alone, each map runs its 2 seeds in 2 lanes.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/scaling.toml");
+        let specs = load_specs(&path, true).unwrap();
+        assert_eq!(specs.len(), 10);
+        let packed = run_specs(&specs, Shard::ALL, &[false; 10]);
+        for (spec, packed) in specs.iter().zip(&packed) {
+            let alone = run_spec(spec, Shard::ALL, false);
+            assert_eq!(alone.len(), spec.learners.len() * spec.seeds.get());
+            let alone: Vec<_> = alone.iter().map(outcome).collect();
+            let packed: Vec<_> = packed.iter().map(outcome).collect();
+            assert_eq!(packed, alone, "{}", spec.name);
+        }
     }
 
     #[test]

@@ -28,6 +28,9 @@ pub(super) const WIDTH: usize = 8;
 
 /// One lane as the kernel reads and writes it: where its episode stands, and its learner.
 pub(super) struct WideLane<'a> {
+    /// The lane's map: lanes of one kernel may step on different maps (of one collision mode or
+    /// another), each through its own transition table.
+    pub(super) mdp: &'a Mdp,
     pub(super) rng: &'a mut [u64; 4],
     pub(super) state: &'a mut usize,
     pub(super) action: &'a mut usize,
@@ -47,16 +50,15 @@ pub(super) fn available() -> bool {
         && std::is_x86_feature_detected!("avx512ifma")
 }
 
-/// Steps every lane of `lanes` (all one learner, of one kind, with `alpha` and `gamma`, in
-/// `mdp` with 4 actions) until at least one ends its episode; returns
+/// Steps every lane of `lanes` (all one learner, of one kind, with `alpha` and `gamma`, each in
+/// its MDP, all with 4 actions) until at least one ends its episode; returns
 /// the mask of those that did (bit `i` for `lanes[i]`), whose stats then say how. Each lane is
 /// left where its scalar [`Lane::step`](super::Lane) calls would leave it.
 ///
 /// # Panics
-/// If the CPU lacks the kernel's instructions ([`available`]), the MDP has other than 4
-/// actions, or a table is not `n_states · 4` long.
+/// If the CPU lacks the kernel's instructions ([`available`]), an MDP has other than 4
+/// actions, or a table is not its lane's `n_states · 4` long.
 pub(super) fn step_until_an_episode_ends(
-    mdp: &Mdp,
     alpha: f64,
     gamma: f64,
     lanes: &mut [WideLane<'_>; WIDTH],
@@ -68,55 +70,37 @@ pub(super) fn step_until_an_episode_ends(
             .all(|lane| lane.learner.kind == kind && lane.learner.bias == bias)
     );
     assert!(available(), "the CPU has no AVX-512");
-    assert_eq!(mdp.n_actions(), 4, "the kernel steps 4-connected grids");
-    let table_len = mdp.n_states() * 4;
-    let second_len = if kind == Kind::DoubleQ { table_len } else { 0 };
-    let terms_len = lanes[0].learner.terms.len();
-    assert!(terms_len == 0 || (kind == Kind::QLearning && terms_len == table_len));
-    let preferred_len = if kind == Kind::Haql {
-        mdp.n_states()
-    } else {
-        0
-    };
-    assert!(
-        lanes
-            .iter()
-            .all(|lane| lane.learner.preferred.len() == preferred_len)
-    );
-    assert!(
-        lanes
-            .iter()
-            .all(|lane| lane.learner.table.len() == table_len
-                && lane.learner.second.len() == second_len
-                && lane.learner.terms.len() == terms_len)
-    );
-    assert_eq!(mdp.transition_table().len(), table_len);
-    let allowed_len = lanes[0].learner.allowed.len();
-    assert!(allowed_len == 0 || (kind == Kind::QLearning && allowed_len == table_len));
+    let has_terms = !lanes[0].learner.terms.is_empty();
+    assert!(!has_terms || kind == Kind::QLearning);
+    let has_allowed = !lanes[0].learner.allowed.is_empty();
+    assert!(!has_allowed || kind == Kind::QLearning);
     let marks_visits = lanes[0].learner.visits.is_some();
     assert!(lanes.iter().all(|lane| {
-        lane.learner.allowed.len() == allowed_len
-            && lane
-                .learner
-                .visits
-                .as_ref()
-                .map(|(visited, _)| visited.len())
-                == marks_visits.then_some(mdp.n_states())
+        let (mdp, learner) = (lane.mdp, &lane.learner);
+        let n_states = mdp.n_states();
+        let table_len = n_states * 4;
+        let sized = |len: usize, present: bool| len == if present { table_len } else { 0 };
+        mdp.n_actions() == 4
+            && mdp.transition_table().len() == table_len
+            && learner.table.len() == table_len
+            && sized(learner.second.len(), kind == Kind::DoubleQ)
+            && sized(learner.terms.len(), has_terms)
+            && sized(learner.allowed.len(), has_allowed)
+            && sized(4 * learner.preferred.len(), kind == Kind::Haql)
+            && learner.visits.as_ref().map(|(visited, _)| visited.len())
+                == marks_visits.then_some(n_states)
+            && *lane.state < n_states
+            && *lane.action < 4
     }));
-    assert!(
-        lanes
-            .iter()
-            .all(|lane| *lane.state < mdp.n_states() && *lane.action < 4)
-    );
     // SAFETY: `available` checked the target features. Every gather and scatter reads or
-    // writes entry `state · 4 + action` of a lane's own table or of the transition table, all
-    // `n_states · 4` long, or entry `state` of HAQL's preferred actions (asserted): states and
-    // actions start in range (asserted), every action is one of the 4, and every next state is
-    // one the transition table names or the state kept on a collision. Each lane's tables are
-    // reached as a byte offset from lanes[0]'s table: the address is the lane's own allocation,
-    // formed in integers inside the gather and scatter instructions (no Rust pointer to another
-    // allocation is ever offset or dereferenced).
-    unsafe { run(kind, mdp, alpha, gamma, bias, lanes) }
+    // writes entry `state · 4 + action` of a lane's own table or of its MDP's transition table,
+    // all its `n_states · 4` long, or entry `state` of its HAQL's preferred actions (asserted):
+    // states and actions start in range (asserted), every action is one of the 4, and every
+    // next state is one the lane's transition table names or the state kept on a collision.
+    // Each lane's tables are reached as a byte offset from lanes[0]'s table: the address is the
+    // lane's own allocation, formed in integers inside the gather and scatter instructions (no
+    // Rust pointer to another allocation is ever offset or dereferenced).
+    unsafe { run(kind, alpha, gamma, bias, lanes) }
 }
 
 /// The generator's four words, lane by lane.
@@ -208,10 +192,11 @@ impl Tables {
         }
     }
 
-    /// Each lane's entry `state` of a table of `u32`s (HAQL's preferred actions).
+    /// Each lane's entry `index` of a table of `u32`s (HAQL's preferred actions by state, the
+    /// transitions by state and action).
     #[target_feature(enable = "avx512f")]
-    unsafe fn actions(self, states: __m512i) -> __m512i {
-        let at = _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<2>(states));
+    unsafe fn u32s(self, index: __m512i) -> __m512i {
+        let at = _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<2>(index));
         // SAFETY: the caller's.
         _mm512_cvtepu32_epi64(unsafe { _mm512_i64gather_epi32::<1>(at, self.base.cast()) })
     }
@@ -515,7 +500,6 @@ fn lane_mask(lanes: &[WideLane<'_>; WIDTH], test: impl Fn(&WideLane<'_>) -> bool
 #[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq,avx512ifma")]
 unsafe fn run(
     kind: Kind,
-    mdp: &Mdp,
     alpha: f64,
     gamma: f64,
     (xi, eta): (f64, f64),
@@ -544,7 +528,7 @@ unsafe fn run(
         })
     });
     let (xi, eta) = (_mm512_set1_pd(xi), _mm512_set1_pd(eta));
-    let transitions = mdp.transition_table().as_ptr().cast::<i32>();
+    let transitions = tables(lanes, base, |l| l.mdp.transition_table().as_ptr().cast());
     let mut states = gather_integers(lanes, |l| *l.state as u64);
     let mut actions = gather_integers(lanes, |l| *l.action as u64);
     let mut steps = gather_integers(lanes, |l| l.stats.steps as u64);
@@ -555,27 +539,25 @@ unsafe fn run(
     let mut settled = lane_mask(lanes, |l| *l.discount_settled);
     let episode_cap = gather_integers(lanes, |l| l.episode_cap as u64);
     let epsilon = gather_doubles(lanes, |l| l.learner.epsilon);
-    let terminal_on_collision: __mmask8 = match mdp.config().collision {
-        CollisionMode::Stay => 0,
-        CollisionMode::Terminate => 0xFF,
-    };
+    let terminal_on_collision = lane_mask(lanes, |l| {
+        l.mdp.config().collision == CollisionMode::Terminate
+    });
     let emulating = crate::subnormal::emulating();
     let (alpha, gamma) = (Factor::new(alpha, emulating), Factor::new(gamma, emulating));
-    let goal = _mm512_set1_epi64(mdp.goal() as i64);
+    let goal = gather_integers(lanes, |l| l.mdp.goal() as u64);
     let collision = _mm512_set1_epi64(i64::from(COLLISION));
     let one = _mm512_set1_epi64(1);
     // What the behaviour policy is ε-greedy on, from its Q rows at `states`.
     // SAFETY (the closure's callers): states in range, see `step_until_an_episode_ends`.
     let preferences = |states, rows| match kind {
-        Kind::Haql => haql_preferences(rows, unsafe { preferred.actions(states) }, xi, eta),
+        Kind::Haql => haql_preferences(rows, unsafe { preferred.u32s(states) }, xi, eta),
         _ => rows,
     };
     let (ended, terminal) = loop {
         // The environment step (`Mdp::step`).
         let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
-        // SAFETY: `pairs` below the transition table's length (see `step_until_an_episode_ends`).
-        let targets =
-            _mm512_cvtepu32_epi64(unsafe { _mm512_i64gather_epi32::<4>(pairs, transitions) });
+        // SAFETY: `pairs` below the transition tables' lengths (see `step_until_an_episode_ends`).
+        let targets = unsafe { transitions.u32s(pairs) };
         let collided = _mm512_cmpeq_epi64_mask(targets, collision);
         let next = _mm512_mask_blend_epi64(collided, targets, states);
         let at_goal = !collided & _mm512_cmpeq_epi64_mask(next, goal);
@@ -723,7 +705,6 @@ unsafe fn run(
     let (steps, collisions) = (integers(steps), integers(collisions));
     let (total_reward, discounted_return) = (doubles(total_reward), doubles(discounted_return));
     let discount = doubles(discount);
-    let goal = mdp.goal();
     for (i, lane) in lanes.iter_mut().enumerate() {
         *lane.rng = [words[0][i], words[1][i], words[2][i], words[3][i]];
         *lane.state = states[i] as usize;
@@ -736,7 +717,7 @@ unsafe fn run(
         stats.total_reward = total_reward[i];
         stats.discounted_return = discounted_return[i];
         if ended & (1 << i) != 0 {
-            stats.reached_goal = *lane.state == goal;
+            stats.reached_goal = *lane.state == lane.mdp.goal();
             stats.truncated = terminal & (1 << i) == 0;
         }
     }

@@ -352,7 +352,37 @@ pub fn train_lanes<O: Observer>(
     seeds: &[u64],
     observers: &mut [O],
 ) -> Vec<Trained> {
-    train_lanes_with_budget(mdp, algorithm, Budget::episodes(episodes), seeds, observers)
+    let mdps = vec![mdp; seeds.len()];
+    train_lanes_with_budget(
+        &mdps,
+        algorithm,
+        Budget::episodes(episodes),
+        seeds,
+        observers,
+    )
+}
+
+/// [`train_lanes`] with the run of `seeds[i]` on `mdps[i]`: runs on different maps share a
+/// core, so that the seeds a map leaves over after the AVX-512 kernel's eights fill a kernel
+/// together with other maps' (a map set's ten seeds per map are eight and two). Each run is
+/// bit for bit what [`train`] gives on its map.
+///
+/// # Panics
+/// If `mdps`, `seeds` and `observers` differ in length.
+pub fn train_lanes_on<O: Observer>(
+    mdps: &[&Mdp],
+    algorithm: &Algorithm,
+    episodes: usize,
+    seeds: &[u64],
+    observers: &mut [O],
+) -> Vec<Trained> {
+    train_lanes_with_budget(
+        mdps,
+        algorithm,
+        Budget::episodes(episodes),
+        seeds,
+        observers,
+    )
 }
 
 /// [`train_lanes`] for exactly `env_steps` environment steps per run, for benchmarks.
@@ -364,7 +394,7 @@ pub fn train_lanes_steps(
 ) -> Vec<Trained> {
     let mut observers = vec![NoObserver; seeds.len()];
     train_lanes_with_budget(
-        mdp,
+        &vec![mdp; seeds.len()],
         algorithm,
         Budget::steps(env_steps),
         seeds,
@@ -373,14 +403,14 @@ pub fn train_lanes_steps(
 }
 
 fn train_lanes_with_budget<O: Observer>(
-    mdp: &Mdp,
+    mdps: &[&Mdp],
     algorithm: &Algorithm,
     budget: Budget,
     seeds: &[u64],
     observers: &mut [O],
 ) -> Vec<Trained> {
     struct Lanes<'a, O> {
-        mdp: &'a Mdp,
+        mdps: &'a [&'a Mdp],
         budget: Budget,
         seeds: &'a [u64],
         observers: &'a mut [O],
@@ -388,15 +418,16 @@ fn train_lanes_with_budget<O: Observer>(
     impl<O: Observer> WithAgent for Lanes<'_, O> {
         type Output = Vec<Trained>;
         fn run<A: Agent>(self, make: impl Fn(&Mdp) -> A) -> Vec<Trained> {
-            let agents = self.seeds.iter().map(|_| make(self.mdp));
-            run_lanes(self.mdp, agents, self.budget, self.seeds, self.observers)
+            let agents = self.mdps.iter().map(|mdp| make(mdp));
+            run_lanes(self.mdps, agents, self.budget, self.seeds, self.observers)
         }
     }
     assert_eq!(seeds.len(), observers.len(), "one observer per seed");
+    assert_eq!(seeds.len(), mdps.len(), "one MDP per seed");
     with_agent(
         algorithm,
         Lanes {
-            mdp,
+            mdps,
             budget,
             seeds,
             observers,
@@ -407,32 +438,32 @@ fn train_lanes_with_budget<O: Observer>(
 /// The hot loop over several lanes: one step of each live lane in turn; a lane whose episode
 /// ends reports it and starts its next one, and leaves the rotation when its budget is spent.
 fn run_lanes<A: Agent, O: Observer>(
-    mdp: &Mdp,
+    mdps: &[&Mdp],
     agents: impl Iterator<Item = A>,
     budget: Budget,
     seeds: &[u64],
     observers: &mut [O],
 ) -> Vec<Trained> {
     if emulating() {
-        run_lanes_in::<true, A, O>(mdp, agents, budget, seeds, observers)
+        run_lanes_in::<true, A, O>(mdps, agents, budget, seeds, observers)
     } else {
-        run_lanes_in::<false, A, O>(mdp, agents, budget, seeds, observers)
+        run_lanes_in::<false, A, O>(mdps, agents, budget, seeds, observers)
     }
 }
 
 /// [`run_lanes`] in the arithmetic `EMULATE` says ([`Agent::learn`]).
 fn run_lanes_in<const EMULATE: bool, A: Agent, O: Observer>(
-    mdp: &Mdp,
+    mdps: &[&Mdp],
     agents: impl Iterator<Item = A>,
     budget: Budget,
     seeds: &[u64],
     observers: &mut [O],
 ) -> Vec<Trained> {
-    let mut env = mdp;
     let mut live: Vec<(usize, Lane<A>)> = Vec::with_capacity(seeds.len());
     let mut done: Vec<Option<Trained>> = seeds.iter().map(|_| None).collect();
     for (index, (agent, &seed)) in agents.zip(seeds).enumerate() {
-        let mut lane = Lane::new(mdp, agent, budget, seed, observers[index].wants_visits());
+        let mut env = mdps[index];
+        let mut lane = Lane::new(env, agent, budget, seed, observers[index].wants_visits());
         if lane.begin_episode(&mut env, &mut observers[index]) {
             live.push((index, lane));
         } else {
@@ -442,13 +473,13 @@ fn run_lanes_in<const EMULATE: bool, A: Agent, O: Observer>(
     while !live.is_empty() {
         #[cfg(target_arch = "x86_64")]
         if A::WIDE
-            && let Some(ended) = step_wide(mdp, &mut live)
+            && let Some(ended) = step_wide(mdps, &mut live)
         {
             // Highest position first: `swap_remove` moves only a lane already seen.
             for position in (0..live.len()).rev().filter(|p| ended & (1 << p) != 0) {
                 let (index, lane) = &mut live[position];
                 lane.end_episode(&mut observers[*index]);
-                if !lane.begin_episode(&mut env, &mut observers[*index]) {
+                if !lane.begin_episode(&mut { mdps[*index] }, &mut observers[*index]) {
                     let (index, lane) = live.swap_remove(position);
                     done[index] = Some(lane.finish());
                 }
@@ -458,6 +489,7 @@ fn run_lanes_in<const EMULATE: bool, A: Agent, O: Observer>(
         let mut position = 0;
         while position < live.len() {
             let (index, lane) = &mut live[position];
+            let mut env = mdps[*index];
             if lane.step::<EMULATE, _>(&mut env) {
                 lane.end_episode(&mut observers[*index]);
                 if !lane.begin_episode(&mut env, &mut observers[*index]) {
@@ -500,12 +532,11 @@ pub fn avx512_lanes(algorithm: &Algorithm, mdp: &Mdp) -> bool {
 /// lane recording paths or visits; returns the mask of the lanes whose episode ended, or `None`
 /// for the scalar loop to step them.
 #[cfg(target_arch = "x86_64")]
-fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
+fn step_wide<A: Agent>(mdps: &[&Mdp], live: &mut [(usize, Lane<A>)]) -> Option<u8> {
     if live.len() != avx512::WIDTH
-        || mdp.n_actions() != 4
-        || live
-            .iter()
-            .any(|(_, lane)| lane.record || !lane.visits.is_empty())
+        || live.iter().any(|(index, lane)| {
+            mdps[*index].n_actions() != 4 || lane.record || !lane.visits.is_empty()
+        })
         || !avx512::available()
     {
         return None;
@@ -513,7 +544,7 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
     live[0].1.agent.wide()?;
     let (alpha, gamma) = (live[0].1.agent.common().alpha, live[0].1.gamma);
     let mut lanes = Vec::with_capacity(avx512::WIDTH);
-    for (_, lane) in live.iter_mut() {
+    for (index, lane) in live.iter_mut() {
         let Lane {
             agent,
             rng,
@@ -526,6 +557,7 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
             ..
         } = lane;
         lanes.push(avx512::WideLane {
+            mdp: mdps[*index],
             rng: &mut rng.words,
             state,
             action,
@@ -537,7 +569,7 @@ fn step_wide<A: Agent>(mdp: &Mdp, live: &mut [(usize, Lane<A>)]) -> Option<u8> {
         });
     }
     let lanes: &mut [avx512::WideLane<'_>; avx512::WIDTH] = lanes.as_mut_slice().try_into().ok()?;
-    Some(avx512::step_until_an_episode_ends(mdp, alpha, gamma, lanes))
+    Some(avx512::step_until_an_episode_ends(alpha, gamma, lanes))
 }
 
 /// One run in progress: the learner, its generator, its counters and the episode it is in.
