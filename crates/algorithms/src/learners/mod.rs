@@ -444,16 +444,36 @@ fn run_lanes<A: Agent, O: Observer>(
     seeds: &[u64],
     observers: &mut [O],
 ) -> Vec<Trained> {
-    if emulating() {
-        run_lanes_in::<true, A, O>(mdps, agents, budget, seeds, observers)
+    // Every job but a packed one has one map for all its lanes: then the map's fields stay in
+    // registers through the scalar loop, where a lookup per step costs 7 instructions
+    // (`q-learning:4` of the instruction gate).
+    if let [first, rest @ ..] = mdps
+        && rest.iter().all(|mdp| std::ptr::eq(*mdp, *first))
+    {
+        run_lanes_on(|_| *first, agents, budget, seeds, observers)
     } else {
-        run_lanes_in::<false, A, O>(mdps, agents, budget, seeds, observers)
+        run_lanes_on(|index| mdps[index], agents, budget, seeds, observers)
     }
 }
 
-/// [`run_lanes`] in the arithmetic `EMULATE` says ([`Agent::learn`]).
-fn run_lanes_in<const EMULATE: bool, A: Agent, O: Observer>(
-    mdps: &[&Mdp],
+/// [`run_lanes`] with lane `i` on `mdp_of(i)`, in the process's arithmetic ([`Agent::learn`]).
+fn run_lanes_on<'m, A: Agent, O: Observer>(
+    mdp_of: impl Fn(usize) -> &'m Mdp + Copy,
+    agents: impl Iterator<Item = A>,
+    budget: Budget,
+    seeds: &[u64],
+    observers: &mut [O],
+) -> Vec<Trained> {
+    if emulating() {
+        run_lanes_in::<true, A, O>(mdp_of, agents, budget, seeds, observers)
+    } else {
+        run_lanes_in::<false, A, O>(mdp_of, agents, budget, seeds, observers)
+    }
+}
+
+/// [`run_lanes_on`] in the arithmetic `EMULATE` says.
+fn run_lanes_in<'m, const EMULATE: bool, A: Agent, O: Observer>(
+    mdp_of: impl Fn(usize) -> &'m Mdp + Copy,
     agents: impl Iterator<Item = A>,
     budget: Budget,
     seeds: &[u64],
@@ -462,7 +482,7 @@ fn run_lanes_in<const EMULATE: bool, A: Agent, O: Observer>(
     let mut live: Vec<(usize, Lane<A>)> = Vec::with_capacity(seeds.len());
     let mut done: Vec<Option<Trained>> = seeds.iter().map(|_| None).collect();
     for (index, (agent, &seed)) in agents.zip(seeds).enumerate() {
-        let mut env = mdps[index];
+        let mut env = mdp_of(index);
         let mut lane = Lane::new(env, agent, budget, seed, observers[index].wants_visits());
         if lane.begin_episode(&mut env, &mut observers[index]) {
             live.push((index, lane));
@@ -473,13 +493,13 @@ fn run_lanes_in<const EMULATE: bool, A: Agent, O: Observer>(
     while !live.is_empty() {
         #[cfg(target_arch = "x86_64")]
         if A::WIDE
-            && let Some(ended) = step_wide(mdps, &mut live)
+            && let Some(ended) = step_wide(mdp_of, &mut live)
         {
             // Highest position first: `swap_remove` moves only a lane already seen.
             for position in (0..live.len()).rev().filter(|p| ended & (1 << p) != 0) {
                 let (index, lane) = &mut live[position];
                 lane.end_episode(&mut observers[*index]);
-                if !lane.begin_episode(&mut { mdps[*index] }, &mut observers[*index]) {
+                if !lane.begin_episode(&mut mdp_of(*index), &mut observers[*index]) {
                     let (index, lane) = live.swap_remove(position);
                     done[index] = Some(lane.finish());
                 }
@@ -489,7 +509,7 @@ fn run_lanes_in<const EMULATE: bool, A: Agent, O: Observer>(
         let mut position = 0;
         while position < live.len() {
             let (index, lane) = &mut live[position];
-            let mut env = mdps[*index];
+            let mut env = mdp_of(*index);
             if lane.step::<EMULATE, _>(&mut env) {
                 lane.end_episode(&mut observers[*index]);
                 if !lane.begin_episode(&mut env, &mut observers[*index]) {
@@ -532,10 +552,13 @@ pub fn avx512_lanes(algorithm: &Algorithm, mdp: &Mdp) -> bool {
 /// lane recording paths or visits; returns the mask of the lanes whose episode ended, or `None`
 /// for the scalar loop to step them.
 #[cfg(target_arch = "x86_64")]
-fn step_wide<A: Agent>(mdps: &[&Mdp], live: &mut [(usize, Lane<A>)]) -> Option<u8> {
+fn step_wide<'m, A: Agent>(
+    mdp_of: impl Fn(usize) -> &'m Mdp,
+    live: &mut [(usize, Lane<A>)],
+) -> Option<u8> {
     if live.len() != avx512::WIDTH
         || live.iter().any(|(index, lane)| {
-            mdps[*index].n_actions() != 4 || lane.record || !lane.visits.is_empty()
+            mdp_of(*index).n_actions() != 4 || lane.record || !lane.visits.is_empty()
         })
         || !avx512::available()
     {
@@ -557,7 +580,7 @@ fn step_wide<A: Agent>(mdps: &[&Mdp], live: &mut [(usize, Lane<A>)]) -> Option<u
             ..
         } = lane;
         lanes.push(avx512::WideLane {
-            mdp: mdps[*index],
+            mdp: mdp_of(*index),
             rng: &mut rng.words,
             state,
             action,
