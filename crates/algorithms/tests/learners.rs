@@ -310,6 +310,32 @@ const EIGHT_LANE_LEARNERS: [(Learner, bool); 14] = [
     (("dyna-q", &[]), false),
 ];
 
+/// The seeds of the eight-lane tests.
+const EIGHT_SEEDS: [u64; 8] = [42, 7, 1000, 3, 99, 5, 6, 123_456_789];
+
+/// The rooms map whose episodes also end on a collision.
+fn rooms_ending_on_collisions() -> Mdp {
+    mdp(
+        ROOMS,
+        Cell::new(0, 0),
+        Cell::new(4, 4),
+        CollisionMode::Terminate,
+        300,
+    )
+}
+
+/// A generated `size`×`size` warehouse between its far corners, 4-connected.
+fn warehouse(size: usize, seed: u64, step_cap: usize) -> Mdp {
+    let grid = generate(Family::Warehouse, size, size, seed).unwrap();
+    let (start, goal) = far_endpoints(&grid).unwrap();
+    let config = MdpConfig {
+        connectivity: Connectivity::Four,
+        collision: CollisionMode::Stay,
+        step_cap,
+    };
+    Mdp::new(grid, start, goal, config).unwrap()
+}
+
 /// Eight lanes of every learner the AVX-512 kernel steps (when the CPU has it), and of two it
 /// does not, against each seed alone: the same episodes (stats, and the paths of those
 /// recorded) and the same Q table, bit for bit. In both collision modes; on a map where
@@ -318,23 +344,10 @@ const EIGHT_LANE_LEARNERS: [(Learner, bool); 14] = [
 /// then; and on a warehouse whose episodes run past step 7051, where γᵗ settles, at α = 0.3.
 #[test]
 fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
-    let seeds = [42, 7, 1000, 3, 99, 5, 6, 123_456_789];
+    let seeds = EIGHT_SEEDS;
     let stay = rooms();
-    let terminate = mdp(
-        ROOMS,
-        Cell::new(0, 0),
-        Cell::new(4, 4),
-        CollisionMode::Terminate,
-        300,
-    );
-    let grid = generate(Family::Warehouse, 48, 48, 3).unwrap();
-    let (start, goal) = far_endpoints(&grid).unwrap();
-    let config = MdpConfig {
-        connectivity: Connectivity::Four,
-        collision: CollisionMode::Stay,
-        step_cap: 9000,
-    };
-    let warehouse = Mdp::new(grid, start, goal, config).unwrap();
+    let terminate = rooms_ending_on_collisions();
+    let warehouse = warehouse(48, 3, 9000);
     let cpu_has_kernel = qpath_algorithms::avx512_lanes(&algorithm("q-learning", &[]), &stay);
     if !cpu_has_kernel {
         eprintln!("no AVX-512 on this CPU: eight lanes run the scalar loop, as five do above");
@@ -393,23 +406,9 @@ fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
 /// alone on its map: the same episodes and the same Q table.
 #[test]
 fn eight_lanes_on_different_maps_give_every_seed_its_run_there() {
-    let seeds = [42, 7, 1000, 3, 99, 5, 6, 123_456_789];
-    let stay = rooms();
-    let terminate = mdp(
-        ROOMS,
-        Cell::new(0, 0),
-        Cell::new(4, 4),
-        CollisionMode::Terminate,
-        300,
-    );
-    let grid = generate(Family::Warehouse, 24, 24, 5).unwrap();
-    let (start, goal) = far_endpoints(&grid).unwrap();
-    let config = MdpConfig {
-        connectivity: Connectivity::Four,
-        collision: CollisionMode::Stay,
-        step_cap: 2000,
-    };
-    let warehouse = Mdp::new(grid, start, goal, config).unwrap();
+    let seeds = EIGHT_SEEDS;
+    let (stay, terminate) = (rooms(), rooms_ending_on_collisions());
+    let warehouse = warehouse(24, 5, 2000);
     let worlds = [&stay, &warehouse, &terminate];
     let mdps: Vec<&Mdp> = (0..seeds.len()).map(|i| worlds[i % worlds.len()]).collect();
     for ((name, params), _) in EIGHT_LANE_LEARNERS {
