@@ -76,23 +76,11 @@ pub fn near_zero_arithmetic() -> Arithmetic {
     }
 }
 
-/// Whether updates near zero take this module's paths. A load and a test: the hot loops read it
-/// once per run and are compiled for either answer, as a test per update costs more here than
-/// the hardware's slow path (Double Q on a stalled 128×128 warehouse: 56 instructions per step).
-#[inline(always)]
+/// Whether updates near zero take this module's paths. The hot loops read it once per run and
+/// are compiled for either answer, as a test per update costs more here than the hardware's
+/// slow path (Double Q on a stalled 128×128 warehouse: 56 instructions per step).
 pub(crate) fn emulating() -> bool {
-    match ARITHMETIC.load(Ordering::Relaxed) {
-        1 => true,
-        2 => false,
-        _ => first_use() == Arithmetic::Emulated,
-    }
-}
-
-/// [`near_zero_arithmetic`] out of the hot loops, which reach it once.
-#[cold]
-#[inline(never)]
-fn first_use() -> Arithmetic {
-    near_zero_arithmetic()
+    near_zero_arithmetic() == Arithmetic::Emulated
 }
 
 /// Times [`td_step_among_subnormals`] against the hardware's `q + α·(γ·v − q)` on the same

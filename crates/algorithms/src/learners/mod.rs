@@ -352,11 +352,10 @@ pub fn train_lanes<O: Observer>(
     seeds: &[u64],
     observers: &mut [O],
 ) -> Vec<Trained> {
-    let mdps = vec![mdp; seeds.len()];
-    train_lanes_with_budget(
-        &mdps,
+    train_lanes_on(
+        &vec![mdp; seeds.len()],
         algorithm,
-        Budget::episodes(episodes),
+        episodes,
         seeds,
         observers,
     )
