@@ -98,7 +98,7 @@ pub fn step_among(
     if traffic.collides(grid.cell(state), grid.cell(outcome.next), time) {
         Outcome {
             next: state,
-            reward: -1.0,
+            reward: crate::reward(true, false),
             terminal: mdp.config().collision == CollisionMode::Terminate,
             collided: true,
         }

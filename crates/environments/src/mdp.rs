@@ -36,6 +36,20 @@ pub struct MdpConfig {
 /// Marks a move that collides in [`Mdp::transition_table`].
 pub const COLLISION: u32 = u32::MAX;
 
+/// Eq. 1's reward of a step: −1 for a collision (with a wall, the border or a mover), +1 for
+/// arriving at the goal, 0 otherwise. Every environment's steps follow it, so a model of
+/// steps (Dyna-Q's) keeps the two flags instead of the reward.
+#[inline]
+pub const fn reward(collided: bool, at_goal: bool) -> f64 {
+    if collided {
+        -1.0
+    } else if at_goal {
+        1.0
+    } else {
+        0.0
+    }
+}
+
 /// The result of one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outcome {
@@ -103,7 +117,7 @@ impl Mdp {
         if target == COLLISION {
             Outcome {
                 next: state,
-                reward: -1.0,
+                reward: reward(true, false),
                 terminal: self.config.collision == CollisionMode::Terminate,
                 collided: true,
             }
@@ -112,7 +126,7 @@ impl Mdp {
             let at_goal = next == self.goal;
             Outcome {
                 next,
-                reward: if at_goal { 1.0 } else { 0.0 },
+                reward: reward(false, at_goal),
                 terminal: at_goal,
                 collided: false,
             }

@@ -312,16 +312,15 @@ const UNSEEN: u32 = u32::MAX;
 /// Replays drawn and read ahead at a time (the default ten planning steps in one batch).
 const REPLAY_BATCH: usize = 16;
 
-/// A tried pair and its last outcome, in 16 bytes: four to a cache line, none across two, and
-/// on the scaling spec's 256×256 map the whole list in 4 MB instead of 6 (replays there went
-/// from 120 to 109 ns per step, README, session 9).
+/// A tried pair and its last outcome, in 8 bytes: eight to a cache line, and on the scaling
+/// spec's 256×256 map the whole list in 2 MB instead of 4. The reward is not kept: Eq. 1 gives
+/// it from the two flags ([`qpath_environments::reward`]).
 #[derive(Clone, Copy, Default)]
 struct Remembered {
     pair: u32,
     /// The next state, with the outcome's `terminal` and `collided` in the top two bits: a
     /// state is below 2³⁰, as its 4 or 8 pairs fit in a `u32`.
     next_and_flags: u32,
-    reward: f64,
 }
 
 const TERMINAL: u32 = 1 << 31;
@@ -334,19 +333,29 @@ impl Remembered {
         Self {
             pair: pair as u32,
             next_and_flags: outcome.next as u32 | flags,
-            reward: outcome.reward,
         }
     }
 
     fn outcome(&self) -> Outcome {
         Outcome {
             next: (self.next_and_flags & !(TERMINAL | COLLIDED)) as usize,
-            reward: self.reward,
+            // By lookup, not by branches on the flags: replays draw collisions at random, and
+            // each mispredicted branch would cost more than the load.
+            reward: REWARD_BY_FLAGS[(self.next_and_flags >> 30) as usize],
             terminal: self.next_and_flags & TERMINAL != 0,
             collided: self.next_and_flags & COLLIDED != 0,
         }
     }
 }
+
+/// Eq. 1's reward by the flags' two bits, `terminal` above `collided`: a terminal step that did
+/// not collide arrived at the goal.
+const REWARD_BY_FLAGS: [f64; 4] = [
+    qpath_environments::reward(false, false),
+    qpath_environments::reward(true, false),
+    qpath_environments::reward(false, true),
+    qpath_environments::reward(true, false),
+];
 
 impl DynaQ {
     pub(crate) fn new(mdp: &Mdp, common: Common, planning_steps: usize) -> Self {
@@ -440,5 +449,35 @@ fn replay<const EMULATE: bool, const N: usize>(
                 .iter()
                 .map(|remembered| (remembered.pair as usize, remembered.outcome())),
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use qpath_environments::{Cell, CollisionMode, Connectivity, MdpConfig, parse_map};
+
+    /// Dyna-Q's model gives back every kind of step as the environment made it, the reward
+    /// included, though it keeps only the flags.
+    #[test]
+    fn remembered_steps_come_back_as_they_were() {
+        let grid = parse_map("...\n", "corridor".as_ref()).unwrap();
+        for collision in [CollisionMode::Stay, CollisionMode::Terminate] {
+            let config = MdpConfig {
+                connectivity: Connectivity::Four,
+                collision,
+                step_cap: 10,
+            };
+            let mdp = Mdp::new(grid.clone(), Cell::new(0, 0), Cell::new(2, 0), config).unwrap();
+            let (up, right) = (0, 3);
+            // A bump, a move on, an arrival.
+            for (state, action) in [(0, up), (0, right), (1, right)] {
+                let outcome = mdp.step(state, action);
+                let pair = state * mdp.n_actions() + action;
+                let remembered = Remembered::new(pair, &outcome);
+                assert_eq!(remembered.pair as usize, pair);
+                assert_eq!(remembered.outcome(), outcome, "{collision:?}, {state} → {action}");
+            }
+        }
     }
 }
