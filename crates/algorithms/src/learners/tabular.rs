@@ -476,7 +476,11 @@ mod tests {
                 let pair = state * mdp.n_actions() + action;
                 let remembered = Remembered::new(pair, &outcome);
                 assert_eq!(remembered.pair as usize, pair);
-                assert_eq!(remembered.outcome(), outcome, "{collision:?}, {state} → {action}");
+                assert_eq!(
+                    remembered.outcome(),
+                    outcome,
+                    "{collision:?}, {state} → {action}"
+                );
             }
         }
     }
