@@ -9,21 +9,33 @@ use rand::{Rng as _, SeedableRng};
 /// and none of its bookkeeping (no episode stats, visit counts or observer). Episodes restart at
 /// the MDP's step cap. Returns the sum of the Q table, so the work cannot be optimised away.
 pub fn bare_q_learning(mdp: &Mdp, steps: u64, seed: u64) -> f64 {
-    let n_actions = mdp.n_actions();
+    // The number of moves fixed when compiled, rows as arrays, as a loop written for one kind of
+    // grid has them (and numba's copy, `bench/numba_bare.py`): the loops over a row unrolled.
+    // With the count read at run time this loop ran 1.6× slower than numba's on session 16's
+    // Zen 1 host (33.7–43.1 ns per step against 21.3–29.9; now 22.7–24.2, README, speed).
+    match mdp.n_actions() {
+        4 => bare::<4>(mdp, steps, seed),
+        8 => bare::<8>(mdp, steps, seed),
+        n => unreachable!("grids have 4 or 8 moves, not {n}"),
+    }
+}
+
+/// [`bare_q_learning`] with `N` moves.
+fn bare<const N: usize>(mdp: &Mdp, steps: u64, seed: u64) -> f64 {
     let step_cap = mdp.config().step_cap;
-    let mut q = vec![0.0f64; mdp.n_states() * n_actions];
+    let mut q = vec![[0.0f64; N]; mdp.n_states()];
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
     let (alpha, gamma, epsilon) = (0.01, 0.9, 0.1);
     let mut state = mdp.start();
     let mut in_episode = 0;
     for _ in 0..steps {
         let bits = rng.next_u64();
-        let row = &q[state * n_actions..(state + 1) * n_actions];
+        let row = &q[state];
         let action = if ((bits >> 11) as f64 / (1u64 << 53) as f64) < epsilon {
-            ((bits & 0x7FF) as usize * n_actions) >> 11
+            ((bits & 0x7FF) as usize * N) >> 11
         } else {
             let best = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            let (mut ties, mut n_ties) = ([0usize; 8], 0);
+            let (mut ties, mut n_ties) = ([0usize; N], 0);
             for (a, &value) in row.iter().enumerate() {
                 if value == best {
                     ties[n_ties] = a;
@@ -33,7 +45,7 @@ pub fn bare_q_learning(mdp: &Mdp, steps: u64, seed: u64) -> f64 {
             ties[((bits & 0x7FF) as usize * n_ties) >> 11]
         };
         let outcome = mdp.step(state, action);
-        let next_best = q[outcome.next * n_actions..(outcome.next + 1) * n_actions]
+        let next_best = q[outcome.next]
             .iter()
             .copied()
             .fold(f64::NEG_INFINITY, f64::max);
@@ -42,7 +54,7 @@ pub fn bare_q_learning(mdp: &Mdp, steps: u64, seed: u64) -> f64 {
         } else {
             outcome.reward + gamma * next_best
         };
-        let entry = &mut q[state * n_actions + action];
+        let entry = &mut q[state][action];
         *entry += alpha * (target - *entry);
         in_episode += 1;
         state = if outcome.terminal || in_episode == step_cap {
@@ -52,5 +64,5 @@ pub fn bare_q_learning(mdp: &Mdp, steps: u64, seed: u64) -> f64 {
             outcome.next
         };
     }
-    q.iter().sum()
+    q.iter().flatten().sum()
 }

@@ -714,3 +714,29 @@ fn rnh_ql_at_its_defaults_learns_open_maps_and_warehouses() {
         [2, 0, 0, 0, 0]
     );
 }
+
+/// The yardstick's Q table sum on the workshop (1 M steps, seed 7, collisions stay, cap 1000),
+/// 4- and 8-connected: the values its first form gave (the number of moves read at run time), so
+/// compiling it per number of moves changed none of its work.
+#[test]
+fn the_bare_loop_learns_what_it_always_learnt() {
+    let path = format!("{}/../../experiments/maps/workshop.map", manifest_dir());
+    let grid = qpath_environments::load_map(path.as_ref()).unwrap();
+    for (connectivity, sum) in [
+        (Connectivity::Four, -77.28180438994902f64),
+        (Connectivity::Eight, -134.03230614595563),
+    ] {
+        let config = MdpConfig {
+            connectivity,
+            collision: CollisionMode::Stay,
+            step_cap: 1000,
+        };
+        let workshop = Mdp::new(grid.clone(), Cell::new(23, 22), Cell::new(9, 3), config).unwrap();
+        let learnt = qpath_algorithms::yardstick::bare_q_learning(&workshop, 1_000_000, 7);
+        assert_eq!(
+            learnt.to_bits(),
+            sum.to_bits(),
+            "{connectivity:?}: {learnt}"
+        );
+    }
+}
