@@ -561,10 +561,15 @@ unsafe fn run(
         let collided = _mm512_cmpeq_epi64_mask(targets, collision);
         let next = _mm512_mask_blend_epi64(collided, targets, states);
         let at_goal = !collided & _mm512_cmpeq_epi64_mask(next, goal);
+        // Eq. 1, by selects.
         let reward = _mm512_mask_blend_pd(
             collided,
-            _mm512_mask_blend_pd(at_goal, _mm512_setzero_pd(), _mm512_set1_pd(1.0)),
-            _mm512_set1_pd(-1.0),
+            _mm512_mask_blend_pd(
+                at_goal,
+                _mm512_set1_pd(qpath_environments::reward(false, false)),
+                _mm512_set1_pd(qpath_environments::reward(false, true)),
+            ),
+            _mm512_set1_pd(qpath_environments::reward(true, false)),
         );
         let terminal = at_goal | (collided & terminal_on_collision);
         // The episode's stats (`Lane::step`). γᵗ·r is γᵗ, −γᵗ or +0 (γᵗ ≥ +0, r ∈ {1, −1, 0}):
