@@ -35,7 +35,7 @@ pub use dynamic::{DynamicMdp, Environment, episode_seed, step_among};
 pub use error::{EndpointError, MapError};
 pub use generate::{Bay, Family, GenerateError, far_endpoints, generate, with_bay};
 pub use grid::{Cell, Connectivity, Grid};
-pub use mdp::{COLLISION, CollisionMode, Mdp, MdpConfig, Outcome, reward};
+pub use mdp::{COLLISION, CollisionMode, Mdp, MdpConfig, Outcome, episode_reward, reward};
 pub use movers::{Motion, Mover, MoverError, Traffic, splitmix64};
 pub use oracle::DistanceField;
 pub use parse::{Scenario, load_map, load_scenarios, parse_map, parse_scenarios, to_movingai};

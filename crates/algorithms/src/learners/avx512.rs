@@ -533,7 +533,6 @@ unsafe fn run(
     let mut actions = gather_integers(lanes, |l| *l.action as u64);
     let mut steps = gather_integers(lanes, |l| l.stats.steps as u64);
     let mut collisions = gather_integers(lanes, |l| l.stats.collisions as u64);
-    let mut total_reward = gather_doubles(lanes, |l| l.stats.total_reward);
     let mut discounted_return = gather_doubles(lanes, |l| l.stats.discounted_return);
     let mut discount = gather_doubles(lanes, |l| *l.discount);
     let mut settled = lane_mask(lanes, |l| *l.discount_settled);
@@ -575,7 +574,6 @@ unsafe fn run(
         // The episode's stats (`Lane::step`). γᵗ·r is γᵗ, −γᵗ or +0 (γᵗ ≥ +0, r ∈ {1, −1, 0}):
         // exactly the product, without the slow path of a subnormal γᵗ.
         steps = _mm512_add_epi64(steps, one);
-        total_reward = _mm512_add_pd(total_reward, reward);
         let negated = _mm512_xor_si512(_mm512_castpd_si512(discount), _mm512_set1_epi64(i64::MIN));
         let discounted = _mm512_mask_blend_pd(
             collided,
@@ -708,7 +706,7 @@ unsafe fn run(
     let words = [integers(w0), integers(w1), integers(w2), integers(w3)];
     let (states, actions) = (integers(states), integers(actions));
     let (steps, collisions) = (integers(steps), integers(collisions));
-    let (total_reward, discounted_return) = (doubles(total_reward), doubles(discounted_return));
+    let discounted_return = doubles(discounted_return);
     let discount = doubles(discount);
     for (i, lane) in lanes.iter_mut().enumerate() {
         *lane.rng = [words[0][i], words[1][i], words[2][i], words[3][i]];
@@ -719,7 +717,6 @@ unsafe fn run(
         let stats = &mut *lane.stats;
         stats.steps = steps[i] as usize;
         stats.collisions = collisions[i] as usize;
-        stats.total_reward = total_reward[i];
         stats.discounted_return = discounted_return[i];
         if ended & (1 << i) != 0 {
             stats.reached_goal = *lane.state == lane.mdp.goal();

@@ -4,7 +4,7 @@
 use qpath_environments::{CollisionMode, Mdp, Outcome};
 
 use super::tabular::QLearning;
-use super::{Agent, Policy, WideKind, WideLearner, epsilon_greedy};
+use super::{Agent, Policy, WideKind, WideLearner, epsilon_greedy, largest};
 use crate::Heuristic;
 use crate::params::{Common, HeuristicUse, ImprovedConfig, Reduction};
 use crate::rng::Rng;
@@ -113,10 +113,11 @@ impl Haql {
         }
     }
 
-    /// The preferred action's preference, from its Q value `q`: Q + ξ·(max Q(s,·) − Q + η).
+    /// The preferred action's preference, from its Q value `q` and the row's largest `best`:
+    /// Q + ξ·(max Q(s,·) − Q + η).
     #[inline(always)]
-    fn biased(&self, state: usize, q: f64) -> f64 {
-        q + self.xi * (self.q_learning.table.max(state) - q + self.eta)
+    fn biased(&self, q: f64, best: f64) -> f64 {
+        q + self.xi * (best - q + self.eta)
     }
 }
 
@@ -127,7 +128,7 @@ impl Policy for Haql {
     fn preference(&self, state: usize, action: usize) -> f64 {
         let q = self.q(state, action);
         if self.preferred[state] as usize == action {
-            self.biased(state, q)
+            self.biased(q, largest(self.q_learning.table.row(state)))
         } else {
             q
         }
@@ -153,17 +154,18 @@ impl Agent for Haql {
     /// it is the preferred one, which changes from state to state (30.3 → 26.5 ns per step).
     #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
-        let row = self.q_learning.table.row(state);
-        let preferred = self.preferred[state] as usize;
-        // Any value serves where no action is preferred (`NONE`): no action then equals it.
-        let biased = self.biased(state, row[preferred.min(row.len() - 1)]);
-        epsilon_greedy(
-            row.len(),
-            self.q_learning.epsilon,
-            rng,
-            |a| if a == preferred { biased } else { row[a] },
-            |_| true,
-        )
+        by_width!(self.q_learning.table.n_actions(), N => {
+            let row = self.q_learning.table.row_n::<N>(state);
+            let preferred = self.preferred[state] as usize;
+            // Any value serves where no action is preferred (`NONE`): no action then equals it.
+            let biased = self.biased(row[preferred.min(N - 1)], largest(row));
+            epsilon_greedy::<N>(
+                self.q_learning.epsilon,
+                rng,
+                |a| if a == preferred { biased } else { row[a] },
+                |_| true,
+            )
+        })
     }
     #[inline(always)]
     fn learn<const EMULATE: bool>(
@@ -446,21 +448,20 @@ impl Agent for Improved {
         }
         // The state's rows taken once, not a bounds check and a match on the heuristic's use
         // per action (4 lanes on the workshop: 279 → 263 instructions per step).
-        let n_actions = self.q_learning.table.n_actions();
-        let pairs = state * n_actions..(state + 1) * n_actions;
-        let (q, terms, allowed) = (
-            self.q_learning.table.row(state),
-            &self.terms[pairs.clone()],
-            &self.allowed[pairs],
-        );
-        let heuristic_use = self.config.heuristic_use;
-        epsilon_greedy(
-            n_actions,
-            self.q_learning.epsilon,
-            rng,
-            |a| biased_preference(heuristic_use, q[a], terms[a]),
-            |a| allowed[a],
-        )
+        by_width!(self.q_learning.table.n_actions(), N => {
+            let (q, terms, allowed) = (
+                self.q_learning.table.row_n::<N>(state),
+                &self.terms.as_chunks::<N>().0[state],
+                &self.allowed.as_chunks::<N>().0[state],
+            );
+            let heuristic_use = self.config.heuristic_use;
+            epsilon_greedy::<N>(
+                self.q_learning.epsilon,
+                rng,
+                |a| biased_preference(heuristic_use, q[a], terms[a]),
+                |a| allowed[a],
+            )
+        })
     }
     #[inline(always)]
     fn learn<const EMULATE: bool>(

@@ -1,5 +1,24 @@
 //! The learners and the one episode loop they share.
 
+/// `$body` with a grid's number of moves `$n` (4 or 8) as the constant `$width`, for rows of
+/// that width: a row is then one bounds check and the loops over it unroll (Q-learning on the
+/// workshop: 180 → 160 instructions per step). One match a call, always taken the same way.
+macro_rules! by_width {
+    ($n:expr, $width:ident => $body:expr) => {
+        match $n {
+            4 => {
+                const $width: usize = 4;
+                $body
+            }
+            8 => {
+                const $width: usize = 8;
+                $body
+            }
+            n => unreachable!("grids have 4 or 8 moves, not {n}"),
+        }
+    };
+}
+
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 mod guided;
@@ -9,7 +28,7 @@ mod tabular;
 pub use guided::reduced_moves;
 pub(crate) use guided::{haql_preferred, heuristic_terms};
 
-use qpath_environments::{Environment, Mdp, Outcome};
+use qpath_environments::{Environment, Mdp, Outcome, episode_reward};
 
 use crate::params::{Algorithm, Common, Variant};
 use crate::rng::{self, Rng};
@@ -617,6 +636,8 @@ struct Lane<A> {
     /// Whether γᵗ has reached its fixed point (below).
     discount_settled: bool,
     record: bool,
+    /// Whether this episode records its path or counts visits.
+    watched: bool,
     episode_cap: usize,
 }
 
@@ -644,6 +665,7 @@ impl<A: Agent> Lane<A> {
             discount: 1.0,
             discount_settled: false,
             record: false,
+            watched: false,
             episode_cap: 0,
         }
     }
@@ -658,6 +680,7 @@ impl<A: Agent> Lane<A> {
         self.agent.begin_episode(self.episode);
         env.begin_episode(self.episode);
         self.record = observer.wants_path(self.episode);
+        self.watched = self.record || !self.visits.is_empty();
         self.path.clear();
         self.stats = EpisodeStats::default();
         self.state = self.start;
@@ -671,16 +694,18 @@ impl<A: Agent> Lane<A> {
     #[inline(always)]
     fn step<const EMULATE: bool, E: Environment>(&mut self, env: &mut E) -> bool {
         let state = self.state;
-        if let Some(count) = self.visits.get_mut(state) {
-            *count = count.saturating_add(1);
-        }
-        if self.record {
-            self.path.push(state);
+        // One test a step for both, as most runs are watched for neither.
+        if self.watched {
+            if let Some(count) = self.visits.get_mut(state) {
+                *count = count.saturating_add(1);
+            }
+            if self.record {
+                self.path.push(state);
+            }
         }
         let outcome = env.step(state, self.action);
         let stats = &mut self.stats;
         stats.steps += 1;
-        stats.total_reward += outcome.reward;
         // γᵗ turns subnormal some 6700 steps into an episode at γ = 0.9; its product with the
         // reward is slow then only on the rare nonzero reward.
         stats.discounted_return += self.discount * outcome.reward;
@@ -721,6 +746,8 @@ impl<A: Agent> Lane<A> {
             self.path.push(self.state);
         }
         self.env_steps += self.stats.steps as u64;
+        // Summed at the end from the counts, not a step at a time (bit for bit the same sum).
+        self.stats.total_reward = episode_reward(self.stats.collisions, self.stats.reached_goal);
         observer.on_episode(
             self.episode,
             &self.stats,
@@ -768,13 +795,12 @@ impl QTable {
         &self.values[state * self.n_actions..(state + 1) * self.n_actions]
     }
 
+    /// The row of `state` for rows of the constant width `N`: one bounds check, and loops over
+    /// it unroll.
     #[inline(always)]
-    pub(crate) fn max(&self, state: usize) -> f64 {
-        let row = self.row(state);
-        match row.len() {
-            4 => largest(&row[..4]),
-            _ => largest(row),
-        }
+    pub(crate) fn row_n<const N: usize>(&self, state: usize) -> &[f64; N] {
+        debug_assert_eq!(self.n_actions, N);
+        &self.values.as_chunks::<N>().0[state]
     }
 
     /// Moves Q(s, a) a step α toward `target`.
@@ -807,17 +833,15 @@ impl QTable {
     }
 
     /// Q-learning updates of `(pair, outcome)` in turn, for rows of the constant width `N`
-    /// (Dyna-Q's replays: one bounds check per row and an unrolled maximum, where
-    /// [`QTable::max`] and [`QTable::td_update`] take the width at run time).
+    /// (Dyna-Q's replays).
     #[inline(always)]
     pub(crate) fn q_learning_updates<const EMULATE: bool, const N: usize>(
         &mut self,
         common: &Common,
         transitions: impl Iterator<Item = (usize, Outcome)>,
     ) {
-        debug_assert_eq!(self.n_actions, N);
         for (pair, outcome) in transitions {
-            let next_value = largest(&self.values.as_chunks::<N>().0[outcome.next]);
+            let next_value = largest(self.row_n::<N>(outcome.next));
             let q = &mut self.values[pair];
             *q = td_step::<EMULATE>(*q, common, &outcome, next_value, 0.0);
         }
@@ -934,7 +958,8 @@ const CANDIDATES: [(u8, [u8; 8]); 256] = {
     table
 };
 
-/// ε-greedy over `preference` among `allowed` actions with random tie-breaking, from one draw.
+/// ε-greedy over `preference` among `allowed` actions (of `N`, the grid's moves) with random
+/// tie-breaking, from one draw.
 ///
 /// Branch-free in the values: the maximisers and the allowed actions become bit masks, the draw
 /// selects one mask without a jump, and [`CANDIDATES`] names its j-th action. A data-dependent
@@ -943,26 +968,20 @@ const CANDIDATES: [(u8, [u8; 8]); 256] = {
 /// the draw are those of the plain loop (maximisers in ascending order, the j-th picked), so
 /// every run is bit for bit what it was.
 #[inline(always)]
-pub(crate) fn epsilon_greedy(
-    n_actions: usize,
+pub(crate) fn epsilon_greedy<const N: usize>(
     epsilon: f64,
     rng: &mut Rng,
     preference: impl Fn(usize) -> f64,
     allowed: impl Fn(usize) -> bool,
 ) -> usize {
     let bits = rng::draw(rng);
-    // The two widths there are, as constants, so the loops unroll.
-    let (allowed_mask, best_mask) = match n_actions {
-        4 => masks::<4>(&preference, &allowed),
-        8 => masks::<8>(&preference, &allowed),
-        _ => unreachable!("grids have 4 or 8 moves"),
-    };
+    let (allowed_mask, best_mask) = masks::<N>(&preference, &allowed);
     let explore = 0usize.wrapping_sub(usize::from(rng::unit(bits) < epsilon));
     let mask = (allowed_mask & explore) | (best_mask & !explore);
     let (count, actions) = &CANDIDATES[mask];
     if *count == 0 {
         // Every action masked: the reduction must never leave a state without a move.
-        return rng::pick(bits, n_actions);
+        return rng::pick(bits, N);
     }
     actions[rng::pick(bits, usize::from(*count))] as usize
 }

@@ -157,7 +157,7 @@ impl RnhQl {
         };
         selected.row[..N].copy_from_slice(&row);
         self.selected = Some(selected);
-        epsilon_greedy(N, self.epsilon, rng, |a| row[a], |_| true)
+        epsilon_greedy::<N>(self.epsilon, rng, |a| row[a], |_| true)
     }
 
     #[inline(always)]
@@ -202,11 +202,7 @@ impl Agent for RnhQl {
         self.epsilon = self.common.epsilon.at(episode);
     }
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
-        match self.n_actions {
-            4 => self.select_n::<4>(state, rng),
-            8 => self.select_n::<8>(state, rng),
-            _ => unreachable!("grids have 4 or 8 moves"),
-        }
+        by_width!(self.n_actions, N => self.select_n::<N>(state, rng))
     }
     fn learn<const EMULATE: bool>(
         &mut self,
@@ -216,10 +212,6 @@ impl Agent for RnhQl {
         _: usize,
         _: &mut Rng,
     ) {
-        match self.n_actions {
-            4 => self.learn_n::<EMULATE, 4>(state, action, &outcome),
-            8 => self.learn_n::<EMULATE, 8>(state, action, &outcome),
-            _ => unreachable!("grids have 4 or 8 moves"),
-        }
+        by_width!(self.n_actions, N => self.learn_n::<EMULATE, N>(state, action, &outcome))
     }
 }

@@ -2,7 +2,7 @@
 
 use qpath_environments::{Mdp, Outcome};
 
-use super::{Agent, Policy, QTable, WideKind, WideLearner, epsilon_greedy};
+use super::{Agent, Policy, QTable, WideKind, WideLearner, epsilon_greedy, largest};
 use crate::params::Common;
 use crate::rng::{self, Rng};
 use crate::subnormal::{add, mul, near_zero};
@@ -33,8 +33,10 @@ impl QLearning {
     /// ε-greedy on Q.
     #[inline(always)]
     fn behave(&self, state: usize, rng: &mut Rng) -> usize {
-        let row = self.table.row(state);
-        epsilon_greedy(row.len(), self.epsilon, rng, |a| row[a], |_| true)
+        by_width!(self.table.n_actions(), N => {
+            let row = self.table.row_n::<N>(state);
+            epsilon_greedy::<N>(self.epsilon, rng, |a| row[a], |_| true)
+        })
     }
 
     /// One Q-learning update, `extra_reward` added to the environment's reward (shaping).
@@ -46,10 +48,12 @@ impl QLearning {
         outcome: &Outcome,
         extra_reward: f64,
     ) {
-        let pair = state * self.table.n_actions() + action;
-        let next_value = self.table.max(outcome.next);
-        self.table
-            .td_update::<EMULATE>(pair, &self.common, outcome, next_value, extra_reward);
+        by_width!(self.table.n_actions(), N => {
+            let pair = state * N + action;
+            let next_value = largest(self.table.row_n::<N>(outcome.next));
+            self.table
+                .td_update::<EMULATE>(pair, &self.common, outcome, next_value, extra_reward);
+        })
     }
 }
 
@@ -177,17 +181,14 @@ impl Agent for ExpectedSarsa {
         _: &mut Rng,
     ) {
         let inner = &mut self.0;
-        let row = inner.table.row(outcome.next);
-        let best = inner.table.max(outcome.next);
-        // The usual width, 4, as a constant, so the loops unroll.
-        let expected = match row.len() {
-            4 => expectation::<EMULATE>(&row[..4], best, inner.epsilon),
-            _ => expectation::<EMULATE>(row, best, inner.epsilon),
-        };
-        let pair = state * inner.table.n_actions() + action;
-        inner
-            .table
-            .td_update::<EMULATE>(pair, &inner.common, &outcome, expected, 0.0);
+        by_width!(inner.table.n_actions(), N => {
+            let row = inner.table.row_n::<N>(outcome.next);
+            let expected = expectation::<EMULATE>(row, largest(row), inner.epsilon);
+            let pair = state * N + action;
+            inner
+                .table
+                .td_update::<EMULATE>(pair, &inner.common, &outcome, expected, 0.0);
+        })
     }
 }
 
@@ -259,11 +260,13 @@ impl Agent for DoubleQ {
     }
     #[inline(always)]
     fn select(&mut self, state: usize, rng: &mut Rng) -> usize {
-        let (a, b) = (self.first.row(state), self.second.row(state));
-        // The plain sum, not `subnormal::add`: the same bits, and the assist it could cost
-        // needs two normals below 2⁻⁹⁶⁹ of opposite signs, while a run that never reaches the
-        // goal (the only one with values that small) has no positive values.
-        epsilon_greedy(a.len(), self.epsilon, rng, |i| a[i] + b[i], |_| true)
+        by_width!(self.first.n_actions(), N => {
+            let (a, b) = (self.first.row_n::<N>(state), self.second.row_n::<N>(state));
+            // The plain sum, not `subnormal::add`: the same bits, and the assist it could cost
+            // needs two normals below 2⁻⁹⁶⁹ of opposite signs, while a run that never reaches
+            // the goal (the only one with values that small) has no positive values.
+            epsilon_greedy::<N>(self.epsilon, rng, |i| a[i] + b[i], |_| true)
+        })
     }
     #[inline(always)]
     fn learn<const EMULATE: bool>(
@@ -279,13 +282,15 @@ impl Agent for DoubleQ {
         } else {
             (&mut self.second, &self.first)
         };
-        // The learner's own argmax, ties broken at random: a fixed lowest-index rule would keep
-        // judging untried "up" moves, often walls, and drag every estimate down.
-        let row = learner.row(outcome.next);
-        let best = epsilon_greedy(row.len(), 0.0, rng, |a| row[a], |_| true);
-        let next_value = judge.get(outcome.next, best);
-        let pair = state * learner.n_actions() + action;
-        learner.td_update::<EMULATE>(pair, &self.common, &outcome, next_value, 0.0);
+        by_width!(learner.n_actions(), N => {
+            // The learner's own argmax, ties broken at random: a fixed lowest-index rule would
+            // keep judging untried "up" moves, often walls, and drag every estimate down.
+            let row = learner.row_n::<N>(outcome.next);
+            let best = epsilon_greedy::<N>(0.0, rng, |a| row[a], |_| true);
+            let next_value = judge.row_n::<N>(outcome.next)[best];
+            let pair = state * N + action;
+            learner.td_update::<EMULATE>(pair, &self.common, &outcome, next_value, 0.0);
+        })
     }
 }
 
@@ -411,11 +416,9 @@ impl Agent for DynaQ {
         // A copy that the table's stores cannot alias, so α and γ stay in registers.
         let common = *common;
         let (seen, batch, steps) = (&self.seen, &mut self.replays, self.planning_steps);
-        match table.n_actions() {
-            4 => replay::<EMULATE, 4>(table, &common, seen, batch, steps, rng),
-            8 => replay::<EMULATE, 8>(table, &common, seen, batch, steps, rng),
-            _ => unreachable!("grids have 4 or 8 moves"),
-        }
+        by_width!(table.n_actions(), N => {
+            replay::<EMULATE, N>(table, &common, seen, batch, steps, rng)
+        })
     }
 }
 
