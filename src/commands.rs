@@ -8,8 +8,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand, ValueEnum};
 use qpath_algorithms::{
     Algorithm, Arithmetic, GreedyEvaluations, Heuristic, NoObserver, Planner, Trained,
-    check_scenarios, greedy_path, near_zero_arithmetic, plan, solve, train, train_lanes_steps,
-    train_steps, use_near_zero_arithmetic, yardstick::bare_q_learning,
+    check_scenarios, greedy_path, kernel_lanes, near_zero_arithmetic, plan, solve, train,
+    train_lanes_steps, train_steps, use_near_zero_arithmetic, yardstick::bare_q_learning,
 };
 use qpath_environments::{
     Cell, CollisionMode, Connectivity, Family, Grid, Mdp, MdpConfig, far_endpoints, generate,
@@ -538,6 +538,9 @@ fn bench_command(args: BenchArgs) -> Result<()> {
     let mut report = json!({
         "algo": algorithm.name,
         "lanes": lanes,
+        // The lanes this CPU's vector kernel steps together (null for none): when `lanes`
+        // equals it, they ran in it.
+        "kernel_lanes": kernel_lanes(&algorithm, &mdp),
         "env_steps": env_steps,
         "ns_per_step": ns_per_step,
         "env_steps_per_sec": env_steps as f64 / seconds,

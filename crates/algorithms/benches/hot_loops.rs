@@ -1,14 +1,15 @@
 //! Criterion benches of every learner's training loop on the workshop, a bare hand-written
-//! Q-learning loop as the yardstick, K-lane training against one lane, 4 scalar lanes against the
-//! 8-lane AVX-512 kernel, the planners, and D* Lite replanning against fresh A*.
+//! Q-learning loop as the yardstick, K-lane training against one lane, 4 and 8 lanes of every
+//! learner a vector kernel steps (AVX2's four lanes, AVX-512's eight, where the CPU has them;
+//! the scalar loop otherwise), the planners, and D* Lite replanning against fresh A*.
 //! Each bench also checks its answer.
 
 // criterion's macros expand to undocumented functions.
 #![allow(missing_docs)]
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use qpath_algorithms::{
-    ALGORITHM_NAMES, Algorithm, DStarLite, NoObserver, Planner, avx512_lanes, plan,
-    train_lanes_steps, train_steps, yardstick::bare_q_learning,
+    ALGORITHM_NAMES, Algorithm, DStarLite, NoObserver, Planner, plan, train_lanes_steps,
+    train_steps, yardstick::bare_q_learning,
 };
 use qpath_environments::{Cell, CollisionMode, Connectivity, Mdp, MdpConfig, load_map};
 
@@ -79,9 +80,9 @@ fn bench_lanes(
     });
 }
 
-/// 4 scalar lanes against 8 lanes of every learner the AVX-512 kernel steps (the kernel on a CPU
-/// with AVX-512, the scalar loop elsewhere; the bench's name says which), on the workshop.
-fn kernel_lanes(c: &mut Criterion) {
+/// 4 and 8 lanes of every learner the vector kernels step, on the workshop: on a CPU with one,
+/// one of the two counts is its kernel and the other the scalar loop (the bench's name says).
+fn kernels(c: &mut Criterion) {
     let mdp = workshop();
     let mut group = c.benchmark_group("kernel_lanes_200k_steps");
     group.sample_size(10);
@@ -94,12 +95,13 @@ fn kernel_lanes(c: &mut Criterion) {
         "shaped-ql",
     ] {
         let algorithm = Algorithm::from_params(name, &[]).expect("defaults are valid");
-        let kernel = if avx512_lanes(&algorithm, &mdp) {
-            "avx512"
-        } else {
-            "scalar"
-        };
-        for (k, label) in [(4u64, "scalar"), (8, kernel)] {
+        // Four lanes are the AVX2 kernel's, eight the AVX-512 one's, on a CPU that has it.
+        for k in [4u64, 8] {
+            let label = if qpath_algorithms::kernel_lanes(&algorithm, &mdp) == Some(k as usize) {
+                "kernel"
+            } else {
+                "scalar"
+            };
             bench_lanes(
                 &mut group,
                 &format!("{name} x{k} {label}"),
@@ -194,7 +196,7 @@ criterion_group! {
     name = benches;
     // plotters is built without system fonts (ab_glyph), so criterion's own plots are off.
     config = Criterion::default().without_plots();
-    targets = learners, lanes, kernel_lanes, planners, replanning
+    targets = learners, lanes, kernels, planners, replanning
 }
 criterion_main!(benches);
 

@@ -48,7 +48,7 @@ pub use dynamic::{Avoidance, Execution, dstar_moves, execute, path_moves, policy
 pub use evaluate::{GreedyEvaluations, GreedyPath, greedy_path, greedy_reaches_within};
 pub use heuristic::Heuristic;
 pub use learners::{
-    EpisodeStats, NoObserver, Observer, Policy, Trained, avx512_lanes, reduced_moves, train,
+    EpisodeStats, NoObserver, Observer, Policy, Trained, kernel_lanes, reduced_moves, train,
     train_in, train_lanes, train_lanes_on, train_lanes_steps, train_steps,
 };
 pub use params::{

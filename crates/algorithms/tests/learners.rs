@@ -184,7 +184,7 @@ fn lanes_give_every_seed_the_run_it_gets_alone() {
 
 /// Every episode's stats, bit for bit, and a sum of Q values' bits at episode ends, from an
 /// observer that asks for no visits and for the path of every `paths_every`-th episode only
-/// (0: none): the AVX-512 lanes kernel steps only lanes that record neither, so recording
+/// (0: none): the vector kernels step only lanes that record neither, so recording
 /// episodes hand lanes between the kernel and the scalar loop mid-run.
 #[derive(Default, Clone, PartialEq, Debug)]
 struct StatsTranscript {
@@ -240,8 +240,8 @@ fn q_bits(run: &qpath_algorithms::Trained, world: &Mdp) -> Vec<u64> {
 /// A learner's name and parameters.
 type Learner = (&'static str, &'static [(&'static str, &'static str)]);
 
-/// The learners of the eight-lane tests, with whether the AVX-512 kernel steps them.
-const EIGHT_LANE_LEARNERS: [(Learner, bool); 14] = [
+/// The learners of the kernel tests, with whether the vector kernels step them.
+const KERNEL_LEARNERS: [(Learner, bool); 14] = [
     (("q-learning", &[]), true),
     (("sarsa", &[]), true),
     (("expected-sarsa", &[]), true),
@@ -299,7 +299,7 @@ const EIGHT_LANE_LEARNERS: [(Learner, bool); 14] = [
         ),
         true,
     ),
-    // No kernel: eight lanes in the scalar loop.
+    // No kernel: the lanes in the scalar loop.
     (
         (
             "improved-ql",
@@ -310,8 +310,13 @@ const EIGHT_LANE_LEARNERS: [(Learner, bool); 14] = [
     (("dyna-q", &[]), false),
 ];
 
-/// The seeds of the eight-lane tests.
-const EIGHT_SEEDS: [u64; 8] = [42, 7, 1000, 3, 99, 5, 6, 123_456_789];
+/// The seeds of the kernel tests: the first four for the AVX2 kernel's lanes, all eight for the
+/// AVX-512 one's. Each test runs both counts, so on either CPU one is the kernel and the other
+/// the scalar loop.
+const KERNEL_SEEDS: [u64; 8] = [42, 7, 1000, 3, 99, 5, 6, 123_456_789];
+
+/// The lane counts of the kernels: AVX2's and AVX-512's.
+const KERNEL_WIDTHS: [usize; 2] = [4, 8];
 
 /// The rooms map whose episodes also end on a collision.
 fn rooms_ending_on_collisions() -> Mdp {
@@ -336,21 +341,23 @@ fn warehouse(size: usize, seed: u64, step_cap: usize) -> Mdp {
     Mdp::new(grid, start, goal, config).unwrap()
 }
 
-/// Eight lanes of every learner the AVX-512 kernel steps (when the CPU has it), and of two it
-/// does not, against each seed alone: the same episodes (stats, and the paths of those
-/// recorded) and the same Q table, bit for bit. In both collision modes; on a map where
-/// episodes end early and often; from subnormal Q values of both signs, where every product
-/// takes the kernel's integer path or the scalar loop's; with lanes that record paths now and
+/// Four and eight lanes of every learner the vector kernels step (AVX2's four lanes or
+/// AVX-512's eight, whichever the CPU runs), and of two they do not, against each seed alone:
+/// the same episodes (stats, and the paths of those recorded) and the same Q table, bit for
+/// bit. In both collision modes; on a map where episodes end early and often; from subnormal Q
+/// values of both signs, where every product takes the hardware's path, the AVX-512 kernel's
+/// integer one or the scalar loop's; with lanes that record paths now and
 /// then; and on a warehouse whose episodes run past step 7051, where γᵗ settles, at α = 0.3.
 #[test]
-fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
-    let seeds = EIGHT_SEEDS;
+fn kernel_lanes_give_every_seed_the_run_it_gets_alone() {
     let stay = rooms();
     let terminate = rooms_ending_on_collisions();
     let warehouse = warehouse(48, 3, 9000);
-    let cpu_has_kernel = qpath_algorithms::avx512_lanes(&algorithm("q-learning", &[]), &stay);
-    if !cpu_has_kernel {
-        eprintln!("no AVX-512 on this CPU: eight lanes run the scalar loop, as five do above");
+    let cpu_kernel = qpath_algorithms::kernel_lanes(&algorithm("q-learning", &[]), &stay);
+    if cpu_kernel.is_none() {
+        eprintln!(
+            "no vector kernel on this CPU: every lane runs the scalar loop, as five do above"
+        );
     }
     let mut longest_episode = 0;
     for (world, alpha, q_init, episodes, paths_every) in [
@@ -361,37 +368,39 @@ fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
         (&stay, "0.5", -2.5e-312, 6, 0),
         (&warehouse, "0.3", 0.0, 3, 0),
     ] {
-        for ((name, params), has_kernel) in EIGHT_LANE_LEARNERS {
+        for ((name, params), has_kernel) in KERNEL_LEARNERS {
             let mut algo = algorithm(name, &[&[("alpha", alpha)], params].concat());
             algo.common.q_init = q_init;
             let case = format!("{name} {params:?}, α = {alpha}, Q₀ = {q_init:e}");
             assert_eq!(
-                qpath_algorithms::avx512_lanes(&algo, world),
-                cpu_has_kernel && has_kernel,
+                qpath_algorithms::kernel_lanes(&algo, world),
+                cpu_kernel.filter(|_| has_kernel),
                 "{case}"
             );
-            let observer = StatsTranscript {
-                paths_every,
-                episodes: Vec::new(),
-            };
-            let mut together = vec![observer.clone(); seeds.len()];
-            let lanes = train_lanes(world, &algo, episodes, &seeds, &mut together);
-            for ((seed, lane), transcript) in seeds.iter().zip(&lanes).zip(&together) {
-                let mut alone = observer.clone();
-                let single = train(world, &algo, episodes, *seed, &mut alone);
-                let case = format!("{case}, seed {seed}");
-                assert_eq!(lane.env_steps, single.env_steps, "{case}");
-                assert_eq!(transcript.episodes.len(), episodes, "{case}");
-                assert_eq!(*transcript, alone, "{case}: same episodes");
-                assert_eq!(
-                    q_bits(lane, world),
-                    q_bits(&single, world),
-                    "{case}: same Q"
-                );
-                longest_episode = transcript
-                    .episodes
-                    .iter()
-                    .fold(longest_episode, |longest, e| longest.max(e.stats.steps));
+            for seeds in KERNEL_WIDTHS.map(|width| &KERNEL_SEEDS[..width]) {
+                let observer = StatsTranscript {
+                    paths_every,
+                    episodes: Vec::new(),
+                };
+                let mut together = vec![observer.clone(); seeds.len()];
+                let lanes = train_lanes(world, &algo, episodes, seeds, &mut together);
+                for ((seed, lane), transcript) in seeds.iter().zip(&lanes).zip(&together) {
+                    let mut alone = observer.clone();
+                    let single = train(world, &algo, episodes, *seed, &mut alone);
+                    let case = format!("{case}, seed {seed}");
+                    assert_eq!(lane.env_steps, single.env_steps, "{case}");
+                    assert_eq!(transcript.episodes.len(), episodes, "{case}");
+                    assert_eq!(*transcript, alone, "{case}: same episodes");
+                    assert_eq!(
+                        q_bits(lane, world),
+                        q_bits(&single, world),
+                        "{case}: same Q"
+                    );
+                    longest_episode = transcript
+                        .episodes
+                        .iter()
+                        .fold(longest_episode, |longest, e| longest.max(e.stats.steps));
+                }
             }
         }
     }
@@ -401,57 +410,61 @@ fn eight_lanes_give_every_seed_the_run_it_gets_alone() {
     );
 }
 
-/// Eight lanes on three maps of different sizes, goals and collision modes (`train_lanes_on`,
-/// as the runner packs a map set's leftover seeds into one kernel), each lane against its seed
-/// alone on its map: the same episodes and the same Q table.
+/// Four and eight lanes on three maps of different sizes, goals and collision modes
+/// (`train_lanes_on`, as the runner packs a map set's leftover seeds into one kernel), each lane
+/// against its seed alone on its map: the same episodes and the same Q table.
 #[test]
-fn eight_lanes_on_different_maps_give_every_seed_its_run_there() {
-    let seeds = EIGHT_SEEDS;
+fn kernel_lanes_on_different_maps_give_every_seed_its_run_there() {
     let (stay, terminate) = (rooms(), rooms_ending_on_collisions());
     let warehouse = warehouse(24, 5, 2000);
     let worlds = [&stay, &warehouse, &terminate];
-    let mdps: Vec<&Mdp> = (0..seeds.len()).map(|i| worlds[i % worlds.len()]).collect();
-    for ((name, params), _) in EIGHT_LANE_LEARNERS {
-        let algo = algorithm(name, &[&[("alpha", "0.5")], params].concat());
-        let observer = StatsTranscript {
-            paths_every: 0,
-            episodes: Vec::new(),
-        };
-        let mut together = vec![observer.clone(); seeds.len()];
-        let lanes = qpath_algorithms::train_lanes_on(&mdps, &algo, 40, &seeds, &mut together);
-        for (((seed, world), lane), transcript) in
-            seeds.iter().zip(&mdps).zip(&lanes).zip(&together)
-        {
-            let mut alone = observer.clone();
-            let single = train(world, &algo, 40, *seed, &mut alone);
-            let case = format!("{name} {params:?}, seed {seed}");
-            assert_eq!(*transcript, alone, "{case}: same episodes");
-            assert_eq!(
-                q_bits(lane, world),
-                q_bits(&single, world),
-                "{case}: same Q"
-            );
+    for seeds in KERNEL_WIDTHS.map(|width| &KERNEL_SEEDS[..width]) {
+        let mdps: Vec<&Mdp> = (0..seeds.len()).map(|i| worlds[i % worlds.len()]).collect();
+        for ((name, params), _) in KERNEL_LEARNERS {
+            let algo = algorithm(name, &[&[("alpha", "0.5")], params].concat());
+            let observer = StatsTranscript {
+                paths_every: 0,
+                episodes: Vec::new(),
+            };
+            let mut together = vec![observer.clone(); seeds.len()];
+            let lanes = qpath_algorithms::train_lanes_on(&mdps, &algo, 40, seeds, &mut together);
+            for (((seed, world), lane), transcript) in
+                seeds.iter().zip(&mdps).zip(&lanes).zip(&together)
+            {
+                let mut alone = observer.clone();
+                let single = train(world, &algo, 40, *seed, &mut alone);
+                let case = format!("{name} {params:?}, seed {seed} of {}", seeds.len());
+                assert_eq!(*transcript, alone, "{case}: same episodes");
+                assert_eq!(
+                    q_bits(lane, world),
+                    q_bits(&single, world),
+                    "{case}: same Q"
+                );
+            }
         }
     }
 }
 
-/// Eight lanes with a budget of env steps (`train_lanes_steps`, as `qpath bench`), each lane
-/// against `train_steps` of its seed.
+/// Four and eight lanes with a budget of env steps (`train_lanes_steps`, as `qpath bench`), each
+/// lane against `train_steps` of its seed.
 #[test]
-fn eight_lanes_of_a_step_budget_give_every_seed_its_run() {
+fn kernel_lanes_of_a_step_budget_give_every_seed_its_run() {
     let world = rooms();
-    let seeds: Vec<u64> = (11..19).collect();
-    for ((name, params), _) in EIGHT_LANE_LEARNERS {
-        let algo = algorithm(name, &[&[("alpha", "0.3")], params].concat());
-        let lanes = train_lanes_steps(&world, &algo, 5_000, &seeds);
-        for (seed, lane) in seeds.iter().zip(&lanes) {
-            let single = train_steps(&world, &algo, 5_000, *seed, &mut NoObserver);
-            assert_eq!(lane.env_steps, 5_000, "{name} {params:?}, seed {seed}");
-            assert_eq!(
-                q_bits(lane, &world),
-                q_bits(&single, &world),
-                "{name} {params:?}, seed {seed}: same Q"
-            );
+    for width in KERNEL_WIDTHS {
+        let seeds: Vec<u64> = (11..11 + width as u64).collect();
+        for ((name, params), _) in KERNEL_LEARNERS {
+            let algo = algorithm(name, &[&[("alpha", "0.3")], params].concat());
+            let lanes = train_lanes_steps(&world, &algo, 5_000, &seeds);
+            for (seed, lane) in seeds.iter().zip(&lanes) {
+                let single = train_steps(&world, &algo, 5_000, *seed, &mut NoObserver);
+                let case = format!("{name} {params:?}, seed {seed} of {width}");
+                assert_eq!(lane.env_steps, 5_000, "{case}");
+                assert_eq!(
+                    q_bits(lane, &world),
+                    q_bits(&single, &world),
+                    "{case}: same Q"
+                );
+            }
         }
     }
 }

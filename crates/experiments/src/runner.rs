@@ -5,7 +5,7 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use qpath_algorithms::{
     EpisodeStats, Execution, GreedyEvaluations, Observer, Policy, Reduction, Trained, Variant,
-    avx512_lanes, execute, greedy_path, policy_moves, train_in, train_lanes_on,
+    execute, greedy_path, kernel_lanes, policy_moves, train_in, train_lanes_on,
 };
 use qpath_environments::{DynamicMdp, Mdp};
 use rayon::prelude::*;
@@ -150,12 +150,6 @@ impl Shard {
 /// faster (README, speed).
 const LANES: usize = 4;
 
-/// Runs per job for learners the AVX-512 kernel steps ([`avx512_lanes`]): its eight lanes, one
-/// per element of a register (session 13, ns per env step against 8 scalar lanes: Q-learning
-/// on random-32-32-20 11.8–15.8 → 7.2–8.5; on the stalled 128×128 warehouse SARSA 11.6–12.0 →
-/// 5.9–6.1, Expected SARSA 21–26 → 8.4–9.8, Double Q 33–40 → 14–15, HAQL 38–42 → 15–16).
-const AVX512_LANES: usize = 8;
-
 /// Above this size of one Q table, lanes only for [`lanes_pay_on_large_tables`].
 const LANE_TABLE_BYTES: usize = 64 * 1024;
 
@@ -202,15 +196,16 @@ struct RunId {
 /// for `specs[i]`. Returns each spec's runs, in its job order.
 ///
 /// Consecutive seeds of one learner are trained as lanes of one job, up to [`LANES`] at a time
-/// ([`AVX512_LANES`] for the learners the AVX-512 kernel steps, with seed 0 alone when it is
-/// recorded, as a recorded lane stays in the scalar loop); a lane's run is bit for bit the run
+/// (for the learners a vector kernel steps, as many as it has lanes, [`kernel_lanes`]: eight
+/// with AVX-512, four with AVX2; with seed 0 alone when it is recorded, as a recorded lane
+/// stays in the scalar loop); a lane's run is bit for bit the run
 /// it would be alone, so neither the lanes nor the shards change a result. Learners that train
 /// among movers run one seed per job, and so do the others on maps whose Q table exceeds
 /// [`LANE_TABLE_BYTES`], but for [`lanes_pay_on_large_tables`]. The kernel's seeds that a map
-/// leaves over after its eights (two of a set's ten) fill kernels together with the same
+/// leaves over after its full kernels (two of a set's ten) fill kernels together with the same
 /// learner's on the file's other maps ([`train_lanes_on`]): in two scalar lanes they cost
-/// 26–61 ns per env step against the kernel's 10–21, a third of those learners' time in the
-/// scaling set. Largest maps first: a kernel with a lane whose run has ended falls back to the
+/// 26–61 ns per env step against the AVX-512 kernel's 10–21, a third of those learners' time in
+/// the scaling set. Largest maps first: a kernel with a lane whose run has ended falls back to the
 /// scalar loop, and the largest maps' runs are the longest (the stalled ones, at their whole
 /// budget), so they fill kernels together.
 pub fn run_specs(specs: &[Spec], shard: Shard, recording: &[bool]) -> Vec<Vec<RunResult>> {
@@ -233,25 +228,24 @@ pub fn run_specs(specs: &[Spec], shard: Shard, recording: &[bool]) -> Vec<Vec<Ru
         for group in runs.chunk_by(|a, b| a.learner == b.learner) {
             let learner = &spec.learners[group[0].learner];
             let table_bytes = spec.mdp.n_states() * spec.mdp.n_actions() * 8;
+            let kernel = kernel_lanes(&learner.algorithm, &spec.mdp);
             let lanes = if (spec.dynamic.is_some() && learner.online)
                 || (table_bytes > LANE_TABLE_BYTES
                     && !lanes_pay_on_large_tables(&learner.algorithm.variant))
             {
                 1
-            } else if avx512_lanes(&learner.algorithm, &spec.mdp) {
-                AVX512_LANES
             } else {
-                LANES
+                kernel.unwrap_or(LANES)
             };
-            let recorded =
-                usize::from(recording[spec_index] && lanes == AVX512_LANES && group[0].seed == 0);
+            let in_kernel = kernel == Some(lanes);
+            let recorded = usize::from(recording[spec_index] && in_kernel && group[0].seed == 0);
             let (alone, rest) = group.split_at(recorded);
             if !alone.is_empty() {
                 jobs.push(alone.to_vec());
             }
             for chunk in rest.chunks(lanes) {
-                let packable = lanes == AVX512_LANES
-                    && chunk.len() < AVX512_LANES
+                let packable = in_kernel
+                    && chunk.len() < lanes
                     && specs.iter().all(|other| {
                         other.learners.len() == spec.learners.len()
                             && other.learners[chunk[0].learner].algorithm == learner.algorithm
@@ -271,7 +265,13 @@ pub fn run_specs(specs: &[Spec], shard: Shard, recording: &[bool]) -> Vec<Vec<Ru
     for mut chunks in short {
         chunks.sort_by_key(|chunk| std::cmp::Reverse(specs[chunk[0].spec].mdp.n_states()));
         let runs: Vec<RunId> = chunks.concat();
-        jobs.extend(runs.chunks(AVX512_LANES).map(<[RunId]>::to_vec));
+        let Some(run) = runs.first() else {
+            continue;
+        };
+        let spec = &specs[run.spec];
+        let width = kernel_lanes(&spec.learners[run.learner].algorithm, &spec.mdp)
+            .expect("only a kernel's jobs are packed");
+        jobs.extend(runs.chunks(width).map(<[RunId]>::to_vec));
     }
     let total = jobs.iter().map(Vec::len).sum::<usize>();
     let progress = ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::stderr());

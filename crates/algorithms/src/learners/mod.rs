@@ -20,6 +20,8 @@ macro_rules! by_width {
 }
 
 #[cfg(target_arch = "x86_64")]
+mod avx2;
+#[cfg(target_arch = "x86_64")]
 mod avx512;
 mod guided;
 mod rnh;
@@ -508,10 +510,14 @@ fn run_lanes_in<'m, const EMULATE: bool, A: Agent, O: Observer>(
             done[index] = Some(lane.finish());
         }
     }
+    // Read once: the scalar loop asks after every round of steps.
+    #[cfg(target_arch = "x86_64")]
+    let kernel = if A::WIDE { kernel_width() } else { None };
     while !live.is_empty() {
         #[cfg(target_arch = "x86_64")]
-        if A::WIDE
-            && let Some(ended) = step_wide(mdp_of, &mut live)
+        if let Some(width) = kernel
+            && live.len() == width
+            && let Some(ended) = step_wide(width, mdp_of, &mut live)
         {
             // Highest position first: `swap_remove` moves only a lane already seen.
             for position in (0..live.len()).rev().filter(|p| ended & (1 << p) != 0) {
@@ -544,11 +550,14 @@ fn run_lanes_in<'m, const EMULATE: bool, A: Agent, O: Observer>(
         .collect()
 }
 
-/// Whether eight lanes of `algorithm` on `mdp` ([`train_lanes`] with eight seeds) run in the
-/// AVX-512 kernel on this CPU, rather than the scalar loop (either way they give the same
-/// bits): Q-learning, SARSA, Expected SARSA, Double Q, HAQL, and `improved-ql` (or
-/// `shaped-ql`) in a reading that adds to the reward, on 4-connected grids.
-pub fn avx512_lanes(algorithm: &Algorithm, mdp: &Mdp) -> bool {
+/// How many lanes of `algorithm` on `mdp` ([`train_lanes`] with that many seeds) a vector
+/// kernel steps together on this CPU, or `None` when its lanes run the scalar loop (either way
+/// they give the same bits): 8 with AVX-512, 4 with AVX2 in the hardware's arithmetic (an AVX2
+/// CPU that takes the slow path on subnormals runs the scalar loop's exact integer paths
+/// instead, [`subnormal`](crate::subnormal)). For Q-learning, SARSA, Expected SARSA, Double Q,
+/// HAQL, and `improved-ql` (or `shaped-ql`) in a reading that adds to the reward, on
+/// 4-connected grids.
+pub fn kernel_lanes(algorithm: &Algorithm, mdp: &Mdp) -> Option<usize> {
     let has_kernel = match &algorithm.variant {
         Variant::QLearning
         | Variant::Sarsa
@@ -558,33 +567,38 @@ pub fn avx512_lanes(algorithm: &Algorithm, mdp: &Mdp) -> bool {
         Variant::Improved(config) => guided::is_q_learning_with_addend(config),
         Variant::DynaQ { .. } | Variant::RnhQl(_) => false,
     };
-    #[cfg(target_arch = "x86_64")]
-    let available = avx512::available();
-    #[cfg(not(target_arch = "x86_64"))]
-    let available = false;
-    has_kernel && available && mdp.n_actions() == 4
+    kernel_width().filter(|_| has_kernel && mdp.n_actions() == 4)
 }
 
-/// Steps `live` with the AVX-512 kernel until a lane ends its episode, when there are exactly
-/// [`avx512::WIDTH`] lanes of a learner it has, on a 4-action grid, on a CPU that runs it, with no
-/// lane recording paths or visits; returns the mask of the lanes whose episode ended, or `None`
-/// for the scalar loop to step them.
+/// The lanes of this CPU's vector kernel, if it has one ([`kernel_lanes`]).
+fn kernel_width() -> Option<usize> {
+    #[cfg(target_arch = "x86_64")]
+    if avx512::available() {
+        return Some(avx512::WIDTH);
+    } else if avx2::available() && !emulating() {
+        return Some(avx2::WIDTH);
+    }
+    None
+}
+
+/// Steps `live`, `width` lanes ([`kernel_width`]), with the vector kernel until a lane ends its
+/// episode, when they are of a learner it steps, on 4-action grids, with no lane recording paths
+/// or visits; returns the mask of the lanes whose episode ended, or `None` for the scalar loop
+/// to step them.
 #[cfg(target_arch = "x86_64")]
 fn step_wide<'m, A: Agent>(
+    width: usize,
     mdp_of: impl Fn(usize) -> &'m Mdp,
     live: &mut [(usize, Lane<A>)],
 ) -> Option<u8> {
-    if live.len() != avx512::WIDTH
-        || live.iter().any(|(index, lane)| {
-            mdp_of(*index).n_actions() != 4 || lane.record || !lane.visits.is_empty()
-        })
-        || !avx512::available()
-    {
+    if live.iter().any(|(index, lane)| {
+        mdp_of(*index).n_actions() != 4 || lane.record || !lane.visits.is_empty()
+    }) {
         return None;
     }
     live[0].1.agent.wide()?;
     let (alpha, gamma) = (live[0].1.agent.common().alpha, live[0].1.gamma);
-    let mut lanes = Vec::with_capacity(avx512::WIDTH);
+    let mut lanes = Vec::with_capacity(width);
     for (index, lane) in live.iter_mut() {
         let Lane {
             agent,
@@ -609,8 +623,13 @@ fn step_wide<'m, A: Agent>(
             learner: agent.wide()?,
         });
     }
-    let lanes: &mut [avx512::WideLane<'_>; avx512::WIDTH] = lanes.as_mut_slice().try_into().ok()?;
-    Some(avx512::step_until_an_episode_ends(alpha, gamma, lanes))
+    Some(if width == avx2::WIDTH {
+        let lanes = lanes.as_mut_slice().try_into().ok()?;
+        avx2::step_until_an_episode_ends(alpha, gamma, lanes)
+    } else {
+        let lanes = lanes.as_mut_slice().try_into().ok()?;
+        avx512::step_until_an_episode_ends(alpha, gamma, lanes)
+    })
 }
 
 /// One run in progress: the learner, its generator, its counters and the episode it is in.
