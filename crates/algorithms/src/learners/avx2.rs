@@ -9,7 +9,7 @@ use std::arch::x86_64::*;
 use qpath_environments::{COLLISION, CollisionMode, reward};
 
 use super::WideKind as Kind;
-use super::avx512::WideLane;
+use super::kernel::{self, CANDIDATE, Exit, WideLane, per_lane};
 
 /// Lanes in one kernel: one per 64-bit element of a 256-bit register.
 pub(super) const WIDTH: usize = 4;
@@ -31,35 +31,8 @@ pub(super) fn step_until_an_episode_ends(
     gamma: f64,
     lanes: &mut [WideLane<'_>; WIDTH],
 ) -> u8 {
-    let (kind, bias) = (lanes[0].learner.kind, lanes[0].learner.bias);
-    assert!(
-        lanes
-            .iter()
-            .all(|lane| lane.learner.kind == kind && lane.learner.bias == bias)
-    );
+    let (kind, bias) = kernel::checked(lanes);
     assert!(available(), "the CPU has no AVX2");
-    let has_terms = !lanes[0].learner.terms.is_empty();
-    assert!(!has_terms || kind == Kind::QLearning);
-    let has_allowed = !lanes[0].learner.allowed.is_empty();
-    assert!(!has_allowed || kind == Kind::QLearning);
-    let marks_visits = lanes[0].learner.visits.is_some();
-    assert!(lanes.iter().all(|lane| {
-        let (mdp, learner) = (lane.mdp, &lane.learner);
-        let n_states = mdp.n_states();
-        let table_len = n_states * 4;
-        let sized = |len: usize, present: bool| len == if present { table_len } else { 0 };
-        mdp.n_actions() == 4
-            && mdp.transition_table().len() == table_len
-            && learner.table.len() == table_len
-            && sized(learner.second.len(), kind == Kind::DoubleQ)
-            && sized(learner.terms.len(), has_terms)
-            && sized(learner.allowed.len(), has_allowed)
-            && sized(4 * learner.preferred.len(), kind == Kind::Haql)
-            && learner.visits.as_ref().map(|(visited, _)| visited.len())
-                == marks_visits.then_some(n_states)
-            && *lane.state < n_states
-            && *lane.action < 4
-    }));
     // SAFETY: `available` checked the target feature. Every read and write is of entry
     // `state · 4 + action` (or the row from `state · 4`) of a lane's own tables or of its MDP's
     // transition table, all `n_states · 4` long, or of entry `state` of its HAQL's preferred
@@ -98,25 +71,6 @@ impl Generators {
 fn rotate_left<const K: i32, const R: i32>(x: __m256i) -> __m256i {
     _mm256_or_si256(_mm256_slli_epi64::<K>(x), _mm256_srli_epi64::<R>(x))
 }
-
-/// For each 4-bit mask of candidate actions and each `j` below its count, the `j`-th candidate
-/// (ascending), at `4 · mask + j`: the scalar loop's `CANDIDATES`, for 4 actions.
-static CANDIDATE: [u64; 64] = {
-    let mut table = [0; 64];
-    let mut mask = 0;
-    while mask < 16 {
-        let (mut action, mut count) = (0, 0);
-        while action < 4 {
-            if mask & (1 << action) != 0 {
-                table[4 * mask + count] = action as u64;
-                count += 1;
-            }
-            action += 1;
-        }
-        mask += 1;
-    }
-    table
-};
 
 /// One table per lane (Q, Q's second table, the reward addends), each lane's own allocation.
 #[derive(Clone, Copy)]
@@ -405,7 +359,7 @@ fn doubles(v: __m256d) -> [f64; WIDTH] {
 /// An integer vector of `lanes`' values.
 #[target_feature(enable = "avx2")]
 fn gather_integers(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) -> u64) -> __m256i {
-    let values: [u64; WIDTH] = std::array::from_fn(|i| value(&lanes[i]));
+    let values = per_lane(lanes, value);
     // SAFETY: 32 bytes from an array of 32.
     unsafe { _mm256_loadu_si256(values.as_ptr().cast()) }
 }
@@ -413,7 +367,7 @@ fn gather_integers(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) 
 /// A double vector of `lanes`' values.
 #[target_feature(enable = "avx2")]
 fn gather_doubles(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) -> f64) -> __m256d {
-    let values: [f64; WIDTH] = std::array::from_fn(|i| value(&lanes[i]));
+    let values = per_lane(lanes, value);
     // SAFETY: 32 bytes from an array of 32.
     unsafe { _mm256_loadu_pd(values.as_ptr()) }
 }
@@ -635,27 +589,19 @@ unsafe fn run(
         }
     };
     let [w0, w1, w2, w3] = generators.0;
-    let words = [integers(w0), integers(w1), integers(w2), integers(w3)];
-    let (states, actions) = (integers(states), integers(actions));
-    let (steps, collisions) = (integers(steps), integers(collisions));
-    let (discounted_return, discount) = (doubles(discounted_return), doubles(discount));
-    let settled = bits_of(settled);
-    for (i, lane) in lanes.iter_mut().enumerate() {
-        *lane.rng = [words[0][i], words[1][i], words[2][i], words[3][i]];
-        *lane.state = states[i] as usize;
-        *lane.action = actions[i] as usize;
-        *lane.discount = discount[i];
-        *lane.discount_settled = settled & (1 << i) != 0;
-        let stats = &mut *lane.stats;
-        stats.steps = steps[i] as usize;
-        stats.collisions = collisions[i] as usize;
-        stats.discounted_return = discounted_return[i];
-        if ended & (1 << i) != 0 {
-            stats.reached_goal = *lane.state == lane.mdp.goal();
-            stats.truncated = terminal & (1 << i) == 0;
-        }
-    }
-    ended
+    let exit = Exit {
+        words: [integers(w0), integers(w1), integers(w2), integers(w3)],
+        states: integers(states),
+        actions: integers(actions),
+        steps: integers(steps),
+        collisions: integers(collisions),
+        discounted_return: doubles(discounted_return),
+        discount: doubles(discount),
+        settled: bits_of(settled),
+        ended,
+        terminal,
+    };
+    kernel::hand_back(lanes, exit)
 }
 
 #[cfg(test)]

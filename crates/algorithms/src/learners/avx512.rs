@@ -19,27 +19,13 @@
 
 use std::arch::x86_64::*;
 
-use qpath_environments::{COLLISION, CollisionMode, Mdp};
+use qpath_environments::{COLLISION, CollisionMode};
 
-use super::{EpisodeStats, WideKind as Kind, WideLearner};
+use super::WideKind as Kind;
+use super::kernel::{self, CANDIDATE, Exit, WideLane, per_lane};
 
 /// Lanes in one kernel: one per 64-bit element of a 512-bit register.
 pub(super) const WIDTH: usize = 8;
-
-/// One lane as the kernel reads and writes it: where its episode stands, and its learner.
-pub(super) struct WideLane<'a> {
-    /// The lane's map: lanes of one kernel may step on different maps (of one collision mode or
-    /// another), each through its own transition table.
-    pub(super) mdp: &'a Mdp,
-    pub(super) rng: &'a mut [u64; 4],
-    pub(super) state: &'a mut usize,
-    pub(super) action: &'a mut usize,
-    pub(super) stats: &'a mut EpisodeStats,
-    pub(super) discount: &'a mut f64,
-    pub(super) discount_settled: &'a mut bool,
-    pub(super) episode_cap: usize,
-    pub(super) learner: WideLearner<'a>,
-}
 
 /// Whether this CPU runs the kernel (AVX-512 F and DQ, VPOPCNTDQ for the ε-greedy's counts and
 /// IFMA for [`Factor`]'s products).
@@ -63,35 +49,8 @@ pub(super) fn step_until_an_episode_ends(
     gamma: f64,
     lanes: &mut [WideLane<'_>; WIDTH],
 ) -> u8 {
-    let (kind, bias) = (lanes[0].learner.kind, lanes[0].learner.bias);
-    assert!(
-        lanes
-            .iter()
-            .all(|lane| lane.learner.kind == kind && lane.learner.bias == bias)
-    );
+    let (kind, bias) = kernel::checked(lanes);
     assert!(available(), "the CPU has no AVX-512");
-    let has_terms = !lanes[0].learner.terms.is_empty();
-    assert!(!has_terms || kind == Kind::QLearning);
-    let has_allowed = !lanes[0].learner.allowed.is_empty();
-    assert!(!has_allowed || kind == Kind::QLearning);
-    let marks_visits = lanes[0].learner.visits.is_some();
-    assert!(lanes.iter().all(|lane| {
-        let (mdp, learner) = (lane.mdp, &lane.learner);
-        let n_states = mdp.n_states();
-        let table_len = n_states * 4;
-        let sized = |len: usize, present: bool| len == if present { table_len } else { 0 };
-        mdp.n_actions() == 4
-            && mdp.transition_table().len() == table_len
-            && learner.table.len() == table_len
-            && sized(learner.second.len(), kind == Kind::DoubleQ)
-            && sized(learner.terms.len(), has_terms)
-            && sized(learner.allowed.len(), has_allowed)
-            && sized(4 * learner.preferred.len(), kind == Kind::Haql)
-            && learner.visits.as_ref().map(|(visited, _)| visited.len())
-                == marks_visits.then_some(n_states)
-            && *lane.state < n_states
-            && *lane.action < 4
-    }));
     // SAFETY: `available` checked the target features. Every gather and scatter reads or
     // writes entry `state · 4 + action` of a lane's own table or of its MDP's transition table,
     // all its `n_states · 4` long, or entry `state` of its HAQL's preferred actions (asserted):
@@ -125,25 +84,6 @@ impl Generators {
         result
     }
 }
-
-/// For each 4-bit mask of candidate actions and each `j` below its count, the `j`-th candidate
-/// (ascending), at `4 · mask + j`: the scalar loop's `CANDIDATES`, for 4 actions.
-static CANDIDATE: [u64; 64] = {
-    let mut table = [0; 64];
-    let mut mask = 0;
-    while mask < 16 {
-        let (mut action, mut count) = (0, 0);
-        while action < 4 {
-            if mask & (1 << action) != 0 {
-                table[4 * mask + count] = action as u64;
-                count += 1;
-            }
-            action += 1;
-        }
-        mask += 1;
-    }
-    table
-};
 
 /// Where the kernel reads and writes: one lane's table, per lane, as its distance in bytes from
 /// a common base (lanes' tables are separate allocations; a gather adds the base back).
@@ -479,7 +419,7 @@ fn doubles(v: __m512d) -> [f64; WIDTH] {
 /// An integer vector of `lanes`' values.
 #[target_feature(enable = "avx512f")]
 fn gather_integers(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) -> u64) -> __m512i {
-    let values: [u64; WIDTH] = std::array::from_fn(|i| value(&lanes[i]));
+    let values = per_lane(lanes, value);
     // SAFETY: 64 bytes from an array of 64.
     unsafe { _mm512_loadu_epi64(values.as_ptr().cast()) }
 }
@@ -487,7 +427,7 @@ fn gather_integers(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) 
 /// A double vector of `lanes`' values.
 #[target_feature(enable = "avx512f")]
 fn gather_doubles(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) -> f64) -> __m512d {
-    let values: [f64; WIDTH] = std::array::from_fn(|i| value(&lanes[i]));
+    let values = per_lane(lanes, value);
     // SAFETY: 64 bytes from an array of 64.
     unsafe { _mm512_loadu_pd(values.as_ptr()) }
 }
@@ -703,27 +643,19 @@ unsafe fn run(
         }
     };
     let [w0, w1, w2, w3] = generators.0;
-    let words = [integers(w0), integers(w1), integers(w2), integers(w3)];
-    let (states, actions) = (integers(states), integers(actions));
-    let (steps, collisions) = (integers(steps), integers(collisions));
-    let discounted_return = doubles(discounted_return);
-    let discount = doubles(discount);
-    for (i, lane) in lanes.iter_mut().enumerate() {
-        *lane.rng = [words[0][i], words[1][i], words[2][i], words[3][i]];
-        *lane.state = states[i] as usize;
-        *lane.action = actions[i] as usize;
-        *lane.discount = discount[i];
-        *lane.discount_settled = settled & (1 << i) != 0;
-        let stats = &mut *lane.stats;
-        stats.steps = steps[i] as usize;
-        stats.collisions = collisions[i] as usize;
-        stats.discounted_return = discounted_return[i];
-        if ended & (1 << i) != 0 {
-            stats.reached_goal = *lane.state == lane.mdp.goal();
-            stats.truncated = terminal & (1 << i) == 0;
-        }
-    }
-    ended
+    let exit = Exit {
+        words: [integers(w0), integers(w1), integers(w2), integers(w3)],
+        states: integers(states),
+        actions: integers(actions),
+        steps: integers(steps),
+        collisions: integers(collisions),
+        discounted_return: doubles(discounted_return),
+        discount: doubles(discount),
+        settled,
+        ended,
+        terminal,
+    };
+    kernel::hand_back(lanes, exit)
 }
 
 #[cfg(test)]

@@ -24,6 +24,8 @@ mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
 mod guided;
+#[cfg(target_arch = "x86_64")]
+mod kernel;
 mod rnh;
 mod tabular;
 
@@ -611,7 +613,7 @@ fn step_wide<'m, A: Agent>(
             episode_cap,
             ..
         } = lane;
-        lanes.push(avx512::WideLane {
+        lanes.push(kernel::WideLane {
             mdp: mdp_of(*index),
             rng: &mut rng.words,
             state,
