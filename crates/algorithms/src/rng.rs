@@ -3,8 +3,8 @@
 /// The generator behind every result: xoshiro256++ (Blackman and Vigna) is specified bit for
 /// bit, so a seed gives the same run on any machine (unlike `StdRng`, whose algorithm may change
 /// between releases). Written out here rather than taken from `rand`, whose generator keeps its
-/// four words private: the AVX-512 lanes kernel (`learners::avx512`) steps eight of them
-/// in one register set, so it reads and writes them. A test checks every draw against `rand`'s.
+/// four words private: the vector lanes kernels (`learners::avx512`, `learners::avx2`) step
+/// eight or four of them in one register set, so they read and write them. A test checks every draw against `rand`'s.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub(crate) struct Rng {
     pub(crate) words: [u64; 4],

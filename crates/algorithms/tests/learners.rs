@@ -469,6 +469,54 @@ fn kernel_lanes_of_a_step_budget_give_every_seed_its_run() {
     }
 }
 
+/// Every episode's total reward, worked out at its end from its counts, against Eq. 1 read off
+/// its path: a step that stays put bumped (−1), one onto the goal from elsewhere arrived (+1).
+/// In one lane, in the kernels' 4 and 8, in both collision modes, and from a start on the goal,
+/// where an episode can end there without arriving (a bump in terminate mode, or the cap).
+#[test]
+fn total_rewards_are_the_sums_of_the_steps_rewards() {
+    // 64 cells at least: the transcript sums Q over the first 64 states.
+    let row = format!("{}\n", ".".repeat(64));
+    let corridor = |collision| mdp(&row, Cell::new(0, 0), Cell::new(0, 0), collision, 12);
+    let worlds = [
+        rooms(),
+        rooms_ending_on_collisions(),
+        corridor(CollisionMode::Terminate),
+        corridor(CollisionMode::Stay),
+    ];
+    let mut arrivals = 0;
+    for world in &worlds {
+        for name in ["q-learning", "sarsa", "double-q", "dyna-q"] {
+            let algo = algorithm(name, &[("alpha", "0.5")]);
+            for seeds in [&KERNEL_SEEDS[..1], &KERNEL_SEEDS[..4], &KERNEL_SEEDS[..]] {
+                let observer = StatsTranscript {
+                    paths_every: 1,
+                    episodes: Vec::new(),
+                };
+                let mut transcripts = vec![observer; seeds.len()];
+                train_lanes(world, &algo, 30, seeds, &mut transcripts);
+                for episode in transcripts.iter().flat_map(|t| &t.episodes) {
+                    let rewards = episode.path.windows(2).map(|pair| {
+                        if pair[0] == pair[1] {
+                            -1.0
+                        } else if pair[1] == world.goal() {
+                            arrivals += 1;
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    });
+                    let sum: f64 = rewards.fold(0.0, |sum, r| sum + r);
+                    let case =
+                        format!("{name}, {} lanes, episode {}", seeds.len(), episode.episode);
+                    assert_eq!(episode.total_reward, sum.to_bits(), "{case}");
+                }
+            }
+        }
+    }
+    assert!(arrivals > 0, "no episode arrived at a goal");
+}
+
 #[test]
 fn bonus_reading_learns_loops_penalty_does_not() {
     // An open room: a progress bonus pays w per step toward the goal and nothing back, so a

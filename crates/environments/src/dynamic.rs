@@ -4,7 +4,9 @@ use crate::movers::{Mover, Traffic};
 use crate::{CollisionMode, Mdp, Outcome};
 
 /// An episodic world over the [`Mdp`]'s states and actions. The static MDP (`&Mdp`) is one; a
-/// [`DynamicMdp`] adds traffic. Generic (not `dyn`), so the static hot loop pays nothing.
+/// [`DynamicMdp`] adds traffic. Generic (not `dyn`), so the static hot loop pays nothing. Its
+/// steps' rewards are Eq. 1's ([`reward`](crate::reward)), which the learners rely on (an
+/// episode's total from its counts, Dyna-Q's model from the flags).
 pub trait Environment {
     /// The states, actions, start, goal and step cap.
     fn mdp(&self) -> &Mdp;

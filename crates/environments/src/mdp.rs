@@ -50,14 +50,15 @@ pub const fn reward(collided: bool, at_goal: bool) -> f64 {
     }
 }
 
-/// The sum of Eq. 1's rewards over an episode with `collisions` collisions that ended at the
-/// goal or not: the same bits as adding the steps' [`reward`]s in turn, as every partial sum is
-/// a small integer, which `f64` holds exactly (and a zero sum is +0 either way). An episode
-/// arrives at the goal at most once, on its last step, as arriving ends it.
+/// The sum of Eq. 1's rewards over an episode with `collisions` collisions that `arrived` at the
+/// goal or not (its last step a move onto the goal: an episode that starts there and never
+/// leaves has not): the same bits as adding the steps' [`reward`]s in turn, as every partial
+/// sum is a small integer, which `f64` holds exactly (and a zero sum is +0 either way). An
+/// episode arrives at most once, on its last step, as arriving ends it.
 #[inline]
-pub fn episode_reward(collisions: usize, reached_goal: bool) -> f64 {
+pub fn episode_reward(collisions: usize, arrived: bool) -> f64 {
     const { assert!(reward(true, false) == -1.0 && reward(false, true) == 1.0) };
-    f64::from(u8::from(reached_goal)) - collisions as f64
+    f64::from(u8::from(arrived)) - collisions as f64
 }
 
 /// The result of one step.

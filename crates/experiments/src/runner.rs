@@ -210,7 +210,7 @@ struct RunId {
 /// budget), so they fill kernels together.
 pub fn run_specs(specs: &[Spec], shard: Shard, recording: &[bool]) -> Vec<Vec<RunResult>> {
     let mut jobs: Vec<Vec<RunId>> = Vec::new();
-    // Per learner index, the kernel jobs short of eight lanes, to be packed across specs.
+    // Per learner index, the kernel jobs short of the kernel's lanes, to be packed across specs.
     let mut short: Vec<Vec<Vec<RunId>>> = Vec::new();
     for (spec_index, spec) in specs.iter().enumerate() {
         let runs: Vec<RunId> = (0..spec.learners.len())

@@ -1,5 +1,5 @@
-//! Four lanes of Q-learning stepped together in AVX2 registers, bit for bit the scalar lanes:
-//! the AVX-512 kernel's design (`avx512`) for CPUs without AVX-512. What AVX2 lacks is done
+//! Four lanes of one learner (the learners of the AVX-512 kernel, `avx512`) stepped together in
+//! AVX2 registers, bit for bit the scalar lanes: that kernel's design for CPUs without AVX-512. What AVX2 lacks is done
 //! otherwise: the updates go back by four scalar stores (no scatter), the ε test compares
 //! integers (no conversion from `u64`), the count of candidates is a byte shuffle (no vector
 //! popcount), and the rotations are two shifts.
@@ -425,7 +425,13 @@ unsafe fn run(
     let mut discounted_return = gather_doubles(lanes, |l| l.stats.discounted_return);
     let mut discount = gather_doubles(lanes, |l| *l.discount);
     let mut settled = lane_mask(lanes, |l| *l.discount_settled);
-    let last_step = gather_integers(lanes, |l| l.episode_cap as u64 - 1);
+    // The step after which an episode ends by the cap, within the signed compare's range: a
+    // cap of 0 ends it after one step, as `Lane::step` does, a cap beyond 2⁶³ never.
+    let last_step = gather_integers(lanes, |l| {
+        (l.episode_cap as u64)
+            .saturating_sub(1)
+            .min(i64::MAX as u64)
+    });
     let epsilon = gather_doubles(lanes, |l| l.learner.epsilon);
     let explore_below = gather_integers(lanes, |l| explore_bound(l.learner.epsilon) as u64);
     let terminal_on_collision = lane_mask(lanes, |l| {
@@ -442,7 +448,7 @@ unsafe fn run(
         Kind::Haql => haql_preferences(rows, unsafe { u32s(&preferred, states) }, xi, eta),
         _ => rows,
     };
-    let (ended, terminal) = loop {
+    let (ended, terminal, arrived) = loop {
         // The environment step (`Mdp::step`).
         let pairs = integers(_mm256_add_epi64(_mm256_slli_epi64::<2>(states), actions));
         // SAFETY: pairs below the transition tables' lengths (see `step_until_an_episode_ends`).
@@ -585,7 +591,7 @@ unsafe fn run(
             ),
         };
         if bits_of(ended) != 0 {
-            break (bits_of(ended), bits_of(terminal));
+            break (bits_of(ended), bits_of(terminal), bits_of(at_goal));
         }
     };
     let [w0, w1, w2, w3] = generators.0;
@@ -600,6 +606,7 @@ unsafe fn run(
         settled: bits_of(settled),
         ended,
         terminal,
+        arrived,
     };
     kernel::hand_back(lanes, exit)
 }

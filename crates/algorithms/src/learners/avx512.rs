@@ -492,7 +492,7 @@ unsafe fn run(
         Kind::Haql => haql_preferences(rows, unsafe { preferred.u32s(states) }, xi, eta),
         _ => rows,
     };
-    let (ended, terminal) = loop {
+    let (ended, terminal, arrived) = loop {
         // The environment step (`Mdp::step`).
         let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
         // SAFETY: `pairs` below the transition tables' lengths (see `step_until_an_episode_ends`).
@@ -639,7 +639,7 @@ unsafe fn run(
             ),
         };
         if ended != 0 {
-            break (ended, terminal);
+            break (ended, terminal, at_goal);
         }
     };
     let [w0, w1, w2, w3] = generators.0;
@@ -654,6 +654,7 @@ unsafe fn run(
         settled,
         ended,
         terminal,
+        arrived,
     };
     kernel::hand_back(lanes, exit)
 }

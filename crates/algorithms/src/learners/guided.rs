@@ -93,7 +93,7 @@ pub(crate) struct Haql {
     xi: f64,
     eta: f64,
     /// The heuristic's preferred action per state; `NONE` where no move gets closer. A `u32`
-    /// per state, as the AVX-512 kernel gathers them four bytes at a time.
+    /// per state, as the AVX-512 kernel gathers them four bytes at a time (and AVX2's loads them).
     preferred: Vec<u32>,
 }
 

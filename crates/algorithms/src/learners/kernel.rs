@@ -17,6 +17,8 @@ pub(super) struct WideLane<'a> {
     pub(super) stats: &'a mut EpisodeStats,
     pub(super) discount: &'a mut f64,
     pub(super) discount_settled: &'a mut bool,
+    /// Whether the episode's last step arrived at the goal, once it has ended.
+    pub(super) arrived: &'a mut bool,
     pub(super) episode_cap: usize,
     pub(super) learner: WideLearner<'a>,
 }
@@ -98,9 +100,11 @@ pub(super) struct Exit<const W: usize> {
     pub(super) discounted_return: [f64; W],
     pub(super) discount: [f64; W],
     pub(super) settled: u8,
-    /// The lanes whose episode ended, and of those the ones that ended on a terminal step.
+    /// The lanes whose episode ended, and of those the ones that ended on a terminal step and
+    /// the ones whose last step arrived at the goal.
     pub(super) ended: u8,
     pub(super) terminal: u8,
+    pub(super) arrived: u8,
 }
 
 /// Writes `exit` back to the lanes, as their scalar steps would have left them; returns the
@@ -117,6 +121,7 @@ pub(super) fn hand_back<const W: usize>(lanes: &mut [WideLane<'_>; W], exit: Exi
         settled,
         ended,
         terminal,
+        arrived,
     } = exit;
     for (i, lane) in lanes.iter_mut().enumerate() {
         *lane.rng = [words[0][i], words[1][i], words[2][i], words[3][i]];
@@ -131,6 +136,7 @@ pub(super) fn hand_back<const W: usize>(lanes: &mut [WideLane<'_>; W], exit: Exi
         if ended & (1 << i) != 0 {
             stats.reached_goal = *lane.state == lane.mdp.goal();
             stats.truncated = terminal & (1 << i) == 0;
+            *lane.arrived = arrived & (1 << i) != 0;
         }
     }
     ended

@@ -239,7 +239,8 @@ fn with_agent<J: WithAgent>(algorithm: &Algorithm, job: J) -> J::Output {
     }
 }
 
-/// The learners the AVX-512 lanes kernel steps (`avx512`, x86-64 only), by how they bootstrap.
+/// The learners the vector lanes kernels step (`avx512`, `avx2`, x86-64 only), by how they
+/// bootstrap.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) enum WideKind {
@@ -257,7 +258,7 @@ pub(crate) enum WideKind {
     Haql,
 }
 
-/// What the AVX-512 lanes kernel reads and writes of a learner.
+/// What the vector lanes kernels read and write of a learner.
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 pub(crate) struct WideLearner<'a> {
     kind: WideKind,
@@ -300,11 +301,11 @@ impl<'a> WideLearner<'a> {
 pub(crate) trait Agent: Policy + Send + Sync + 'static {
     /// On-policy learners (SARSA) need the next action before they update.
     const ON_POLICY: bool = false;
-    /// Whether [`Agent::wide`] may give the learner to the AVX-512 lanes kernel: a constant, so
+    /// Whether [`Agent::wide`] may give the learner to the vector lanes kernels: a constant, so
     /// the lanes loop of every other learner carries no test for it (`improved-ql` has it, and
     /// `wide` says per configuration).
     const WIDE: bool = false;
-    /// The learner as the AVX-512 lanes kernel steps it, for learners with `WIDE`.
+    /// The learner as the vector lanes kernels step it, for learners with `WIDE`.
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     fn wide(&mut self) -> Option<WideLearner<'_>> {
         None
@@ -385,8 +386,9 @@ pub fn train_lanes<O: Observer>(
 }
 
 /// [`train_lanes`] with the run of `seeds[i]` on `mdps[i]`: runs on different maps share a
-/// core, so that the seeds a map leaves over after the AVX-512 kernel's eights fill a kernel
-/// together with other maps' (a map set's ten seeds per map are eight and two). Each run is
+/// core, so that the seeds a map leaves over after its full kernels fill a kernel together with
+/// other maps' (a map set's ten seeds per map are eight and two with AVX-512, four, four and two
+/// with AVX2). Each run is
 /// bit for bit what [`train`] gives on its map.
 ///
 /// # Panics
@@ -512,9 +514,14 @@ fn run_lanes_in<'m, const EMULATE: bool, A: Agent, O: Observer>(
             done[index] = Some(lane.finish());
         }
     }
-    // Read once: the scalar loop asks after every round of steps.
+    // Read once: the scalar loop asks after every round of steps. A learner of a kernel kind
+    // (`Agent::WIDE`) may still be in a reading that no kernel steps (`Agent::wide` is `None`).
     #[cfg(target_arch = "x86_64")]
-    let kernel = if A::WIDE { kernel_width() } else { None };
+    let kernel = live
+        .first_mut()
+        .filter(|_| A::WIDE)
+        .and_then(|(_, lane)| lane.agent.wide().map(|_| ()))
+        .and_then(|()| kernel_width());
     while !live.is_empty() {
         #[cfg(target_arch = "x86_64")]
         if let Some(width) = kernel
@@ -610,6 +617,7 @@ fn step_wide<'m, A: Agent>(
             stats,
             discount,
             discount_settled,
+            arrived,
             episode_cap,
             ..
         } = lane;
@@ -621,6 +629,7 @@ fn step_wide<'m, A: Agent>(
             stats,
             discount,
             discount_settled,
+            arrived,
             episode_cap: *episode_cap,
             learner: agent.wide()?,
         });
@@ -659,6 +668,9 @@ struct Lane<A> {
     record: bool,
     /// Whether this episode records its path or counts visits.
     watched: bool,
+    /// Whether the episode's last step arrived at the goal (from elsewhere: a start on the goal
+    /// is not an arrival), once it has ended.
+    arrived: bool,
     episode_cap: usize,
 }
 
@@ -687,6 +699,7 @@ impl<A: Agent> Lane<A> {
             discount_settled: false,
             record: false,
             watched: false,
+            arrived: false,
             episode_cap: 0,
         }
     }
@@ -751,6 +764,8 @@ impl<A: Agent> Lane<A> {
         if outcome.terminal || self.stats.steps >= self.episode_cap {
             self.stats.reached_goal = self.state == self.goal;
             self.stats.truncated = !outcome.terminal;
+            // A terminal step that moved, as a collision stays put.
+            self.arrived = outcome.terminal && outcome.next != state;
             return true;
         }
         self.action = if A::ON_POLICY {
@@ -767,8 +782,8 @@ impl<A: Agent> Lane<A> {
             self.path.push(self.state);
         }
         self.env_steps += self.stats.steps as u64;
-        // Summed at the end from the counts, not a step at a time (bit for bit the same sum).
-        self.stats.total_reward = episode_reward(self.stats.collisions, self.stats.reached_goal);
+        // Summed at the end from the counts, not a step at a time (the same bits).
+        self.stats.total_reward = episode_reward(self.stats.collisions, self.arrived);
         observer.on_episode(
             self.episode,
             &self.stats,

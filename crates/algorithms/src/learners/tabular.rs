@@ -23,7 +23,7 @@ impl QLearning {
         }
     }
 
-    /// The table and ε as the AVX-512 kernel steps them, bootstrapping as `kind` says (Q-learning
+    /// The table and ε as the vector kernels step them, bootstrapping as `kind` says (Q-learning
     /// and the learners built on its table).
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     pub(super) fn wide_as(&mut self, kind: WideKind) -> WideLearner<'_> {
