@@ -4,7 +4,7 @@
 
 use qpath_environments::Mdp;
 
-use super::{EpisodeStats, WideKind as Kind, WideLearner};
+use super::{CANDIDATES, EpisodeStats, WideKind as Kind, WideLearner};
 
 /// One lane as a kernel reads and writes it: where its episode stands, and its learner.
 pub(super) struct WideLane<'a> {
@@ -63,20 +63,14 @@ pub(super) fn checked(lanes: &[WideLane<'_>]) -> (Kind, (f64, f64)) {
 }
 
 /// For each 4-bit mask of candidate actions and each `j` below its count, the `j`-th candidate
-/// (ascending), at `4 · mask + j`: the scalar loop's `CANDIDATES`, for 4 actions.
+/// (ascending), at `4 · mask + j`: the scalar loop's [`CANDIDATES`] for 4 actions, as the 64-bit
+/// entries a vector lookup reads.
 pub(super) static CANDIDATE: [u64; 64] = {
     let mut table = [0; 64];
-    let mut mask = 0;
-    while mask < 16 {
-        let (mut action, mut count) = (0, 0);
-        while action < 4 {
-            if mask & (1 << action) != 0 {
-                table[4 * mask + count] = action as u64;
-                count += 1;
-            }
-            action += 1;
-        }
-        mask += 1;
+    let mut at = 0;
+    while at < 64 {
+        table[at] = CANDIDATES[at / 4].1[at % 4] as u64;
+        at += 1;
     }
     table
 };

@@ -517,11 +517,10 @@ fn run_lanes_in<'m, const EMULATE: bool, A: Agent, O: Observer>(
     // Read once: the scalar loop asks after every round of steps. A learner of a kernel kind
     // (`Agent::WIDE`) may still be in a reading that no kernel steps (`Agent::wide` is `None`).
     #[cfg(target_arch = "x86_64")]
-    let kernel = live
-        .first_mut()
-        .filter(|_| A::WIDE)
-        .and_then(|(_, lane)| lane.agent.wide().map(|_| ()))
-        .and_then(|()| kernel_width());
+    let kernel = match live.first_mut() {
+        Some((_, lane)) if A::WIDE => lane.agent.wide().and(kernel_width()),
+        _ => None,
+    };
     while !live.is_empty() {
         #[cfg(target_arch = "x86_64")]
         if let Some(width) = kernel
@@ -605,7 +604,6 @@ fn step_wide<'m, A: Agent>(
     }) {
         return None;
     }
-    live[0].1.agent.wide()?;
     let (alpha, gamma) = (live[0].1.agent.common().alpha, live[0].1.gamma);
     let mut lanes = Vec::with_capacity(width);
     for (index, lane) in live.iter_mut() {
