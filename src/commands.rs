@@ -83,6 +83,7 @@ enum PlannerArg {
     Astar,
     Dijkstra,
     Bfs,
+    Jps,
 }
 
 impl From<PlannerArg> for Planner {
@@ -91,6 +92,7 @@ impl From<PlannerArg> for Planner {
             PlannerArg::Astar => Planner::AStar,
             PlannerArg::Dijkstra => Planner::Dijkstra,
             PlannerArg::Bfs => Planner::Bfs,
+            PlannerArg::Jps => Planner::Jps,
         }
     }
 }

@@ -118,7 +118,8 @@ fn planners(c: &mut Criterion) {
     let mdp = workshop();
     let grid = mdp.grid();
     let mut group = c.benchmark_group("plan_workshop");
-    for planner in Planner::ALL {
+    // Jump point search is A* on a 4-connected grid: timed on the 8-connected one below.
+    for planner in Planner::ALL.into_iter().filter(|&p| p != Planner::Jps) {
         group.bench_function(planner.name(), |b| {
             b.iter(|| {
                 let path = plan(
@@ -156,6 +157,20 @@ fn planners(c: &mut Criterion) {
             cells
         })
     });
+    group.finish();
+    let (start, goal) = (Cell::new(23, 22), Cell::new(9, 3));
+    let shortest = |planner| plan(grid, start, goal, Connectivity::Eight, planner);
+    let optimal = shortest(Planner::AStar).expect("reachable").length;
+    let mut group = c.benchmark_group("plan_workshop_8_connected");
+    for planner in [Planner::AStar, Planner::Dijkstra, Planner::Jps] {
+        group.bench_function(planner.name(), |b| {
+            b.iter(|| {
+                let path = shortest(planner).expect("reachable");
+                assert!((path.length - optimal).abs() < 1e-9, "{}", planner.name());
+                path
+            })
+        });
+    }
     group.finish();
 }
 

@@ -1,5 +1,5 @@
-//! Grid planners — A*, Dijkstra, BFS — the optimality reference: A* and Dijkstra over flat
-//! arrays, BFS through the `pathfinding` crate.
+//! Grid planners — A*, Dijkstra, jump point search, BFS — the optimality reference: A*,
+//! Dijkstra and jump point search over flat arrays, BFS through the `pathfinding` crate.
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -15,11 +15,21 @@ pub enum Planner {
     Dijkstra,
     /// Breadth-first search: fewest moves, so optimal in length only on 4-connected grids.
     Bfs,
+    /// Jump point search (Harabor & Grastien 2011) in its form without corner cutting: A* over
+    /// the cells where an optimal path may turn, so on open maps it expands a few hundred cells
+    /// where A* expands a hundred thousand. As short as A*'s path, not always the same path.
+    /// 8-connected grids; on 4-connected ones it is A*.
+    Jps,
 }
 
 impl Planner {
     /// Every planner, in a fixed order.
-    pub const ALL: [Planner; 3] = [Planner::AStar, Planner::Dijkstra, Planner::Bfs];
+    pub const ALL: [Planner; 4] = [
+        Planner::AStar,
+        Planner::Dijkstra,
+        Planner::Bfs,
+        Planner::Jps,
+    ];
 
     /// The planner's name as written in specs and on the command line.
     pub fn name(self) -> &'static str {
@@ -27,6 +37,7 @@ impl Planner {
             Planner::AStar => "astar",
             Planner::Dijkstra => "dijkstra",
             Planner::Bfs => "bfs",
+            Planner::Jps => "jps",
         }
     }
 
@@ -80,6 +91,12 @@ fn plan_with(
             connectivity.free_space_distance(cell, goal)
         })?,
         Planner::Dijkstra => best_first(moves, grid, start, goal, |_| 0.0)?,
+        Planner::Jps if connectivity == Connectivity::Eight => {
+            jump_point_search(moves, grid, start, goal)?
+        }
+        Planner::Jps => best_first(moves, grid, start, goal, |cell| {
+            connectivity.free_space_distance(cell, goal)
+        })?,
         Planner::Bfs => pathfinding::directed::bfs::bfs(
             &start,
             |cell| grid.neighbours(*cell, connectivity).map(|(next, _)| next),
@@ -147,6 +164,154 @@ fn best_first(
     None
 }
 
+/// Jump point search from `start` to `goal` on an 8-connected grid whose diagonal moves need
+/// both straight neighbours free ([`Grid::step`]), as in the MovingAI benchmarks. A* whose
+/// successors are jump points: from a cell reached in direction `d`, the search follows only
+/// the moves that no path avoiding the cell does as well ([`pruned_directions`]), and runs
+/// along each ([`jump`]) until a cell where an optimal path may have to turn, the goal, or a
+/// wall. The cells between two jump points lie on one straight or diagonal line, and the path
+/// gives all of them. Ties in f go to the larger g, as in [`best_first`].
+///
+/// Written here, not taken from a crate: `pathfinding` has no jump point search, and the ones
+/// on crates.io allow corner cutting or search on their own grid types.
+fn jump_point_search(moves: &MoveTable, grid: &Grid, start: Cell, goal: Cell) -> Option<Vec<Cell>> {
+    const NONE: u32 = u32::MAX;
+    let (origin, target) = (grid.index(start), grid.index(goal));
+    let mut cost = vec![f64::INFINITY; grid.n_cells()];
+    let mut parent = vec![NONE; grid.n_cells()];
+    let mut closed = vec![false; grid.n_cells()];
+    let mut open = BinaryHeap::new();
+    cost[origin] = 0.0;
+    open.push(Reverse(open_key(start.octile(goal), 0.0, origin)));
+    while let Some(Reverse(key)) = open.pop() {
+        let index = key as u32 as usize;
+        if std::mem::replace(&mut closed[index], true) {
+            continue;
+        }
+        if index == target {
+            let mut corners = vec![index];
+            while parent[corners[corners.len() - 1]] != NONE {
+                corners.push(parent[corners[corners.len() - 1]] as usize);
+            }
+            return Some(line_through(
+                grid,
+                corners.iter().rev().map(|&i| grid.cell(i)),
+            ));
+        }
+        let cell = grid.cell(index);
+        let from =
+            (parent[index] != NONE).then(|| direction(grid.cell(parent[index] as usize), cell));
+        for k in pruned_directions(moves, index, from) {
+            let Some(next_index) = jump(moves, index, k, target) else {
+                continue;
+            };
+            let next = grid.cell(next_index);
+            let via = cost[index] + cell.octile(next);
+            if via < cost[next_index] {
+                cost[next_index] = via;
+                parent[next_index] = index as u32;
+                open.push(Reverse(open_key(via + next.octile(goal), via, next_index)));
+            }
+        }
+    }
+    None
+}
+
+/// The index into `Connectivity::Eight.moves()` of the unit move from `from` toward `to`,
+/// which lie on one straight or diagonal line.
+fn direction(from: Cell, to: Cell) -> usize {
+    let unit = |a: usize, b: usize| (b as isize - a as isize).signum();
+    let (dx, dy) = (unit(from.x, to.x), unit(from.y, to.y));
+    Connectivity::Eight
+        .moves()
+        .iter()
+        .position(|&m| m == (dx, dy))
+        .expect("distinct cells on one line")
+}
+
+/// The moves jump point search follows from the cell `index`, reached by the move `from`
+/// (`None` at the start: every move). After a diagonal move, its two straight parts and
+/// itself: without corner cutting the cells beside a diagonal move were free, so nothing is
+/// forced. After a straight move, itself, and for each side whose cell beside the previous
+/// cell is blocked (so that the side cell could not be reached more directly), the side and
+/// the diagonal toward it.
+fn pruned_directions(
+    moves: &MoveTable,
+    index: usize,
+    from: Option<usize>,
+) -> impl Iterator<Item = usize> {
+    let (mut directions, mut count) = ([0; 8], 0);
+    let mut follow = |k: usize| {
+        directions[count] = k;
+        count += 1;
+    };
+    match from.map(|d| (d, moves.straight_parts[d])) {
+        None => (0..8).for_each(&mut follow),
+        Some((d, Some([horizontal, vertical]))) => {
+            [horizontal, vertical, d].into_iter().for_each(&mut follow)
+        }
+        Some((d, None)) => {
+            follow(d);
+            let behind = index.wrapping_add_signed(-moves.offsets[d]);
+            for side in moves.sides[d] {
+                if moves.can(index, side) && !moves.can(behind, side) {
+                    follow(side);
+                    follow(moves.combined[d][side]);
+                }
+            }
+        }
+    }
+    directions.into_iter().take(count)
+}
+
+/// From `index` along move `k`: the first jump point (`goal`, or a cell from which an optimal
+/// path may have to turn), or `None` at a wall. Along a straight move that is a cell with a
+/// free side cell whose neighbour behind is blocked; along a diagonal one, a cell from which
+/// one of its straight parts reaches a jump point.
+fn jump(moves: &MoveTable, mut index: usize, k: usize, goal: usize) -> Option<usize> {
+    loop {
+        if !moves.can(index, k) {
+            return None;
+        }
+        let behind = index;
+        index = index.wrapping_add_signed(moves.offsets[k]);
+        if index == goal {
+            return Some(index);
+        }
+        let turns = match moves.straight_parts[k] {
+            Some(parts) => parts
+                .iter()
+                .any(|&part| jump(moves, index, part, goal).is_some()),
+            None => moves.sides[k]
+                .iter()
+                .any(|&side| moves.can(index, side) && !moves.can(behind, side)),
+        };
+        if turns {
+            return Some(index);
+        }
+    }
+}
+
+/// Every cell of the path through `corners`, each next one on a straight or diagonal line from
+/// the one before.
+fn line_through(grid: &Grid, corners: impl Iterator<Item = Cell>) -> Vec<Cell> {
+    let mut cells: Vec<Cell> = Vec::new();
+    for corner in corners {
+        if let Some(&last) = cells.last() {
+            let (dx, dy) = Connectivity::Eight.moves()[direction(last, corner)];
+            let mut at = last;
+            while at != corner {
+                at = Cell::new(at.x.wrapping_add_signed(dx), at.y.wrapping_add_signed(dy));
+                cells.push(at);
+            }
+        } else {
+            cells.push(corner);
+        }
+    }
+    debug_assert!(cells.iter().all(|&c| grid.is_free(c)));
+    cells
+}
+
 /// Per cell, a bit per move of `connectivity.moves()` that [`Grid::step`] allows, with each
 /// move's index offset and cost: a search tests a bit instead of bounds, obstacles and corners.
 struct MoveTable {
@@ -154,6 +319,12 @@ struct MoveTable {
     legal: Vec<u8>,
     offsets: [isize; 8],
     costs: [f64; 8],
+    /// For jump point search, by move of the 8-connected grid: a diagonal's straight parts.
+    straight_parts: [Option<[usize; 2]>; 8],
+    /// A straight move's two perpendicular moves.
+    sides: [[usize; 2]; 8],
+    /// The diagonal of two perpendicular straight moves.
+    combined: [[usize; 8]; 8],
 }
 
 impl MoveTable {
@@ -178,12 +349,36 @@ impl MoveTable {
                     .fold(0u8, |bits, (k, _)| bits | 1 << k)
             })
             .collect();
+        let eight = Connectivity::Eight.moves();
+        let index_of = |dx: isize, dy: isize| eight.iter().position(|&m| m == (dx, dy));
+        let (mut straight_parts, mut sides, mut combined) = ([None; 8], [[0; 2]; 8], [[0; 8]; 8]);
+        for (k, &(dx, dy)) in eight.iter().enumerate() {
+            if dx != 0 && dy != 0 {
+                straight_parts[k] = Some([index_of(dx, 0), index_of(0, dy)].map(Option::unwrap));
+            } else {
+                sides[k] = [index_of(dy, dx), index_of(-dy, -dx)].map(Option::unwrap);
+            }
+            for (j, &(ex, ey)) in eight.iter().enumerate() {
+                if let Some(both) = index_of(dx + ex, dy + ey).filter(|_| dx * ex + dy * ey == 0) {
+                    combined[k][j] = both;
+                }
+            }
+        }
         Self {
             connectivity,
             legal,
             offsets,
             costs,
+            straight_parts,
+            sides,
+            combined,
         }
+    }
+
+    /// Whether move `k` is legal from the cell `index`.
+    #[inline]
+    fn can(&self, index: usize, k: usize) -> bool {
+        self.legal[index] & (1 << k) != 0
     }
 }
 

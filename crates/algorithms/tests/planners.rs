@@ -49,6 +49,43 @@ proptest! {
     }
 }
 
+/// Whether `cells` walks from `start` to `goal` by legal 8-connected moves (no corner cutting).
+fn walks_by_legal_moves(grid: &Grid, cells: &[Cell], start: Cell, goal: Cell) -> bool {
+    cells.first() == Some(&start)
+        && cells.last() == Some(&goal)
+        && cells.windows(2).all(|pair| {
+            Connectivity::Eight
+                .moves()
+                .iter()
+                .any(|&step| grid.step(pair[0], step) == Some(pair[1]))
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Jump point search prunes and jumps; the 8-connected oracle relaxes every move. Obstacle
+    /// densities from open rooms to mazes of walls, on grids wide enough for long jumps.
+    #[test]
+    fn jump_point_search_is_as_short_as_the_oracle(
+        density in 0.0f64..0.45,
+        cells in proptest::collection::vec(0.0f64..1.0, 12 * 9),
+        s in 0usize..108,
+        g in 0usize..108,
+    ) {
+        let grid = Grid::from_blocked(12, 9, cells.iter().map(|&u| u < density).collect());
+        let (start, goal) = (grid.cell(s), grid.cell(g));
+        prop_assume!(grid.is_free(start) && grid.is_free(goal));
+        let expected = DistanceField::to_goal(&grid, goal, Connectivity::Eight).distance(start);
+        let found = plan(&grid, start, goal, Connectivity::Eight, Planner::Jps);
+        prop_assert_eq!(found.is_some(), expected.is_some());
+        if let (Some(path), Some(expected)) = (found, expected) {
+            prop_assert!((path.length - expected).abs() < 1e-9, "{} vs {}", path.length, expected);
+            prop_assert!(walks_by_legal_moves(&grid, &path.cells, start, goal), "{:?}", path.cells);
+        }
+    }
+}
+
 /// Older scenario files (arena) print lengths with five decimals; `check_scenarios` matches to it.
 const SCENARIO_TOLERANCE: f64 = 1e-4;
 
@@ -66,8 +103,8 @@ fn benchmarks() -> Option<PathBuf> {
     }
 }
 
-#[test]
-fn astar_matches_every_movingai_scenario() {
+/// Every scenario of the three MovingAI files with `planner`.
+fn matches_every_movingai_scenario(planner: Planner) {
     let Some(dir) = benchmarks() else { return };
     let pairs = [
         ("arena.map", "arena.map.scen"),
@@ -78,8 +115,7 @@ fn astar_matches_every_movingai_scenario() {
         let grid = load_map(&dir.join(map)).unwrap();
         let scenarios = load_scenarios(&dir.join(scen)).unwrap();
         assert!(!scenarios.is_empty());
-        let check =
-            check_scenarios(&grid, &scenarios, Connectivity::Eight, Planner::AStar).unwrap();
+        let check = check_scenarios(&grid, &scenarios, Connectivity::Eight, planner).unwrap();
         assert_eq!(check.scenarios, scenarios.len(), "{map}");
         assert_eq!(
             check.matched, check.scenarios,
@@ -88,6 +124,16 @@ fn astar_matches_every_movingai_scenario() {
         );
         assert!(check.max_abs_error <= SCENARIO_TOLERANCE, "{map}");
     }
+}
+
+#[test]
+fn astar_matches_every_movingai_scenario() {
+    matches_every_movingai_scenario(Planner::AStar);
+}
+
+#[test]
+fn jump_point_search_matches_every_movingai_scenario() {
+    matches_every_movingai_scenario(Planner::Jps);
 }
 
 #[test]

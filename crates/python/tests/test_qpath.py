@@ -210,7 +210,7 @@ def test_plan_matches_the_cli_on_the_workshop():
     theirs = cli("plan", "--map", str(WORKSHOP), "--start", "23,22", "--goal", "9,3")
     assert mine["found"] and mine["length"] == 43.0 == theirs["length"]
     assert [list(c) for c in mine["path"]] == theirs["path"]
-    for planner in ["dijkstra", "bfs"]:
+    for planner in ["dijkstra", "bfs", "jps"]:
         assert qpath.plan(WORKSHOP, (23, 22), (9, 3), planner=planner)["length"] == 43.0
 
 
