@@ -67,17 +67,20 @@ impl Environment for DynamicMdp<'_> {
     }
 
     fn begin_episode(&mut self, episode: usize) {
-        let horizon = self.mdp.config().step_cap;
         self.traffic = Traffic::new(
             self.mdp.grid(),
             self.movers,
             episode_seed(self.seed, episode),
-            horizon,
+            0,
         );
         self.time = 0;
     }
 
     fn step(&mut self, state: usize, action: usize) -> Outcome {
+        // The traffic of the step cap, as far as the episode gets.
+        let step_cap = self.mdp.config().step_cap;
+        self.traffic
+            .reach(self.mdp.grid(), self.movers, self.time + 1, step_cap);
         let outcome = step_among(self.mdp, &self.traffic, self.time, state, action);
         self.time += 1;
         outcome

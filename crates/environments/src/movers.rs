@@ -127,7 +127,9 @@ impl Mover {
     /// How many of its own moves it has made by time `t`: the `t`-th step is a move when this
     /// count goes up, so a mover at speed 1/2 moves every other step.
     fn moves_by(&self, t: u64) -> u64 {
-        (t as f64 * self.speed).floor() as u64
+        // The cast truncates, which is the floor of a product that is never negative, in one
+        // instruction instead of a call to `floor` (a twentieth of training among movers).
+        (t as f64 * self.speed) as u64
     }
 }
 
@@ -151,6 +153,9 @@ fn straight_leg(from: Cell, to: Cell) -> Vec<Cell> {
 pub struct Traffic {
     n_movers: usize,
     horizon: usize,
+    seed: u64,
+    /// Where in its cycle each patrol starts.
+    offsets: Vec<u64>,
     /// `positions[t * n_movers + m]`.
     positions: Vec<Cell>,
 }
@@ -160,33 +165,75 @@ impl Traffic {
     /// cycle each patrol starts and every random walker's choices, so runs with different
     /// seeds meet the traffic at different phases.
     pub fn new(grid: &Grid, movers: &[Mover], seed: u64, horizon: usize) -> Self {
-        let n = movers.len();
-        let mut positions = Vec::with_capacity((horizon + 1) * n);
-        let mut walkers: Vec<Cell> = movers.iter().map(|m| m.cycle[0]).collect();
-        let offsets: Vec<u64> = (0..n)
+        let offsets: Vec<u64> = (0..movers.len())
             .map(|m| mix(seed, m as u64, u64::MAX) % (movers[m].cycle.len() as u64))
             .collect();
-        for t in 0..=horizon as u64 {
-            for (m, mover) in movers.iter().enumerate() {
-                let cell = match mover.motion {
+        // Step 0: patrols at their offsets, walkers where they start.
+        let positions = movers
+            .iter()
+            .zip(&offsets)
+            .map(|(mover, &offset)| match mover.motion {
+                Motion::Patrol(_) => mover.cycle[offset as usize],
+                Motion::RandomWalk(_) => mover.cycle[0],
+            })
+            .collect();
+        let mut traffic = Self {
+            n_movers: movers.len(),
+            horizon: 0,
+            seed,
+            offsets,
+            positions,
+        };
+        traffic.extend_to(grid, movers, horizon);
+        traffic
+    }
+
+    /// The positions on to step `horizon`, the same as [`Traffic::new`] to `horizon` gives
+    /// (nothing when they are known that far), for the `grid` and `movers` it was made with: an
+    /// episode that ends early then never works out the rest (training among movers spent
+    /// half its time on traffic no episode reached).
+    pub fn extend_to(&mut self, grid: &Grid, movers: &[Mover], horizon: usize) {
+        let (n, from) = (self.n_movers, self.horizon + 1);
+        if horizon < from {
+            return;
+        }
+        self.positions.resize((horizon + 1) * n, Cell::new(0, 0));
+        // Mover by mover, each carrying its count of moves and its place in its cycle from one
+        // step to the next, instead of a division per step.
+        for (m, mover) in movers.iter().enumerate() {
+            let mut moved = mover.moves_by(from as u64 - 1);
+            let len = mover.cycle.len() as u64;
+            let mut index = (self.offsets[m] + moved) % len;
+            for t in from..=horizon {
+                let now = mover.moves_by(t as u64);
+                let was = self.positions[(t - 1) * n + m];
+                self.positions[t * n + m] = match mover.motion {
                     Motion::Patrol(_) => {
-                        let index = (offsets[m] + mover.moves_by(t)) % mover.cycle.len() as u64;
+                        index += now - moved;
+                        if index >= len {
+                            index %= len;
+                        }
                         mover.cycle[index as usize]
                     }
-                    Motion::RandomWalk(_) => {
-                        if t > 0 && mover.moves_by(t) > mover.moves_by(t - 1) {
-                            walkers[m] = random_step(grid, walkers[m], mix(seed, m as u64, t));
-                        }
-                        walkers[m]
+                    Motion::RandomWalk(_) if now > moved => {
+                        random_step(grid, was, mix(self.seed, m as u64, t as u64))
                     }
+                    Motion::RandomWalk(_) => was,
                 };
-                positions.push(cell);
+                moved = now;
             }
         }
-        Self {
-            n_movers: n,
-            horizon,
-            positions,
+        self.horizon = horizon;
+    }
+
+    /// Makes the positions of step `t` known, for traffic of horizon `limit` (the movers stay
+    /// put after it): worked out as a run gets there, in doubling chunks, so an episode that
+    /// ends early costs little more than its own steps. [`Traffic::at`] and
+    /// [`Traffic::collides`] then answer as for `Traffic::new(.., limit)` up to `t`.
+    pub fn reach(&mut self, grid: &Grid, movers: &[Mover], t: usize, limit: usize) {
+        if t > self.horizon && self.horizon < limit {
+            let horizon = (2 * self.horizon).max(t).max(64).min(limit);
+            self.extend_to(grid, movers, horizon);
         }
     }
 
@@ -320,6 +367,60 @@ mod tests {
             (0..300).any(|t| a.at(t)[0] != a.at(0)[0]),
             "the walker moves"
         );
+    }
+
+    /// Traffic worked out as a run gets there ([`Traffic::reach`]) is the traffic worked out at
+    /// once, step for step, and stays put past its limit as that one does.
+    #[test]
+    fn traffic_reached_step_by_step_is_the_whole_traffic() {
+        let grid = parse_map(&".........\n".repeat(9), "open".as_ref()).unwrap();
+        let movers = [
+            Mover::new("w", Motion::RandomWalk(Cell::new(4, 4)), 0.6, &grid).unwrap(),
+            Mover::new(
+                "p",
+                Motion::Patrol(vec![
+                    Cell::new(0, 0),
+                    Cell::new(8, 0),
+                    Cell::new(8, 8),
+                    Cell::new(0, 8),
+                ]),
+                0.7,
+                &grid,
+            )
+            .unwrap(),
+        ];
+        let whole = Traffic::new(&grid, &movers, 7, 150);
+        let mut jumped = Traffic::new(&grid, &movers, 7, 0);
+        jumped.reach(&grid, &movers, 97, 150);
+        assert_eq!(jumped.horizon(), 97);
+        assert!((0..=97).all(|t| jumped.at(t) == whole.at(t)));
+        let mut lazy = Traffic::new(&grid, &movers, 7, 0);
+        for t in 0..=200 {
+            lazy.reach(&grid, &movers, t + 1, 150);
+            assert!(lazy.horizon() > t.min(149), "step {t}");
+            assert_eq!(lazy.at(t), whole.at(t), "step {t}");
+            assert_eq!(lazy.at(t + 1), whole.at(t + 1), "step {}", t + 1);
+        }
+        assert_eq!(lazy, whole);
+        assert!(
+            (0..150).any(|t| whole.at(t)[0] != whole.at(0)[0]),
+            "the walker moves"
+        );
+        // Both against the rules as written: a patrol at its offset plus its moves, a walker
+        // stepping whenever its count of moves goes up.
+        let moves = |t: usize, speed: f64| (t as f64 * speed).floor() as u64;
+        let cycle = &movers[1].cycle;
+        for t in 1..=150 {
+            let index = (whole.offsets[1] + moves(t, 0.7)) % cycle.len() as u64;
+            assert_eq!(whole.at(t)[1], cycle[index as usize], "patrol at step {t}");
+            let was = whole.at(t - 1)[0];
+            let walker = if moves(t, 0.6) > moves(t - 1, 0.6) {
+                random_step(&grid, was, mix(7, 0, t as u64))
+            } else {
+                was
+            };
+            assert_eq!(whole.at(t)[0], walker, "walker at step {t}");
+        }
     }
 
     #[test]

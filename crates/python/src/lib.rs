@@ -355,6 +355,8 @@ struct EnvCore {
     mdp: Mdp,
     movers: Vec<Mover>,
     traffic: Traffic,
+    /// The step after which the movers stay put (`reset`'s).
+    horizon: usize,
     time: usize,
     state: usize,
 }
@@ -405,6 +407,7 @@ impl EnvCore {
             mdp,
             movers,
             traffic,
+            horizon: 0,
             time: 0,
             state,
         })
@@ -450,7 +453,8 @@ impl EnvCore {
     /// for `horizon` steps (movers stay put after it). Returns the start state.
     fn reset(&mut self, traffic_seed: u64, horizon: usize) -> usize {
         if !self.movers.is_empty() {
-            self.traffic = Traffic::new(self.mdp.grid(), &self.movers, traffic_seed, horizon);
+            self.traffic = Traffic::new(self.mdp.grid(), &self.movers, traffic_seed, 0);
+            self.horizon = horizon;
         }
         self.time = 0;
         self.state = self.mdp.start();
@@ -465,6 +469,8 @@ impl EnvCore {
                 self.mdp.n_actions()
             )));
         }
+        self.traffic
+            .reach(self.mdp.grid(), &self.movers, self.time + 1, self.horizon);
         let outcome = step_among(&self.mdp, &self.traffic, self.time, self.state, action);
         self.time += 1;
         self.state = outcome.next;
