@@ -40,7 +40,7 @@ enum NearZeroArg {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Plan a shortest path (A*, Dijkstra, BFS), or check every line of a MovingAI scenario file.
+    /// Plan a shortest path (A*, Dijkstra, BFS, jump point search), or check every line of a MovingAI scenario file.
     Plan(PlanArgs),
     /// Check a spec, or a map (and optionally a start and goal): size, free cells, reachability, optimal length.
     Validate(ValidateArgs),
@@ -292,7 +292,7 @@ fn generate_command(args: GenerateArgs) -> Result<()> {
     let grid = generate(family, args.size.0, args.size.1, args.seed)?;
     let (start, goal) = far_endpoints(&grid).context("the map has fewer than two free cells")?;
     // The map on stdout, ready for --map; where a [[maps]] set would start and goal on stderr.
-    print!("{}", to_movingai(&grid));
+    write_out(&to_movingai(&grid))?;
     eprintln!(
         "far endpoints: --start {},{} --goal {},{}",
         start.x, start.y, goal.x, goal.y
@@ -310,8 +310,18 @@ fn check_endpoints(grid: &Grid, path: &Path, start: Cell, goal: Cell) -> Result<
         .with_context(|| format!("{}", path.display()))
 }
 
-fn print(value: serde_json::Value) {
-    println!("{value}");
+/// Writes `text` to stdout: an error when the reader has gone (a closed pipe, as in
+/// `qpath plan ... | head`), which `main` ends on quietly, where `println!` would panic.
+fn write_out(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())?;
+    out.flush()?;
+    Ok(())
+}
+
+fn print(value: serde_json::Value) -> Result<()> {
+    write_out(&format!("{value}\n"))
 }
 
 fn plan_command(args: PlanArgs) -> Result<()> {
@@ -328,7 +338,7 @@ fn plan_command(args: PlanArgs) -> Result<()> {
             "scenarios": check.scenarios,
             "matched": check.matched,
             "max_abs_error": check.max_abs_error,
-        }));
+        }))?;
         return Ok(());
     }
     let (start, goal) = (
@@ -348,7 +358,7 @@ fn plan_command(args: PlanArgs) -> Result<()> {
         "found": result.is_some(),
         "length": result.as_ref().map(|p| p.length),
         "path": path,
-    }));
+    }))?;
     Ok(())
 }
 
@@ -397,7 +407,7 @@ fn validate_command(args: ValidateArgs) -> Result<()> {
                 .collect::<Vec<_>>()
                 .into();
         }
-        print(report);
+        print(report)?;
         return Ok(());
     }
     let map = args
@@ -421,7 +431,7 @@ fn validate_command(args: ValidateArgs) -> Result<()> {
             report["descends_to_goal"] = descent_report(grid, start, goal, connectivity)?;
         }
     }
-    print(report);
+    print(report)?;
     Ok(())
 }
 
@@ -510,7 +520,7 @@ fn train_command(args: TrainArgs) -> Result<()> {
         "optimal_length": optimal,
         "converged_episode": evaluations.converged_episode(),
         "wall_s": wall_s,
-    }));
+    }))?;
     Ok(())
 }
 
@@ -557,7 +567,7 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         report["ratio_to_bare"] = json!(ns_per_step / bare_ns);
         report["bare_checksum"] = json!(checksum);
     }
-    print(report);
+    print(report)?;
     Ok(())
 }
 
@@ -600,6 +610,6 @@ fn solve_command(args: SolveArgs) -> Result<()> {
         "reaches_goal": solution.path.length.is_some(),
         "length": solution.path.length,
         "optimal_length": mdp.optimal_length(),
-    }));
+    }))?;
     Ok(())
 }

@@ -54,15 +54,15 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
 
 #[test]
 fn plan_workshop_prints_the_optimal_path() {
-    let out = json(&qpath(&[
-        "plan",
-        "--map",
-        &workshop(),
-        "--start",
-        "23,22",
-        "--goal",
-        "9,3",
-    ]));
+    let plan = |options: &[&str]| {
+        let workshop = workshop();
+        let mut args = vec![
+            "plan", "--map", &workshop, "--start", "23,22", "--goal", "9,3",
+        ];
+        args.extend(options);
+        json(&qpath(&args))
+    };
+    let out = plan(&[]);
     assert_eq!(out["found"], true);
     assert_eq!(out["length"], 43.0);
     let path = out["path"].as_array().unwrap();
@@ -74,20 +74,47 @@ fn plan_workshop_prints_the_optimal_path() {
             + (pair[0][1].as_i64().unwrap() - pair[1][1].as_i64().unwrap()).abs();
         assert_eq!(d, 1, "4-connected steps");
     }
-    for planner in ["dijkstra", "bfs"] {
-        let other = json(&qpath(&[
-            "plan",
-            "--map",
-            &workshop(),
-            "--start",
-            "23,22",
-            "--goal",
-            "9,3",
-            "--planner",
-            planner,
-        ]));
+    for planner in ["dijkstra", "bfs", "jps"] {
+        let other = plan(&["--planner", planner]);
         assert_eq!(other["length"], 43.0, "{planner}");
     }
+    // Jump point search plans 8-connected paths (4-connected, it runs A*): the same length as
+    // A*'s and Dijkstra's there (up to the order the path's √2s are added in), shorter than the
+    // 4-connected 43.
+    let diagonal: Vec<f64> = ["astar", "dijkstra", "jps"]
+        .iter()
+        .map(|planner| {
+            plan(&["--connectivity", "8", "--planner", planner])["length"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect();
+    assert!(
+        diagonal.iter().all(|&l| (l - diagonal[0]).abs() < 1e-9),
+        "{diagonal:?}"
+    );
+    assert!(diagonal[0] < 43.0, "{diagonal:?}");
+}
+
+/// A reader that stops early (`qpath generate ... | head`) ends the output, not in a panic:
+/// the map (over 256 KB) is more than a pipe holds, so the write meets the closed pipe.
+#[test]
+fn plan_output_to_a_closed_pipe_ends_quietly() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_qpath"))
+        .args(["generate", "--family", "maze", "--size", "512x512"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("qpath runs");
+    let mut stdout = child.stdout.take().unwrap();
+    let mut first = [0u8; 16];
+    std::io::Read::read_exact(&mut stdout, &mut first).unwrap();
+    drop(stdout);
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(0), "stderr: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(first.starts_with(b"type octile"), "{first:?}");
 }
 
 #[test]

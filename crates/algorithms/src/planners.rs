@@ -87,16 +87,13 @@ fn plan_with(
     }
     let connectivity = moves.connectivity;
     let cells = match planner {
-        Planner::AStar => best_first(moves, grid, start, goal, |cell| {
-            connectivity.free_space_distance(cell, goal)
-        })?,
-        Planner::Dijkstra => best_first(moves, grid, start, goal, |_| 0.0)?,
         Planner::Jps if connectivity == Connectivity::Eight => {
             jump_point_search(moves, grid, start, goal)?
         }
-        Planner::Jps => best_first(moves, grid, start, goal, |cell| {
+        Planner::AStar | Planner::Jps => a_star(moves, grid, start, goal, |cell| {
             connectivity.free_space_distance(cell, goal)
         })?,
+        Planner::Dijkstra => a_star(moves, grid, start, goal, |_| 0.0)?,
         Planner::Bfs => pathfinding::directed::bfs::bfs(
             &start,
             |cell| grid.neighbours(*cell, connectivity).map(|(next, _)| next),
@@ -107,24 +104,59 @@ fn plan_with(
     Some(PlannedPath { cells, length })
 }
 
-/// A* with `heuristic` (Dijkstra with a zero one) over the cells as flat indices: costs, parents
-/// and closed flags are arrays and successors come straight from [`Grid::neighbours`].
-/// `pathfinding`'s generic A* keeps them in a hash map keyed by cell and collects each cell's
-/// successors into a `Vec`; on the 512×512 maze that cost ~71 ms per search (see the README).
-/// Ties in f go to the larger g, the node nearer the goal. `heuristic` must be consistent.
-fn best_first(
+/// A* with `heuristic` (Dijkstra with a zero one) over every legal move.
+/// `pathfinding`'s generic A* keeps costs and parents in a hash map keyed by cell and collects
+/// each cell's successors into a `Vec`; on the 512×512 maze that cost ~71 ms per search (see
+/// the README).
+fn a_star(
     moves: &MoveTable,
     grid: &Grid,
     start: Cell,
     goal: Cell,
     heuristic: impl Fn(Cell) -> f64,
 ) -> Option<Vec<Cell>> {
+    let successors = |index: usize, cell: Cell, _parent: Option<usize>| {
+        let legal = moves.legal[index];
+        moves
+            .connectivity
+            .moves()
+            .iter()
+            .enumerate()
+            .filter(move |(k, _)| legal & (1 << k) != 0)
+            .map(move |(k, &(dx, dy))| {
+                // From the cell's coordinates, not `Grid::cell`'s division.
+                let next = Cell::new(
+                    cell.x.wrapping_add_signed(dx),
+                    cell.y.wrapping_add_signed(dy),
+                );
+                (
+                    index.wrapping_add_signed(moves.offsets[k]),
+                    next,
+                    moves.costs[k],
+                )
+            })
+    };
+    let path = best_first(grid, start, goal, heuristic, successors)?;
+    Some(path.into_iter().map(|index| grid.cell(index)).collect())
+}
+
+/// The best-first search under A* and jump point search, over the cells as flat indices: costs,
+/// parents and closed flags are arrays. `successors(index, cell, parent)` gives each successor
+/// of a cell as (index, cell, cost of the step); returns the indices from start to goal.
+/// Ties in f go to the larger g, the node nearer the goal. `heuristic` must be consistent.
+fn best_first<I: Iterator<Item = (usize, Cell, f64)>>(
+    grid: &Grid,
+    start: Cell,
+    goal: Cell,
+    heuristic: impl Fn(Cell) -> f64,
+    successors: impl Fn(usize, Cell, Option<usize>) -> I,
+) -> Option<Vec<usize>> {
     const NONE: u32 = u32::MAX;
     let mut cost = vec![f64::INFINITY; grid.n_cells()];
     let mut parent = vec![NONE; grid.n_cells()];
     let mut closed = vec![false; grid.n_cells()];
     let mut open = BinaryHeap::new();
-    let origin = grid.index(start);
+    let (origin, target) = (grid.index(start), grid.index(goal));
     cost[origin] = 0.0;
     open.push(Reverse(open_key(heuristic(start), 0.0, origin)));
     while let Some(Reverse(key)) = open.pop() {
@@ -132,31 +164,20 @@ fn best_first(
         if std::mem::replace(&mut closed[index], true) {
             continue;
         }
-        let cell = grid.cell(index);
-        if cell == goal {
-            let mut cells = vec![cell];
-            let mut at = index;
-            while parent[at] != NONE {
-                at = parent[at] as usize;
-                cells.push(grid.cell(at));
+        if index == target {
+            let mut path = vec![index];
+            while parent[path[path.len() - 1]] != NONE {
+                path.push(parent[path[path.len() - 1]] as usize);
             }
-            cells.reverse();
-            return Some(cells);
+            path.reverse();
+            return Some(path);
         }
-        let legal = moves.legal[index];
-        for (k, &(dx, dy)) in moves.connectivity.moves().iter().enumerate() {
-            if legal & (1 << k) == 0 {
-                continue;
-            }
-            let next_index = index.wrapping_add_signed(moves.offsets[k]);
-            let via = cost[index] + moves.costs[k];
+        let from = (parent[index] != NONE).then(|| parent[index] as usize);
+        for (next_index, next, step) in successors(index, grid.cell(index), from) {
+            let via = cost[index] + step;
             if via < cost[next_index] {
                 cost[next_index] = via;
                 parent[next_index] = index as u32;
-                let next = Cell::new(
-                    cell.x.wrapping_add_signed(dx),
-                    cell.y.wrapping_add_signed(dy),
-                );
                 open.push(Reverse(open_key(via + heuristic(next), via, next_index)));
             }
         }
@@ -170,51 +191,61 @@ fn best_first(
 /// the moves that no path avoiding the cell does as well ([`pruned_directions`]), and runs
 /// along each ([`jump`]) until a cell where an optimal path may have to turn, the goal, or a
 /// wall. The cells between two jump points lie on one straight or diagonal line, and the path
-/// gives all of them. Ties in f go to the larger g, as in [`best_first`].
+/// gives all of them.
 ///
 /// Written here, not taken from a crate: `pathfinding` has no jump point search, and the ones
 /// on crates.io allow corner cutting or search on their own grid types.
 fn jump_point_search(moves: &MoveTable, grid: &Grid, start: Cell, goal: Cell) -> Option<Vec<Cell>> {
-    const NONE: u32 = u32::MAX;
-    let (origin, target) = (grid.index(start), grid.index(goal));
-    let mut cost = vec![f64::INFINITY; grid.n_cells()];
-    let mut parent = vec![NONE; grid.n_cells()];
-    let mut closed = vec![false; grid.n_cells()];
-    let mut open = BinaryHeap::new();
-    cost[origin] = 0.0;
-    open.push(Reverse(open_key(start.octile(goal), 0.0, origin)));
-    while let Some(Reverse(key)) = open.pop() {
-        let index = key as u32 as usize;
-        if std::mem::replace(&mut closed[index], true) {
-            continue;
-        }
-        if index == target {
-            let mut corners = vec![index];
-            while parent[corners[corners.len() - 1]] != NONE {
-                corners.push(parent[corners[corners.len() - 1]] as usize);
-            }
-            return Some(line_through(
-                grid,
-                corners.iter().rev().map(|&i| grid.cell(i)),
-            ));
-        }
-        let cell = grid.cell(index);
-        let from =
-            (parent[index] != NONE).then(|| direction(grid.cell(parent[index] as usize), cell));
-        for k in pruned_directions(moves, index, from) {
-            let Some(next_index) = jump(moves, index, k, target) else {
-                continue;
-            };
+    let (lines, target) = (&Line::of_every_move(), grid.index(goal));
+    let successors = |index: usize, cell: Cell, parent: Option<usize>| {
+        let from = parent.map(|p| direction(grid.cell(p), cell));
+        pruned_directions(moves, lines, index, from).filter_map(move |k| {
+            let next_index = jump(moves, lines, index, k, target)?;
             let next = grid.cell(next_index);
-            let via = cost[index] + cell.octile(next);
-            if via < cost[next_index] {
-                cost[next_index] = via;
-                parent[next_index] = index as u32;
-                open.push(Reverse(open_key(via + next.octile(goal), via, next_index)));
+            Some((next_index, next, cell.octile(next)))
+        })
+    };
+    let corners = best_first(grid, start, goal, |cell| cell.octile(goal), successors)?;
+    Some(line_through(
+        grid,
+        corners.into_iter().map(|index| grid.cell(index)),
+    ))
+}
+
+/// What jump point search needs of a move of the 8-connected grid besides its table entry.
+#[derive(Clone, Copy)]
+enum Line {
+    /// A straight move: each perpendicular move, with the diagonal between the two.
+    Straight { sides: [(usize, usize); 2] },
+    /// A diagonal move: its two straight parts.
+    Diagonal { parts: [usize; 2] },
+}
+
+impl Line {
+    /// By index into `Connectivity::Eight.moves()`.
+    fn of_every_move() -> [Line; 8] {
+        let eight = Connectivity::Eight.moves();
+        let index_of = |dx: isize, dy: isize| {
+            eight
+                .iter()
+                .position(|&m| m == (dx, dy))
+                .expect("a unit move")
+        };
+        std::array::from_fn(|k| {
+            let (dx, dy) = eight[k];
+            if dx != 0 && dy != 0 {
+                Line::Diagonal {
+                    parts: [index_of(dx, 0), index_of(0, dy)],
+                }
+            } else {
+                let side =
+                    |(sx, sy): (isize, isize)| (index_of(sx, sy), index_of(dx + sx, dy + sy));
+                Line::Straight {
+                    sides: [side((dy, dx)), side((-dy, -dx))],
+                }
             }
-        }
+        })
     }
-    None
 }
 
 /// The index into `Connectivity::Eight.moves()` of the unit move from `from` toward `to`,
@@ -237,6 +268,7 @@ fn direction(from: Cell, to: Cell) -> usize {
 /// the diagonal toward it.
 fn pruned_directions(
     moves: &MoveTable,
+    lines: &[Line; 8],
     index: usize,
     from: Option<usize>,
 ) -> impl Iterator<Item = usize> {
@@ -245,18 +277,16 @@ fn pruned_directions(
         directions[count] = k;
         count += 1;
     };
-    match from.map(|d| (d, moves.straight_parts[d])) {
+    match from.map(|d| (d, lines[d])) {
         None => (0..8).for_each(&mut follow),
-        Some((d, Some([horizontal, vertical]))) => {
-            [horizontal, vertical, d].into_iter().for_each(&mut follow)
-        }
-        Some((d, None)) => {
+        Some((d, Line::Diagonal { parts })) => parts.into_iter().chain([d]).for_each(&mut follow),
+        Some((d, Line::Straight { sides })) => {
             follow(d);
             let behind = index.wrapping_add_signed(-moves.offsets[d]);
-            for side in moves.sides[d] {
-                if moves.can(index, side) && !moves.can(behind, side) {
+            for (side, diagonal) in sides {
+                if moves.is_legal(index, side) && !moves.is_legal(behind, side) {
                     follow(side);
-                    follow(moves.combined[d][side]);
+                    follow(diagonal);
                 }
             }
         }
@@ -268,9 +298,15 @@ fn pruned_directions(
 /// path may have to turn), or `None` at a wall. Along a straight move that is a cell with a
 /// free side cell whose neighbour behind is blocked; along a diagonal one, a cell from which
 /// one of its straight parts reaches a jump point.
-fn jump(moves: &MoveTable, mut index: usize, k: usize, goal: usize) -> Option<usize> {
+fn jump(
+    moves: &MoveTable,
+    lines: &[Line; 8],
+    mut index: usize,
+    k: usize,
+    goal: usize,
+) -> Option<usize> {
     loop {
-        if !moves.can(index, k) {
+        if !moves.is_legal(index, k) {
             return None;
         }
         let behind = index;
@@ -278,13 +314,13 @@ fn jump(moves: &MoveTable, mut index: usize, k: usize, goal: usize) -> Option<us
         if index == goal {
             return Some(index);
         }
-        let turns = match moves.straight_parts[k] {
-            Some(parts) => parts
+        let turns = match lines[k] {
+            Line::Diagonal { parts } => parts
                 .iter()
-                .any(|&part| jump(moves, index, part, goal).is_some()),
-            None => moves.sides[k]
+                .any(|&part| jump(moves, lines, index, part, goal).is_some()),
+            Line::Straight { sides } => sides
                 .iter()
-                .any(|&side| moves.can(index, side) && !moves.can(behind, side)),
+                .any(|&(side, _)| moves.is_legal(index, side) && !moves.is_legal(behind, side)),
         };
         if turns {
             return Some(index);
@@ -319,12 +355,6 @@ struct MoveTable {
     legal: Vec<u8>,
     offsets: [isize; 8],
     costs: [f64; 8],
-    /// For jump point search, by move of the 8-connected grid: a diagonal's straight parts.
-    straight_parts: [Option<[usize; 2]>; 8],
-    /// A straight move's two perpendicular moves.
-    sides: [[usize; 2]; 8],
-    /// The diagonal of two perpendicular straight moves.
-    combined: [[usize; 8]; 8],
 }
 
 impl MoveTable {
@@ -349,35 +379,17 @@ impl MoveTable {
                     .fold(0u8, |bits, (k, _)| bits | 1 << k)
             })
             .collect();
-        let eight = Connectivity::Eight.moves();
-        let index_of = |dx: isize, dy: isize| eight.iter().position(|&m| m == (dx, dy));
-        let (mut straight_parts, mut sides, mut combined) = ([None; 8], [[0; 2]; 8], [[0; 8]; 8]);
-        for (k, &(dx, dy)) in eight.iter().enumerate() {
-            if dx != 0 && dy != 0 {
-                straight_parts[k] = Some([index_of(dx, 0), index_of(0, dy)].map(Option::unwrap));
-            } else {
-                sides[k] = [index_of(dy, dx), index_of(-dy, -dx)].map(Option::unwrap);
-            }
-            for (j, &(ex, ey)) in eight.iter().enumerate() {
-                if let Some(both) = index_of(dx + ex, dy + ey).filter(|_| dx * ex + dy * ey == 0) {
-                    combined[k][j] = both;
-                }
-            }
-        }
         Self {
             connectivity,
             legal,
             offsets,
             costs,
-            straight_parts,
-            sides,
-            combined,
         }
     }
 
     /// Whether move `k` is legal from the cell `index`.
     #[inline]
-    fn can(&self, index: usize, k: usize) -> bool {
+    fn is_legal(&self, index: usize, k: usize) -> bool {
         self.legal[index] & (1 << k) != 0
     }
 }

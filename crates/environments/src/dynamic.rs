@@ -50,7 +50,7 @@ impl<'a> DynamicMdp<'a> {
             mdp,
             movers,
             seed,
-            traffic: Traffic::new(mdp.grid(), movers, seed, 0),
+            traffic: Traffic::lazy(movers, seed, mdp.config().step_cap),
             time: 0,
         }
     }
@@ -67,20 +67,18 @@ impl Environment for DynamicMdp<'_> {
     }
 
     fn begin_episode(&mut self, episode: usize) {
-        self.traffic = Traffic::new(
-            self.mdp.grid(),
+        // The traffic of the step cap, worked out as far as the episode gets.
+        self.traffic = Traffic::lazy(
             self.movers,
             episode_seed(self.seed, episode),
-            0,
+            self.mdp.config().step_cap,
         );
         self.time = 0;
     }
 
     fn step(&mut self, state: usize, action: usize) -> Outcome {
-        // The traffic of the step cap, as far as the episode gets.
-        let step_cap = self.mdp.config().step_cap;
         self.traffic
-            .reach(self.mdp.grid(), self.movers, self.time + 1, step_cap);
+            .reach(self.mdp.grid(), self.movers, self.time + 1);
         let outcome = step_among(self.mdp, &self.traffic, self.time, state, action);
         self.time += 1;
         outcome
@@ -90,7 +88,8 @@ impl Environment for DynamicMdp<'_> {
 /// One step of `mdp` between time steps `time` and `time + 1` of `traffic`: a move that
 /// collides with a mover ([`Traffic::collides`]) is a collision like a wall (−1; the robot
 /// stays, or the episode ends in `terminate` mode). The one dynamic step rule, shared by
-/// [`DynamicMdp`] and front ends that keep their own clock (the Python environments).
+/// [`DynamicMdp`] and front ends that keep their own clock (the Python environments). Lazy
+/// traffic must have [`Traffic::reach`]ed `time + 1`.
 pub fn step_among(
     mdp: &Mdp,
     traffic: &Traffic,

@@ -127,8 +127,8 @@ impl Mover {
     /// How many of its own moves it has made by time `t`: the `t`-th step is a move when this
     /// count goes up, so a mover at speed 1/2 moves every other step.
     fn moves_by(&self, t: u64) -> u64 {
-        // The cast truncates, which is the floor of a product that is never negative, in one
-        // instruction instead of a call to `floor` (a twentieth of training among movers).
+        // The cast truncates, which is the floor of a product that is never negative, in a few
+        // instructions instead of a call to `floor` (a twentieth of training among movers).
         (t as f64 * self.speed) as u64
     }
 }
@@ -148,11 +148,15 @@ fn straight_leg(from: Cell, to: Cell) -> Vec<Cell> {
         .collect()
 }
 
-/// Where every mover is at every time step `0..=horizon` of one run.
+/// Where every mover is at every time step `0..=horizon` of one run, worked out all at once
+/// ([`Traffic::new`]) or as a run gets there ([`Traffic::lazy`], [`Traffic::reach`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Traffic {
     n_movers: usize,
+    /// The last step with positions of its own; movers stay put after it.
     horizon: usize,
+    /// The last step whose positions are worked out so far (`horizon` once all are).
+    known: usize,
     seed: u64,
     /// Where in its cycle each patrol starts.
     offsets: Vec<u64>,
@@ -165,6 +169,15 @@ impl Traffic {
     /// cycle each patrol starts and every random walker's choices, so runs with different
     /// seeds meet the traffic at different phases.
     pub fn new(grid: &Grid, movers: &[Mover], seed: u64, horizon: usize) -> Self {
+        let mut traffic = Self::lazy(movers, seed, horizon);
+        traffic.work_out_to(grid, movers, horizon);
+        traffic
+    }
+
+    /// [`Traffic::new`] with only step 0 worked out: [`Traffic::reach`] works out the rest as a
+    /// run gets there (an episode that ends early then never works out the steps it did not
+    /// reach: training among movers spent half its time on them).
+    pub fn lazy(movers: &[Mover], seed: u64, horizon: usize) -> Self {
         let offsets: Vec<u64> = (0..movers.len())
             .map(|m| mix(seed, m as u64, u64::MAX) % (movers[m].cycle.len() as u64))
             .collect();
@@ -177,34 +190,36 @@ impl Traffic {
                 Motion::RandomWalk(_) => mover.cycle[0],
             })
             .collect();
-        let mut traffic = Self {
+        Self {
             n_movers: movers.len(),
-            horizon: 0,
+            horizon,
+            known: 0,
             seed,
             offsets,
             positions,
-        };
-        traffic.extend_to(grid, movers, horizon);
-        traffic
+        }
     }
 
-    /// The positions on to step `horizon`, the same as [`Traffic::new`] to `horizon` gives
-    /// (nothing when they are known that far), for the `grid` and `movers` it was made with: an
-    /// episode that ends early then never works out the rest (training among movers spent
-    /// half its time on traffic no episode reached).
-    pub fn extend_to(&mut self, grid: &Grid, movers: &[Mover], horizon: usize) {
-        let (n, from) = (self.n_movers, self.horizon + 1);
-        if horizon < from {
+    /// Works out the positions on to step `last` (nothing when they are known that far), for
+    /// the `grid` and `movers` the traffic was made with.
+    fn work_out_to(&mut self, grid: &Grid, movers: &[Mover], last: usize) {
+        assert_eq!(
+            movers.len(),
+            self.n_movers,
+            "the movers the traffic was made with"
+        );
+        let (n, from) = (self.n_movers, self.known + 1);
+        if last < from {
             return;
         }
-        self.positions.resize((horizon + 1) * n, Cell::new(0, 0));
+        self.positions.resize((last + 1) * n, Cell::new(0, 0));
         // Mover by mover, each carrying its count of moves and its place in its cycle from one
         // step to the next, instead of a division per step.
         for (m, mover) in movers.iter().enumerate() {
             let mut moved = mover.moves_by(from as u64 - 1);
             let len = mover.cycle.len() as u64;
             let mut index = (self.offsets[m] + moved) % len;
-            for t in from..=horizon {
+            for t in from..=last {
                 let now = mover.moves_by(t as u64);
                 let was = self.positions[(t - 1) * n + m];
                 self.positions[t * n + m] = match mover.motion {
@@ -223,28 +238,34 @@ impl Traffic {
                 moved = now;
             }
         }
-        self.horizon = horizon;
+        self.known = last;
     }
 
-    /// Makes the positions of step `t` known, for traffic of horizon `limit` (the movers stay
-    /// put after it): worked out as a run gets there, in doubling chunks, so an episode that
-    /// ends early costs little more than its own steps. [`Traffic::at`] and
-    /// [`Traffic::collides`] then answer as for `Traffic::new(.., limit)` up to `t`.
-    pub fn reach(&mut self, grid: &Grid, movers: &[Mover], t: usize, limit: usize) {
-        if t > self.horizon && self.horizon < limit {
-            let horizon = (2 * self.horizon).max(t).max(64).min(limit);
-            self.extend_to(grid, movers, horizon);
+    /// Works out the positions of step `t` if they are not known yet, for the `grid` and
+    /// `movers` the traffic was made with, in doubling chunks, so an episode that ends early
+    /// costs little more than its own steps. [`Traffic::at`] and [`Traffic::collides`] then
+    /// answer as [`Traffic::new`]'s traffic does up to `t`.
+    pub fn reach(&mut self, grid: &Grid, movers: &[Mover], t: usize) {
+        if t > self.known && self.known < self.horizon {
+            let last = (2 * self.known).max(t).max(64).min(self.horizon);
+            self.work_out_to(grid, movers, last);
         }
     }
 
-    /// The last time step with known positions; movers stay put after it.
+    /// The last time step with positions of its own; movers stay put after it.
     pub fn horizon(&self) -> usize {
         self.horizon
     }
 
-    /// Every mover's cell at step `t`, in mover order.
+    /// Every mover's cell at step `t`, in mover order: a step after the horizon is the
+    /// horizon's. Lazy traffic must have [`Traffic::reach`]ed `t` (checked in debug builds).
     pub fn at(&self, t: usize) -> &[Cell] {
-        let t = t.min(self.horizon);
+        debug_assert!(
+            t <= self.known || self.known == self.horizon,
+            "traffic asked for step {t}, worked out to {}",
+            self.known
+        );
+        let t = t.min(self.known);
         &self.positions[t * self.n_movers..(t + 1) * self.n_movers]
     }
 
@@ -388,16 +409,25 @@ mod tests {
                 &grid,
             )
             .unwrap(),
+            // A patrol that moves every step, and a parked one (a cycle of one cell).
+            Mover::new(
+                "fast",
+                Motion::Patrol(vec![Cell::new(2, 3), Cell::new(6, 3)]),
+                1.0,
+                &grid,
+            )
+            .unwrap(),
+            Mover::new("parked", Motion::Patrol(vec![Cell::new(5, 5)]), 0.9, &grid).unwrap(),
         ];
         let whole = Traffic::new(&grid, &movers, 7, 150);
-        let mut jumped = Traffic::new(&grid, &movers, 7, 0);
-        jumped.reach(&grid, &movers, 97, 150);
-        assert_eq!(jumped.horizon(), 97);
+        let mut jumped = Traffic::lazy(&movers, 7, 150);
+        jumped.reach(&grid, &movers, 97);
+        assert_eq!(jumped.known, 97);
         assert!((0..=97).all(|t| jumped.at(t) == whole.at(t)));
-        let mut lazy = Traffic::new(&grid, &movers, 7, 0);
+        let mut lazy = Traffic::lazy(&movers, 7, 150);
         for t in 0..=200 {
-            lazy.reach(&grid, &movers, t + 1, 150);
-            assert!(lazy.horizon() > t.min(149), "step {t}");
+            lazy.reach(&grid, &movers, t + 1);
+            assert!(lazy.known > t.min(149), "step {t}");
             assert_eq!(lazy.at(t), whole.at(t), "step {t}");
             assert_eq!(lazy.at(t + 1), whole.at(t + 1), "step {}", t + 1);
         }
@@ -409,10 +439,16 @@ mod tests {
         // Both against the rules as written: a patrol at its offset plus its moves, a walker
         // stepping whenever its count of moves goes up.
         let moves = |t: usize, speed: f64| (t as f64 * speed).floor() as u64;
-        let cycle = &movers[1].cycle;
         for t in 1..=150 {
-            let index = (whole.offsets[1] + moves(t, 0.7)) % cycle.len() as u64;
-            assert_eq!(whole.at(t)[1], cycle[index as usize], "patrol at step {t}");
+            for (m, patrol) in movers.iter().enumerate().skip(1) {
+                let cycle = &patrol.cycle;
+                let index = (whole.offsets[m] + moves(t, patrol.speed)) % cycle.len() as u64;
+                assert_eq!(
+                    whole.at(t)[m],
+                    cycle[index as usize],
+                    "patrol {m} at step {t}"
+                );
+            }
             let was = whole.at(t - 1)[0];
             let walker = if moves(t, 0.6) > moves(t - 1, 0.6) {
                 random_step(&grid, was, mix(7, 0, t as u64))

@@ -235,8 +235,10 @@ fn plan<'py>(
     let (start, goal) = (map.cell("start", start)?, map.cell("goal", goal)?);
     let moves = self::connectivity(connectivity)?;
     let planner = Planner::from_name(planner).ok_or_else(|| {
+        let known: Vec<_> = Planner::ALL.iter().map(|p| p.name()).collect();
         value_error(format!(
-            "unknown planner {planner:?} (known: astar, dijkstra, bfs)"
+            "unknown planner {planner:?} (known: {})",
+            known.join(", ")
         ))
     })?;
     let result = qpath_algorithms::plan(&map.grid, start, goal, moves, planner);
@@ -355,8 +357,6 @@ struct EnvCore {
     mdp: Mdp,
     movers: Vec<Mover>,
     traffic: Traffic,
-    /// The step after which the movers stay put (`reset`'s).
-    horizon: usize,
     time: usize,
     state: usize,
 }
@@ -401,13 +401,12 @@ impl EnvCore {
                 Mover::new(&name, motion, speed, mdp.grid()).map_err(value_error)
             })
             .collect::<PyResult<Vec<_>>>()?;
-        let traffic = Traffic::new(mdp.grid(), &movers, 0, 0);
+        let traffic = Traffic::lazy(&movers, 0, 0);
         let state = mdp.start();
         Ok(Self {
             mdp,
             movers,
             traffic,
-            horizon: 0,
             time: 0,
             state,
         })
@@ -453,8 +452,7 @@ impl EnvCore {
     /// for `horizon` steps (movers stay put after it). Returns the start state.
     fn reset(&mut self, traffic_seed: u64, horizon: usize) -> usize {
         if !self.movers.is_empty() {
-            self.traffic = Traffic::new(self.mdp.grid(), &self.movers, traffic_seed, 0);
-            self.horizon = horizon;
+            self.traffic = Traffic::lazy(&self.movers, traffic_seed, horizon);
         }
         self.time = 0;
         self.state = self.mdp.start();
@@ -470,7 +468,7 @@ impl EnvCore {
             )));
         }
         self.traffic
-            .reach(self.mdp.grid(), &self.movers, self.time + 1, self.horizon);
+            .reach(self.mdp.grid(), &self.movers, self.time + 1);
         let outcome = step_among(&self.mdp, &self.traffic, self.time, self.state, action);
         self.time += 1;
         self.state = outcome.next;

@@ -212,6 +212,15 @@ def test_plan_matches_the_cli_on_the_workshop():
     assert [list(c) for c in mine["path"]] == theirs["path"]
     for planner in ["dijkstra", "bfs", "jps"]:
         assert qpath.plan(WORKSHOP, (23, 22), (9, 3), planner=planner)["length"] == 43.0
+    # Jump point search is an 8-connected method (4-connected, it runs A*).
+    diagonal = {
+        planner: qpath.plan(WORKSHOP, (23, 22), (9, 3), connectivity=8, planner=planner)
+        for planner in ["astar", "dijkstra", "jps"]
+    }
+    lengths = {planner: result["length"] for planner, result in diagonal.items()}
+    # The same up to the order each path's √2s are added in.
+    assert max(lengths.values()) - min(lengths.values()) < 1e-9, lengths
+    assert lengths["jps"] < 43.0, lengths
 
 
 def test_plan_matches_the_cli_on_a_movingai_map():
