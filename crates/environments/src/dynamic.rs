@@ -110,3 +110,45 @@ pub fn step_among(
         outcome
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Cell, Connectivity, MdpConfig, Motion, parse_map};
+
+    /// An episode stepped on lazy traffic meets the movers where the whole traffic of its step
+    /// cap has them, up to the cap and past it (where they stay put).
+    #[test]
+    fn an_episode_meets_the_traffic_of_its_step_cap() {
+        let grid = parse_map(&".......\n".repeat(7), "hall".as_ref()).unwrap();
+        let movers = [
+            Mover::new(
+                "shuttle",
+                Motion::Patrol(vec![Cell::new(3, 0), Cell::new(3, 6)]),
+                1.0,
+                &grid,
+            )
+            .unwrap(),
+            Mover::new("walker", Motion::RandomWalk(Cell::new(5, 5)), 0.5, &grid).unwrap(),
+        ];
+        let config = MdpConfig {
+            connectivity: Connectivity::Four,
+            collision: CollisionMode::Stay,
+            step_cap: 150,
+        };
+        let mdp = Mdp::new(grid, Cell::new(0, 3), Cell::new(6, 6), config).unwrap();
+        let mut world = DynamicMdp::new(&mdp, &movers, 9);
+        world.begin_episode(0);
+        let whole = Traffic::new(mdp.grid(), &movers, episode_seed(9, 0), 150);
+        let (mut state, mut met) = (mdp.start(), 0);
+        for t in 0..200 {
+            // Along row 3 to the right wall and back, across the shuttle's column each way.
+            let action = if t % 14 < 7 { 3 } else { 2 };
+            let lazy = world.step(state, action);
+            assert_eq!(lazy, step_among(&mdp, &whole, t, state, action), "step {t}");
+            met += usize::from(lazy.collided && !mdp.step(state, action).collided);
+            state = lazy.next;
+        }
+        assert!(met > 0, "the walk meets a mover");
+    }
+}

@@ -258,9 +258,13 @@ impl Traffic {
     }
 
     /// Every mover's cell at step `t`, in mover order: a step after the horizon is the
-    /// horizon's. Lazy traffic must have [`Traffic::reach`]ed `t` (checked in debug builds).
+    /// horizon's.
+    ///
+    /// # Panics
+    /// If the traffic is lazy and has not [`Traffic::reach`]ed `t`: the movers would silently
+    /// stand where they were last worked out. One compare a step, which a run never fails.
     pub fn at(&self, t: usize) -> &[Cell] {
-        debug_assert!(
+        assert!(
             t <= self.known || self.known == self.horizon,
             "traffic asked for step {t}, worked out to {}",
             self.known
