@@ -93,36 +93,35 @@ fn blueprint(spec: &Spec, drive_methods: &[&str]) -> Blueprint {
         .with_name(label.clone())
         .into()
     });
-    let tabs: Vec<ContainerLike> = drive_tab.into_iter().chain(learner_tabs).collect();
-    let timeline = if drive_methods.is_empty() {
-        "episode"
-    } else {
-        "step"
-    };
-    Blueprint::new(
-        Horizontal::new([
-            Tabs::new(tabs).into(),
-            Vertical::new([
-                TimeSeriesView::new("steps per episode (seed 0)")
-                    .with_origin("/metrics/steps")
-                    .into(),
-                TimeSeriesView::new("cost = discounted return (seed 0)")
-                    .with_origin("/metrics/cost")
-                    .into(),
-            ])
-            .into(),
+    let curves = || {
+        Vertical::new([
+            TimeSeriesView::new("steps per episode (seed 0)")
+                .with_origin("/metrics/steps")
+                .into(),
+            TimeSeriesView::new("cost = discounted return (seed 0)")
+                .with_origin("/metrics/cost")
+                .into(),
         ])
-        // The drives' small multiples need the room more than the learning curves.
-        .with_column_shares([
-            if drive_methods.is_empty() {
-                2.0f32
-            } else {
-                4.0
-            },
-            1.0,
-        ]),
-    )
-    .with_time_panel(TimePanel::new().with_timeline(timeline))
+    };
+    let Some(drive_tab) = drive_tab else {
+        let tabs: Vec<ContainerLike> = learner_tabs.collect();
+        return Blueprint::new(
+            Horizontal::new([Tabs::new(tabs).into(), curves().into()])
+                .with_column_shares([2.0, 1.0]),
+        )
+        .with_time_panel(TimePanel::new().with_timeline("episode"));
+    };
+    // The drives play on the `step` timeline, where the learning curves (on `episode`) are
+    // empty plots: beside the drives they showed only the viewer's no-data marks. So they get
+    // a tab of their own, which says the timeline to pick.
+    let curves_tab = curves()
+        .with_name("learning curves (timeline: episode)")
+        .into();
+    let tabs: Vec<ContainerLike> = [drive_tab, curves_tab]
+        .into_iter()
+        .chain(learner_tabs)
+        .collect();
+    Blueprint::new(Tabs::new(tabs)).with_time_panel(TimePanel::new().with_timeline("step"))
 }
 
 /// Writes the recording of `spec`'s runs (seed 0 of each algorithm) and of the seed-0 drives
