@@ -310,14 +310,21 @@ fn check_endpoints(grid: &Grid, path: &Path, start: Cell, goal: Cell) -> Result<
         .with_context(|| format!("{}", path.display()))
 }
 
-/// Writes `text` to stdout: an error when the reader has gone (a closed pipe, as in
-/// `qpath plan ... | head`), which `main` ends on quietly, where `println!` would panic.
+/// Stdout's reader has gone (a closed pipe, as in `qpath plan ... | head`): `main` ends on it
+/// quietly, where `println!` would panic. Its own type, so that a broken pipe anywhere else (an
+/// output path that is a FIFO) is still an error.
+#[derive(Debug, thiserror::Error)]
+#[error("stdout was closed")]
+pub(crate) struct StdoutClosed;
+
+/// Writes `text` to stdout.
 fn write_out(text: &str) -> Result<()> {
     use std::io::Write;
     let mut out = std::io::stdout().lock();
-    out.write_all(text.as_bytes())?;
-    out.flush()?;
-    Ok(())
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(StdoutClosed.into()),
+        other => Ok(other?),
+    }
 }
 
 fn print(value: serde_json::Value) -> Result<()> {

@@ -27,7 +27,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         // The reader of stdout has gone (`qpath plan ... | head`): nothing is wrong with the
         // input, and nobody is left to tell, as ripgrep does.
-        Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
+        Err(err) if err.is::<commands::StdoutClosed>() => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("qpath: error: {}", chain(&err));
             ExitCode::from(2)
@@ -49,12 +49,4 @@ fn chain(err: &anyhow::Error) -> String {
         }
     }
     line
-}
-
-fn is_broken_pipe(err: &anyhow::Error) -> bool {
-    err.chain().any(|cause| {
-        cause
-            .downcast_ref::<std::io::Error>()
-            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
-    })
 }

@@ -99,7 +99,7 @@ fn plan_workshop_prints_the_optimal_path() {
 /// A reader that stops early (`qpath generate ... | head`) ends the output, not in a panic:
 /// the map (over 256 KB) is more than a pipe holds, so the write meets the closed pipe.
 #[test]
-fn plan_output_to_a_closed_pipe_ends_quietly() {
+fn generate_output_to_a_closed_pipe_ends_quietly() {
     let mut child = Command::new(env!("CARGO_BIN_EXE_qpath"))
         .args(["generate", "--family", "maze", "--size", "512x512"])
         .stdout(std::process::Stdio::piped())
