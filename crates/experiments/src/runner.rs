@@ -399,17 +399,25 @@ fn run_job(specs: &[Spec], job: &[RunId], recording: &[bool]) -> Vec<(RunId, Run
 
 #[cfg(test)]
 mod tests {
-    use std::path::Path;
+    use std::path::{Path, PathBuf};
 
     use super::*;
     use crate::spec::load_specs;
 
+    /// A spec file in `experiments/`. The folder is read at run time, not compiled in with
+    /// `env!`: a target folder shared between checkouts keeps a test binary whose sources did
+    /// not change, and with them the path of the checkout that built it.
+    fn experiments_file(file: &str) -> PathBuf {
+        Path::new(&std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo"))
+            .join("../../experiments")
+            .join(file)
+    }
+
     /// The `QL` learner of a spec file in `experiments/`, alone.
     fn plain_q_learning(file: &str) -> Spec {
-        let path = Path::new(&std::env::var("CARGO_MANIFEST_DIR").expect("run through cargo"))
-            .join("../../experiments")
-            .join(file);
-        let mut spec = load_specs(&path, false).unwrap().remove(0);
+        let mut spec = load_specs(&experiments_file(file), false)
+            .unwrap()
+            .remove(0);
         spec.learners.retain(|l| l.label == "QL");
         assert_eq!(spec.learners.len(), 1, "{file} has one QL");
         spec
@@ -428,8 +436,7 @@ mod tests {
     fn a_map_sets_leftover_seeds_packed_across_maps_run_as_each_map_alone() {
         // The quick scaling set: 10 maps, 2 seeds each, so every kernel learner's runs are
         // packed into 8 + 8 + 4 lanes across maps; alone, each map runs its 2 seeds in 2 lanes.
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments/scaling.toml");
-        let specs = load_specs(&path, true).unwrap();
+        let specs = load_specs(&experiments_file("scaling.toml"), true).unwrap();
         assert_eq!(specs.len(), 10);
         let packed = run_specs(&specs, Shard::ALL, &[false; 10]);
         for (spec, packed) in specs.iter().zip(&packed) {
