@@ -116,13 +116,12 @@ fn a_star(
     heuristic: impl Fn(Cell) -> f64,
 ) -> Option<Vec<Cell>> {
     let successors = |index: usize, cell: Cell, _parent: Option<usize>| {
-        let legal = moves.legal[index];
         moves
             .connectivity
             .moves()
             .iter()
             .enumerate()
-            .filter(move |(k, _)| legal & (1 << k) != 0)
+            .filter(move |&(k, _)| moves.is_legal(index, k))
             .map(move |(k, &(dx, dy))| {
                 // From the cell's coordinates, not `Grid::cell`'s division.
                 let next = Cell::new(
@@ -224,15 +223,9 @@ enum Line {
 impl Line {
     /// By index into `Connectivity::Eight.moves()`.
     fn of_every_move() -> [Line; 8] {
-        let eight = Connectivity::Eight.moves();
-        let index_of = |dx: isize, dy: isize| {
-            eight
-                .iter()
-                .position(|&m| m == (dx, dy))
-                .expect("a unit move")
-        };
+        let index_of = |dx: isize, dy: isize| move_index((dx, dy));
         std::array::from_fn(|k| {
-            let (dx, dy) = eight[k];
+            let (dx, dy) = Connectivity::Eight.moves()[k];
             if dx != 0 && dy != 0 {
                 Line::Diagonal {
                     parts: [index_of(dx, 0), index_of(0, dy)],
@@ -252,12 +245,16 @@ impl Line {
 /// which lie on one straight or diagonal line.
 fn direction(from: Cell, to: Cell) -> usize {
     let unit = |a: usize, b: usize| (b as isize - a as isize).signum();
-    let (dx, dy) = (unit(from.x, to.x), unit(from.y, to.y));
+    move_index((unit(from.x, to.x), unit(from.y, to.y)))
+}
+
+/// The index into `Connectivity::Eight.moves()` of the unit move `step`.
+fn move_index(step: (isize, isize)) -> usize {
     Connectivity::Eight
         .moves()
         .iter()
-        .position(|&m| m == (dx, dy))
-        .expect("distinct cells on one line")
+        .position(|&m| m == step)
+        .expect("a unit move")
 }
 
 /// The moves jump point search follows from the cell `index`, reached by the move `from`

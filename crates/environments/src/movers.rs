@@ -358,24 +358,25 @@ mod tests {
         );
     }
 
+    /// An open 9×9 map with a random walker (at `walker_speed`) from its centre and a patrol
+    /// around its border at speed 0.7.
+    fn open_square(walker_speed: f64) -> (Grid, [Mover; 2]) {
+        let grid = parse_map(&".........\n".repeat(9), "open".as_ref()).unwrap();
+        let walker = Mover::new(
+            "w",
+            Motion::RandomWalk(Cell::new(4, 4)),
+            walker_speed,
+            &grid,
+        );
+        let corners = [(0, 0), (8, 0), (8, 8), (0, 8)].map(|(x, y)| Cell::new(x, y));
+        let patrol = Mover::new("p", Motion::Patrol(corners.to_vec()), 0.7, &grid);
+        let movers = [walker.unwrap(), patrol.unwrap()];
+        (grid, movers)
+    }
+
     #[test]
     fn occupancy_is_a_function_of_seed_and_step() {
-        let grid = parse_map(&".........\n".repeat(9), "open".as_ref()).unwrap();
-        let movers = [
-            Mover::new("w", Motion::RandomWalk(Cell::new(4, 4)), 1.0, &grid).unwrap(),
-            Mover::new(
-                "p",
-                Motion::Patrol(vec![
-                    Cell::new(0, 0),
-                    Cell::new(8, 0),
-                    Cell::new(8, 8),
-                    Cell::new(0, 8),
-                ]),
-                0.7,
-                &grid,
-            )
-            .unwrap(),
-        ];
+        let (grid, movers) = open_square(1.0);
         let a = Traffic::new(&grid, &movers, 42, 300);
         assert_eq!(a, Traffic::new(&grid, &movers, 42, 300));
         // A longer horizon extends the same schedule; it does not reshuffle it.
@@ -398,21 +399,10 @@ mod tests {
     /// once, step for step, and stays put past its limit as that one does.
     #[test]
     fn traffic_reached_step_by_step_is_the_whole_traffic() {
-        let grid = parse_map(&".........\n".repeat(9), "open".as_ref()).unwrap();
+        let (grid, [walker, patrol]) = open_square(0.6);
         let movers = [
-            Mover::new("w", Motion::RandomWalk(Cell::new(4, 4)), 0.6, &grid).unwrap(),
-            Mover::new(
-                "p",
-                Motion::Patrol(vec![
-                    Cell::new(0, 0),
-                    Cell::new(8, 0),
-                    Cell::new(8, 8),
-                    Cell::new(0, 8),
-                ]),
-                0.7,
-                &grid,
-            )
-            .unwrap(),
+            walker,
+            patrol,
             // A patrol that moves every step, and a parked one (a cycle of one cell).
             Mover::new(
                 "fast",

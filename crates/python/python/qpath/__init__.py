@@ -57,8 +57,9 @@ def _as_map(map: Any) -> Map:
 
 def plan(map: Map | str | os.PathLike, start, goal, connectivity: int = 4, planner: str = "astar") -> dict:
     """Shortest path from ``start`` to ``goal`` (cells as ``(x, y)``) with ``astar``, ``dijkstra``,
-    ``bfs`` or ``jps`` (jump point search; A* on 4-connected grids). Returns ``{"found": bool, "length": float | None, "path": [(x, y), ...]}``, what
-    ``qpath plan`` prints."""
+    ``bfs`` or ``jps`` (jump point search; A* on 4-connected grids). Returns
+    ``{"found": bool, "length": float | None, "path": [(x, y), ...]}``, what ``qpath plan``
+    prints."""
     return _plan(_as_map(map), tuple(start), tuple(goal), connectivity, planner)
 
 
