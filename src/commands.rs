@@ -13,7 +13,7 @@ use qpath_algorithms::{
 };
 use qpath_environments::{
     Cell, CollisionMode, Connectivity, Family, Grid, Mdp, MdpConfig, far_endpoints, generate,
-    load_map, load_scenarios, to_movingai,
+    load_map, load_scenarios, to_movingai, workshop_endpoints,
 };
 use serde_json::json;
 
@@ -178,7 +178,7 @@ struct ValidateArgs {
 
 #[derive(Debug, clap::Args)]
 struct GenerateArgs {
-    /// random, maze, rooms or warehouse.
+    /// random, maze, rooms, warehouse, workshop or workshop-trap.
     #[arg(long)]
     family: String,
     /// Obstacle density of the random family, in [0, 1).
@@ -373,11 +373,15 @@ fn learners_command() -> Result<()> {
 fn generate_command(args: GenerateArgs) -> Result<()> {
     let family = Family::from_name(&args.family, args.density)?;
     let grid = generate(family, args.size.0, args.size.1, args.seed)?;
-    let (start, goal) = far_endpoints(&grid).context("the map has fewer than two free cells")?;
+    // A workshop places its own start and goal; the other families take the far endpoints,
+    // as a [[maps]] set does.
+    let (start, goal) = workshop_endpoints(family, args.size.0, args.size.1, args.seed)
+        .or_else(|| far_endpoints(&grid))
+        .context("the map has fewer than two free cells")?;
     // The map on stdout, ready for --map; where a [[maps]] set would start and goal on stderr.
     write_out(&to_movingai(&grid))?;
     eprintln!(
-        "far endpoints: --start {},{} --goal {},{}",
+        "endpoints of a [[maps]] set: --start {},{} --goal {},{}",
         start.x, start.y, goal.x, goal.y
     );
     Ok(())

@@ -1396,7 +1396,7 @@ fn generate_prints_a_map_that_validates() {
     );
     assert_eq!(
         String::from_utf8_lossy(&output.stderr).trim(),
-        "far endpoints: --start 0,0 --goal 15,15"
+        "endpoints of a [[maps]] set: --start 0,0 --goal 15,15"
     );
     let dir = tempfile::tempdir().unwrap();
     let map = write(

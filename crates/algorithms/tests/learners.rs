@@ -871,3 +871,147 @@ fn the_bare_loop_learns_what_it_always_learnt() {
         );
     }
 }
+
+/// The trap workshop of `fig1` (collisions stay, cap 1000).
+fn trap_workshop() -> Mdp {
+    let path = format!("{}/../../experiments/maps/workshop.map", manifest_dir());
+    let grid = qpath_environments::load_map(path.as_ref()).unwrap();
+    let config = MdpConfig {
+        connectivity: Connectivity::Four,
+        collision: CollisionMode::Stay,
+        step_cap: 1000,
+    };
+    Mdp::new(grid, Cell::new(23, 22), Cell::new(9, 3), config).unwrap()
+}
+
+/// Every episode's stats, and how many reached the goal from `from` on, with their steps.
+#[derive(Default)]
+struct Episodes {
+    stats: Vec<EpisodeStats>,
+    from: usize,
+    goals_from: usize,
+    steps_from: usize,
+}
+
+impl Observer for Episodes {
+    fn wants_visits(&self) -> bool {
+        false
+    }
+    fn on_episode(
+        &mut self,
+        episode: usize,
+        stats: &EpisodeStats,
+        _: &[usize],
+        _: &[u32],
+        _: &dyn Policy,
+    ) {
+        self.stats.push(*stats);
+        if episode >= self.from && stats.reached_goal {
+            self.goals_from += 1;
+            self.steps_from += stats.steps;
+        }
+    }
+}
+
+#[test]
+fn bonus_and_action_bias_ignore_the_weight_until_the_first_arrival() {
+    // Until a run first reaches the goal its only reward is a wall bump's −1, whose heuristic
+    // term is 0 (there = here). action-bias's Q is plain Q-learning's, with no w in it, and it
+    // ranks moves by w·progress, the same order for every w > 0; bonus's free-move values are w
+    // times a quantity free of w. So every w makes the same choices from the same draws.
+    let world = trap_workshop();
+    for reading in ["bonus", "action-bias"] {
+        let run = |w: &str| {
+            let learner = algorithm(
+                "improved-ql",
+                &[
+                    ("heuristic_use", reading),
+                    ("reduction", "off"),
+                    ("weight", w),
+                ],
+            );
+            let mut seen = Episodes::default();
+            let trained = train(&world, &learner, 300, 7, HW, &mut seen);
+            (seen.stats, trained)
+        };
+        let (small, small_q) = run("0.001");
+        assert!(
+            small.iter().all(|e| !e.reached_goal),
+            "{reading}: no arrival"
+        );
+        for w in ["1", "7.5"] {
+            let (stats, q) = run(w);
+            assert_eq!(stats, small, "{reading} at w = {w}: the same episodes");
+            for state in 0..world.n_states() {
+                for action in 0..world.n_actions() {
+                    let (a, b) = (small_q.policy.q(state, action), q.policy.q(state, action));
+                    match reading {
+                        "action-bias" => assert_eq!(a.to_bits(), b.to_bits(), "Q holds no w"),
+                        _ if world.target(state, action).is_some() && a != 0.0 => {
+                            let ratio = b / a;
+                            let expected = w.parse::<f64>().unwrap() / 0.001;
+                            assert!(
+                                (ratio / expected - 1.0).abs() < 1e-9,
+                                "bonus's free-move values scale with w: {ratio} vs {expected}"
+                            );
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+    // The control: the penalty reading's runs do depend on w.
+    let penalty = |w: &str| {
+        let learner = algorithm(
+            "improved-ql",
+            &[
+                ("heuristic_use", "penalty"),
+                ("reduction", "off"),
+                ("weight", w),
+            ],
+        );
+        let mut seen = Episodes::default();
+        train(&world, &learner, 300, 7, HW, &mut seen);
+        seen.stats
+    };
+    assert_ne!(penalty("0.001"), penalty("1"));
+}
+
+#[test]
+fn rnh_ql_learning_walks_arrive_where_the_frozen_greedy_path_loops() {
+    // fig1's seed 0 of RNH-QL. Its ε reaches 0 at episode 2000, so every later training episode
+    // is greedy, and every one of them reaches the goal: the learner updates after every step,
+    // so a walk that enters a loop lowers the values it just used and gets out. The greedy check
+    // follows the same values frozen, and there the loop is a loop.
+    let world = trap_workshop();
+    let learner = algorithm("rnh-ql", &[]);
+    let mut seen = Episodes {
+        from: 2000,
+        ..Episodes::default()
+    };
+    let trained = train(
+        &world,
+        &learner,
+        5000,
+        330_789_969_124_908_578,
+        HW,
+        &mut seen,
+    );
+    assert_eq!(seen.goals_from, 3000, "every greedy training walk arrives");
+    let mean_steps = seen.steps_from as f64 / seen.goals_from as f64;
+    assert!(
+        mean_steps > 2.0 * world.optimal_length(),
+        "the walks arrive by unlearning, far from the shortest path: {mean_steps}"
+    );
+    let frozen = greedy_path(&world, trained.policy.as_ref());
+    assert_eq!(
+        frozen.length, None,
+        "the frozen greedy policy does not arrive"
+    );
+    let last = *frozen.states.last().unwrap();
+    assert!(
+        frozen.states[..frozen.states.len() - 1].contains(&last),
+        "it stops on a revisited cell: a loop, not a wall"
+    );
+}

@@ -31,6 +31,16 @@ pub enum Family {
     /// rows of pallet racks (blocked runs) with aisles between and cross aisles every 8–14
     /// cells, inside a 2-cell perimeter aisle. A scaled-up `experiments/maps/workshop.map`.
     Warehouse,
+    /// A packaging workshop in the paper's vocabulary, the size of its 30 × 30 map: an outer
+    /// wall, packing stations along the top, two conveyors across the floor with a gap each,
+    /// pallet racks in the lower left, the goal in the top-left corner and the start in the
+    /// lower right ([`workshop_endpoints`]). With `trap`, a concave bay (an L of wall above and
+    /// left of the start, open toward it) makes greedy descent toward the goal stop in its
+    /// corner: the case of the trap workshop, `experiments/maps/workshop.map`.
+    Workshop {
+        /// Whether the start sits in a bay.
+        trap: bool,
+    },
 }
 
 impl Family {
@@ -44,13 +54,18 @@ impl Family {
             "maze" => Family::Maze,
             "rooms" => Family::Rooms,
             "warehouse" => Family::Warehouse,
+            "workshop" => Family::Workshop { trap: false },
+            "workshop-trap" => Family::Workshop { trap: true },
             _ => {
                 return Err(GenerateError::UnknownFamily {
                     name: name.to_string(),
                 });
             }
         };
-        if let (Family::Maze | Family::Rooms | Family::Warehouse, Some(density)) = (family, density)
+        if let (
+            Family::Maze | Family::Rooms | Family::Warehouse | Family::Workshop { .. },
+            Some(density),
+        ) = (family, density)
         {
             return Err(GenerateError::UnexpectedDensity {
                 family: family.name(),
@@ -68,6 +83,8 @@ impl Family {
             Family::Maze => "maze",
             Family::Rooms => "rooms",
             Family::Warehouse => "warehouse",
+            Family::Workshop { trap: false } => "workshop",
+            Family::Workshop { trap: true } => "workshop-trap",
         }
     }
 
@@ -78,6 +95,7 @@ impl Family {
             // Two maze cells each way with the wall between them.
             Family::Maze => (3, 3),
             Family::Rooms | Family::Warehouse => (10, 10),
+            Family::Workshop { .. } => (24, 24),
         }
     }
 
@@ -113,7 +131,9 @@ pub enum GenerateError {
         density: f64,
     },
     /// The family name is not one of the known ones.
-    #[error("unknown map family {name:?}, expected one of: random, maze, rooms, warehouse")]
+    #[error(
+        "unknown map family {name:?}, expected one of: random, maze, rooms, warehouse, workshop, workshop-trap"
+    )]
     UnknownFamily {
         /// The name given.
         name: String,
@@ -188,7 +208,118 @@ pub fn generate(
         Family::Maze => maze(width, height, &mut rng),
         Family::Rooms => rooms(width, height, &mut rng),
         Family::Warehouse => warehouse(width, height, &mut rng),
+        Family::Workshop { trap } => workshop(width, height, trap, &mut rng).0,
     })
+}
+
+/// The start and goal of a [`Family::Workshop`] map generated from `seed`, as the generator
+/// placed them; `None` for the other families (whose sets take [`far_endpoints`]).
+pub fn workshop_endpoints(
+    family: Family,
+    width: usize,
+    height: usize,
+    seed: u64,
+) -> Option<(Cell, Cell)> {
+    let Family::Workshop { trap } = family else {
+        return None;
+    };
+    if width < family.min_size().0
+        || height < family.min_size().1
+        || width.saturating_mul(height) > MAX_CELLS
+    {
+        return None;
+    }
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    Some(workshop(width, height, trap, &mut rng).1)
+}
+
+/// A workshop layout and its (start, goal). Drawn in layers that each leave an aisle: the outer
+/// wall, packing stations, conveyors, racks and, with `trap`, the bay; then any layout whose
+/// start cannot reach the goal is drawn again from the next numbers of `rng` (the gaps and
+/// aisles make that rare), so every map returned is solvable.
+fn workshop(
+    width: usize,
+    height: usize,
+    trap: bool,
+    rng: &mut Xoshiro256PlusPlus,
+) -> (Grid, (Cell, Cell)) {
+    loop {
+        let mut grid = Grid::open(width, height);
+        let block = |grid: &mut Grid, x: usize, y: usize, w: usize, h: usize| {
+            for cy in y..(y + h).min(height) {
+                for cx in x..(x + w).min(width) {
+                    grid.set_blocked(Cell::new(cx, cy), true);
+                }
+            }
+        };
+        // The outer wall.
+        block(&mut grid, 0, 0, width, 1);
+        block(&mut grid, 0, height - 1, width, 1);
+        block(&mut grid, 0, 0, 1, height);
+        block(&mut grid, width - 1, 0, 1, height);
+        // Packing stations: 2 × 2 blocks along the top, right of the goal's corner.
+        let mut x = between(rng, 7, 9);
+        while x + 2 < width - 2 {
+            block(&mut grid, x, 2, 2, 2);
+            x += between(rng, 4, 6);
+        }
+        // Two conveyors across the floor, each with a gap of 2 cells somewhere along it.
+        for band in [
+            (height * 3 / 10, height * 4 / 10),
+            (height / 2, height * 6 / 10),
+        ] {
+            let y = between(rng, band.0, band.1);
+            let (from, to) = (between(rng, 2, 5), width - between(rng, 3, 6));
+            let gap = between(rng, from + 1, to.saturating_sub(3).max(from + 1));
+            for cx in from..to {
+                if cx != gap && cx != gap + 1 {
+                    grid.set_blocked(Cell::new(cx, y), true);
+                }
+            }
+        }
+        // Pallet racks in the lower left: 2-wide columns with 2-cell aisles.
+        let rack_top = height * 7 / 10;
+        let mut x = 3;
+        while x + 2 < width / 2 {
+            let h = between(rng, 3, height - 3 - rack_top);
+            block(&mut grid, x, rack_top, 2, h);
+            x += 2 + between(rng, 2, 3);
+        }
+        let goal = Cell::new(between(rng, 2, 4), between(rng, 1, 2));
+        let start = Cell::new(
+            width - 1 - between(rng, 4, 7),
+            height - 1 - between(rng, 3, 5),
+        );
+        if trap {
+            // An L of wall: a cap `above` rows over the start from `left` columns left of it
+            // to one column right of it, and an arm down the left side to below the start.
+            let (above, left) = (between(rng, 2, 3), between(rng, 3, 5));
+            let (cap_y, arm_x) = (start.y - above, start.x - left);
+            for cx in arm_x..=start.x + 1 {
+                grid.set_blocked(Cell::new(cx, cap_y), true);
+            }
+            for cy in cap_y..=start.y + 1 {
+                grid.set_blocked(Cell::new(arm_x, cy), true);
+            }
+        }
+        grid.set_blocked(start, false);
+        grid.set_blocked(goal, false);
+        let mut reached = false;
+        let target = goal.y * width + goal.x;
+        let mut seen = vec![false; width * height];
+        bfs(
+            &grid,
+            start.y * width + start.x,
+            &mut VecDeque::new(),
+            |index, _| {
+                reached |= index == target;
+                !std::mem::replace(&mut seen[index], true)
+            },
+        );
+        if reached {
+            return (grid, (start, goal));
+        }
+    }
 }
 
 /// A concave bay to add to a map: a straight wall, the cap, from `from` to `to` (both included),

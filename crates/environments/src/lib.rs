@@ -33,7 +33,9 @@ mod parse;
 
 pub use dynamic::{DynamicMdp, Environment, episode_seed, step_among};
 pub use error::{EndpointError, MapError};
-pub use generate::{Bay, Family, GenerateError, far_endpoints, generate, with_bay};
+pub use generate::{
+    Bay, Family, GenerateError, far_endpoints, generate, with_bay, workshop_endpoints,
+};
 pub use grid::{Cell, Connectivity, Grid};
 pub use mdp::{COLLISION, CollisionMode, Mdp, MdpConfig, Outcome, episode_reward, reward};
 pub use movers::{Motion, Mover, MoverError, Traffic, splitmix64};

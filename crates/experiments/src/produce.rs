@@ -118,6 +118,12 @@ fn tables_and_figures(
         &mut tables::convergence_frame(&labels, &analysis.learners)?,
         &files.stage(format!("tables/{name}_convergence.csv"))?,
     )?;
+    if !analysis.claims.is_empty() {
+        tables::write_csv(
+            &mut tables::claims_frame(&labels, &analysis.claims)?,
+            &files.stage(format!("tables/{name}_claims.csv"))?,
+        )?;
+    }
     if !analysis.comparisons.is_empty() {
         tables::write_csv(
             &mut tables::comparisons_frame(&labels, &analysis.comparisons)?,

@@ -157,7 +157,9 @@ pub fn growth_exponents(rows: &[ScalingRow]) -> Vec<Exponent> {
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
                     (l.min(p.0), h.max(p.0))
                 });
-            if high - low < std::f64::consts::LN_2 {
+            // An exponent from two or three maps has a CI too wide to read (or none): fit from
+            // at least `MIN_FIT_MAPS` spanning a factor of two in size, or not at all.
+            if high - low < std::f64::consts::LN_2 || points.len() < MIN_FIT_MAPS {
                 continue;
             }
             if let Some((slope, ci, r2)) = fit(&points) {
@@ -175,6 +177,9 @@ pub fn growth_exponents(rows: &[ScalingRow]) -> Vec<Exponent> {
     }
     exponents
 }
+
+/// The fewest maps a growth exponent is fitted from.
+pub const MIN_FIT_MAPS: usize = 4;
 
 /// Least-squares slope of `y` on `x`, its 95% CI and R²; `None` below two distinct x.
 fn fit(points: &[(f64, f64)]) -> Option<(f64, (f64, f64), f64)> {

@@ -98,7 +98,7 @@ pub struct CensoredSummary {
     pub events: usize,
     /// The budget every censored run was censored at.
     pub budget: f64,
-    /// Share of runs with the event, and its 95% bootstrap CI.
+    /// Share of runs with the event, and its 95% Wilson score interval ([`wilson`]).
     pub share: (f64, f64, f64),
     /// The Kaplan–Meier median and its 95% bootstrap CI; `None` where the estimate lies beyond
     /// the budget (fewer than half the runs, or of a resample, had the event).
@@ -117,9 +117,6 @@ pub fn summarize_censored(times: &[Option<f64>], budget: f64) -> Option<Censored
     if n == 0 {
         return None;
     }
-    let share = |sample: &[Option<f64>]| {
-        sample.iter().filter(|t| t.is_some()).count() as f64 / sample.len() as f64
-    };
     let restricted = |sample: &[Option<f64>]| {
         sample
             .iter()
@@ -130,7 +127,6 @@ pub fn summarize_censored(times: &[Option<f64>], budget: f64) -> Option<Censored
     // +∞ where the median lies beyond the budget, so resampled medians sort as order statistics.
     let median = |sample: &[Option<f64>]| censored_median(sample).unwrap_or(f64::INFINITY);
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(BOOTSTRAP_SEED);
-    let mut shares = Vec::with_capacity(RESAMPLES);
     let mut means = Vec::with_capacity(RESAMPLES);
     let mut medians = Vec::with_capacity(RESAMPLES);
     let mut resample = vec![None; n];
@@ -138,25 +134,21 @@ pub fn summarize_censored(times: &[Option<f64>], budget: f64) -> Option<Censored
         for slot in resample.iter_mut() {
             *slot = times[rng.random_range(0..n)];
         }
-        shares.push(share(&resample));
         means.push(restricted(&resample));
         medians.push(median(&resample));
     }
-    for values in [&mut shares, &mut means, &mut medians] {
+    for values in [&mut means, &mut medians] {
         values.sort_by(f64::total_cmp);
     }
     let finite = |v: f64| v.is_finite().then_some(v);
     // The quantile of values that may be +∞: an order statistic, so ∞ stays ∞ (not NaN).
     let order = |sorted: &[f64], q: f64| sorted[((q * (sorted.len() - 1) as f64).round()) as usize];
+    let events = times.iter().filter(|t| t.is_some()).count();
     Some(CensoredSummary {
         n,
-        events: times.iter().filter(|t| t.is_some()).count(),
+        events,
         budget,
-        share: (
-            share(times),
-            quantile(&shares, 0.025),
-            quantile(&shares, 0.975),
-        ),
+        share: wilson(events, n),
         median: (
             finite(median(times)),
             finite(order(&medians, 0.025)),
@@ -168,6 +160,28 @@ pub fn summarize_censored(times: &[Option<f64>], budget: f64) -> Option<Censored
             quantile(&means, 0.975),
         ),
     })
+}
+
+/// The two-sided normal quantile of the 95% level every interval of the suite uses.
+pub const Z95: f64 = 1.959_963_984_540_054;
+
+/// The share `successes / n` with its 95% Wilson score interval: `(share, low, high)`.
+///
+/// A share's bootstrap interval has zero width at 0/n and n/n ("0% [0, 0]"), which no reviewer
+/// accepts; Wilson's interval is the inversion of the score test, never degenerate, with close
+/// to nominal coverage at the small n here (0/20 gives [0, 16.1%]). It is five lines of closed
+/// form, so it is written here rather than pulled in with a statistics crate.
+pub fn wilson(successes: usize, n: usize) -> (f64, f64, f64) {
+    if n == 0 {
+        return (f64::NAN, 0.0, 1.0);
+    }
+    let (k, n) = (successes as f64, n as f64);
+    let p = k / n;
+    let z2 = Z95 * Z95;
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = Z95 / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    // At 0/n and n/n the bound is exactly 0 or 1; clamping keeps rounding from crossing it.
+    (p, (centre - half).max(0.0), (centre + half).min(1.0))
 }
 
 /// How learner X compares with learner Y on the same seeds (paired runs).
@@ -315,8 +329,26 @@ mod tests {
         // All converged at one time: every statistic is that time, CIs of zero width.
         let same = summarize_censored(&[Some(7.0); 4], 100.0).unwrap();
         assert_eq!(same.median, (Some(7.0), Some(7.0), Some(7.0)));
-        assert_eq!(same.share, (1.0, 1.0, 1.0));
+        assert_eq!(same.share, wilson(4, 4));
         assert!(summarize_censored(&[], 1.0).is_none());
+    }
+
+    #[test]
+    fn wilson_intervals_match_the_closed_form_and_are_never_degenerate() {
+        // The values of the closed form, computed independently (Python, statistics.NormalDist).
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        let (p, low, high) = wilson(0, 20);
+        assert_eq!((p, low), (0.0, 0.0));
+        assert!(close(high, Z95 * Z95 / (20.0 + Z95 * Z95)), "{high}");
+        assert!(high > 0.16 && high < 0.162);
+        let (p, low, high) = wilson(11, 20);
+        assert_eq!(p, 0.55);
+        assert!(close(low, 0.342_085_342_450_342_4), "{low}");
+        assert!(close(high, 0.741_802_141_744_375_8), "{high}");
+        let (p, low, high) = wilson(20, 20);
+        assert_eq!((p, high), (1.0, 1.0));
+        assert!(close(low, 20.0 / (20.0 + Z95 * Z95)), "{low}");
+        assert!(wilson(0, 0).0.is_nan());
     }
 
     #[test]

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use crate::analysis::{Drive, DriveSummary, LearnerSummary};
+use crate::analysis::{ClaimOutcome, Drive, DriveSummary, LearnerSummary};
 use crate::output::OutputError;
 use crate::runner::RunResult;
 use crate::stats::{CensoredSummary, Comparison, Summary};
@@ -144,6 +144,40 @@ pub fn comparisons_frame(
         "p_x_sooner" => get(|c| c.improvement.0),
         "p_x_sooner_ci95_low" => get(|c| c.improvement.1),
         "p_x_sooner_ci95_high" => get(|c| c.improvement.2),
+    )
+}
+
+/// The declared claims evaluated ([`crate::analysis::ClaimOutcome`]): one row per claim with its
+/// verdict, reason, diagnosis and evidence; empty cells where a statistic does not apply.
+pub fn claims_frame(labels: &[String], claims: &[ClaimOutcome]) -> PolarsResult<DataFrame> {
+    let triple = |f: fn(&ClaimOutcome) -> Option<(f64, f64, f64)>, part: usize| {
+        claims
+            .iter()
+            .map(|c| f(c).map(|t| [t.0, t.1, t.2][part]))
+            .collect::<Vec<_>>()
+    };
+    df!(
+        "claim" => claims.iter().map(|c| c.claim.id.clone()).collect::<Vec<_>>(),
+        "metric" => claims.iter().map(|c| c.claim.metric.name().to_string()).collect::<Vec<_>>(),
+        "method" => claims.iter().map(|c| labels[c.claim.method].clone()).collect::<Vec<_>>(),
+        "against" => claims.iter().map(|c| c.claim.against.map(|a| labels[a].clone())).collect::<Vec<_>>(),
+        "verdict" => claims.iter().map(|c| c.verdict.name().to_string()).collect::<Vec<_>>(),
+        "reason" => claims.iter().map(|c| c.reason.name().to_string()).collect::<Vec<_>>(),
+        "diagnosis" => claims.iter().map(|c| c.diagnosis.map(|d| d.name().to_string())).collect::<Vec<_>>(),
+        "n" => claims.iter().map(|c| c.n as u32).collect::<Vec<_>>(),
+        "ties" => claims.iter().map(|c| c.ties as u32).collect::<Vec<_>>(),
+        "p_better" => triple(|c| c.p_better, 0),
+        "p_better_ci95_low" => triple(|c| c.p_better, 1),
+        "p_better_ci95_high" => triple(|c| c.p_better, 2),
+        "difference" => triple(|c| c.difference, 0),
+        "difference_ci95_low" => triple(|c| c.difference, 1),
+        "difference_ci95_high" => triple(|c| c.difference, 2),
+        "method_successes" => claims.iter().map(|c| c.method_share.0 as u32).collect::<Vec<_>>(),
+        "method_of" => claims.iter().map(|c| c.method_share.1 as u32).collect::<Vec<_>>(),
+        "against_successes" => claims.iter().map(|c| c.against_share.map(|s| s.0 as u32)).collect::<Vec<_>>(),
+        "against_of" => claims.iter().map(|c| c.against_share.map(|s| s.1 as u32)).collect::<Vec<_>>(),
+        "at_least" => claims.iter().map(|c| c.claim.at_least).collect::<Vec<_>>(),
+        "detectable_share_difference" => claims.iter().map(|c| c.detectable).collect::<Vec<_>>(),
     )
 }
 

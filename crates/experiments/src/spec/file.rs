@@ -29,6 +29,21 @@ pub(super) struct SpecFile {
     pub(super) dynamic: Option<DynamicFile>,
     #[serde(default)]
     pub(super) maps: Vec<MapSetFile>,
+    #[serde(default)]
+    pub(super) claims: Vec<ClaimFile>,
+}
+
+/// One `[[claims]]` entry.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct ClaimFile {
+    pub(super) id: String,
+    pub(super) text: String,
+    pub(super) source: String,
+    pub(super) metric: String,
+    pub(super) method: String,
+    pub(super) against: Option<String>,
+    pub(super) at_least: Option<f64>,
 }
 
 impl SpecFile {

@@ -6,6 +6,7 @@
 //! checks the movers and how methods are driven among them. Nothing outside this module sees
 //! the raw file.
 
+mod claims;
 mod dynamic;
 mod file;
 mod resources;
@@ -21,6 +22,7 @@ use qpath_environments::{
     Cell, CollisionMode, Connectivity, Grid, Mdp, MdpConfig, Traffic, load_map,
 };
 
+pub use claims::{Claim, ClaimMetric};
 pub use dynamic::{DrivePlanner, DynamicConfig};
 pub use sets::SetMember;
 
@@ -140,17 +142,20 @@ pub enum ReportSection {
     Weights,
     /// The Fig. 3 claim: drives among the movers.
     Dynamic,
+    /// How the baselines' own settings move their results (the sensitivity of QL and RNH-QL).
+    Baselines,
 }
 
 impl ReportSection {
     /// Every section.
-    pub const ALL: [ReportSection; 6] = [
+    pub const ALL: [ReportSection; 7] = [
         ReportSection::Claims,
         ReportSection::Cost,
         ReportSection::Collision,
         ReportSection::Ablation,
         ReportSection::Weights,
         ReportSection::Dynamic,
+        ReportSection::Baselines,
     ];
 
     /// Its name in specs.
@@ -162,12 +167,13 @@ impl ReportSection {
             ReportSection::Ablation => "ablation",
             ReportSection::Weights => "weights",
             ReportSection::Dynamic => "dynamic",
+            ReportSection::Baselines => "baselines",
         }
     }
 }
 
 /// What a spec gives the report (`[report]`), with learners as indices into [`Spec::learners`].
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct ReportPlan {
     /// The sections it feeds, besides its own section (every spec has one).
     pub sections: Vec<ReportSection>,
@@ -178,6 +184,8 @@ pub struct ReportPlan {
     /// Where the spec goes among those that feed the same section: lowest first, then in
     /// spec-file order.
     pub order: i32,
+    /// The paper's claims it tests (`[[claims]]`).
+    pub claims: Vec<Claim>,
 }
 
 /// One learner of a spec.
@@ -664,6 +672,7 @@ fn validate_report(
         compare,
         method,
         order: report.order,
+        claims: claims::validate_claims(&file.claims, learners, dynamic, field)?,
     })
 }
 

@@ -4,6 +4,7 @@ use std::path::Path;
 
 use qpath_environments::{
     Bay, Cell, Family, Grid, far_endpoints, generate, load_map, load_scenarios, with_bay,
+    workshop_endpoints,
 };
 
 use super::SpecError;
@@ -118,11 +119,15 @@ fn generated(
     for &[width, height] in sizes {
         for &seed in seeds {
             let grid = generate(family, width, height, seed).map_err(|e| fail(e.to_string()))?;
-            let endpoints = far_endpoints(&grid).ok_or_else(|| {
-                fail(format!(
-                    "the {width}x{height} map of seed {seed} has no two free cells"
-                ))
-            })?;
+            // A workshop's generator places its start and goal on opposite sides; the other
+            // families take the two farthest cells of the largest component.
+            let endpoints = workshop_endpoints(family, width, height, seed)
+                .or_else(|| far_endpoints(&grid))
+                .ok_or_else(|| {
+                    fail(format!(
+                        "the {width}x{height} map of seed {seed} has no two free cells"
+                    ))
+                })?;
             instances.push(Instance {
                 instance: format!("{slug}-{width}x{height}-s{seed}"),
                 family: label.clone(),

@@ -15,6 +15,9 @@ use qpath_algorithms::{
 use qpath_environments::{Mdp, Traffic};
 use rayon::prelude::*;
 
+mod claims;
+pub use claims::{ClaimOutcome, Diagnosis, Reason, Verdict, detectable_difference};
+
 use crate::runner::RunResult;
 use crate::spec::{DrivePlanner, Learner, Spec};
 use crate::stats::{
@@ -249,6 +252,8 @@ pub struct Analysis {
     pub drive_summaries: Vec<DriveSummary>,
     /// The traffic of seed 0, which the figures and the recording show.
     pub traffic: Option<Traffic>,
+    /// The paper's claims the spec declares, evaluated ([`claims`]).
+    pub claims: Vec<ClaimOutcome>,
 }
 
 /// The budgets of the sample-efficiency curves: 10² to 10⁹, four per decade. One grid for every
@@ -408,6 +413,8 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
     let total_steps: f64 = runs.iter().map(|r| r.env_steps as f64).sum();
     let total_seconds: f64 = runs.iter().map(|r| r.wall_s).sum();
     let budget = spec.episodes.get();
+    let objectives = objective_lengths(&spec.mdp, &spec.learners);
+    let claims = claims::evaluate(spec, runs, &objectives, &drives);
     let converged = |a: usize| -> Vec<Option<f64>> {
         runs_of(runs, a)
             .map(|r| r.converged_episode.map(|e| e as f64))
@@ -434,7 +441,7 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
                 compare_censored(&converged(x), &converged(y), budget as f64).map(|c| (x, y, c))
             })
             .collect(),
-        objectives: objective_lengths(&spec.mdp, &spec.learners),
+        objectives,
         convergence_steps: (0..n)
             .map(|a| {
                 runs_of(runs, a)
@@ -472,6 +479,7 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
         drives,
         drive_summaries,
         traffic: spec.traffic(0),
+        claims,
     }
 }
 

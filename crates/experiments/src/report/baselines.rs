@@ -1,0 +1,59 @@
+//! The baselines' sensitivity: QL and RNH-QL at other settings of their own parameters on the
+//! workshops, so "the baseline was badly tuned" can be answered from a table.
+
+use std::fmt::Write as _;
+
+use crate::analysis::SpecOutcome;
+use crate::spec::ReportSection;
+
+use super::format::{converged_share, km_median, mean_ci, share_of, table};
+use super::{feeding, learner};
+
+/// One table per spec that feeds the `baselines` section.
+pub(super) fn baselines(md: &mut String, outcomes: &[SpecOutcome]) {
+    let specs = feeding(outcomes, ReportSection::Baselines);
+    if specs.is_empty() {
+        return;
+    }
+    let _ = writeln!(md, "### The baselines' own settings\n");
+    let _ = writeln!(
+        md,
+        "The verdicts compare the method with QL and RNH-QL at the paper's settings. Here each baseline runs at other \
+         values of its own parameters on the same map and budget, paired by seed: if a baseline did better elsewhere, \
+         the comparison above was against a badly tuned baseline.\n"
+    );
+    for outcome in specs {
+        let _ = writeln!(
+            md,
+            "**{}** (`{}`, {} episodes, {} seeds):\n",
+            outcome.spec.title, outcome.spec.name, outcome.spec.episodes, outcome.spec.seeds
+        );
+        let rows: Vec<Vec<String>> = (0..outcome.spec.learners.len())
+            .map(|index| {
+                let (l, s) = learner(outcome, index);
+                let mut params: Vec<String> = vec![l.algorithm.name.to_string()];
+                params.extend(l.params.iter().map(|(k, v)| format!("{k}={v}")));
+                vec![
+                    l.label.clone(),
+                    params.join(", "),
+                    converged_share(s.time_to_optimal.as_ref()),
+                    km_median(s.time_to_optimal.as_ref()),
+                    share_of(s.final_success.as_ref()),
+                    mean_ci(s.final_path_length.as_ref(), 1),
+                ]
+            })
+            .collect();
+        table(
+            md,
+            &[
+                "learner",
+                "parameters",
+                "converged seeds [95% CI]",
+                "episodes to optimal: KM median [95% CI]",
+                "greedy reaches goal [95% CI]",
+                "final greedy length",
+            ],
+            &rows,
+        );
+    }
+}

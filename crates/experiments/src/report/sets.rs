@@ -1,0 +1,326 @@
+//! A map set's section: its families, aggregates, the trap condition as a predictor, growth
+//! exponents and every map's row.
+
+use std::fmt::Write as _;
+
+use crate::analysis::SpecOutcome;
+use crate::scaling::{MIN_FIT_MAPS, ScalingRow, SetOutcome};
+use crate::stats::censored_median;
+use crate::tables::first_seen;
+
+use super::format::*;
+
+/// A map set: how learning cost grows with the map, and the fitted exponents.
+pub(super) fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let _ = writeln!(md, "## `{}` — {}\n", set.name, set.title);
+    let Some(first) = members.first() else {
+        return;
+    };
+    let spec = &first.spec;
+    let _ = writeln!(
+        md,
+        "Spec `{}`: {} maps, {} learners, {} seeds per map, at most {} episodes of at most {} steps; a run counts as \
+         converged from the first episode after which its greedy path is optimal (within {}) after every episode to \
+         the end (checked after every episode; curves sampled every {} episodes). \
+         Throughput over the whole set: {:.1} M env steps/s per core.\n",
+        spec.path.display(),
+        members.len(),
+        spec.learners.len(),
+        spec.seeds,
+        spec.episodes,
+        spec.mdp.config().step_cap,
+        spec.convergence_tolerance,
+        spec.eval_every,
+        set.steps_per_second / 1e6,
+    );
+    if !set.exponents.is_empty() {
+        exponent_table(md, set, members);
+    }
+    if set.rows.iter().any(|r| r.bay_depth.is_some()) {
+        depth_table(md, set, members);
+    }
+    family_table(md, set, members);
+    aggregate_table(md, set, members);
+    predictor_table(md, set, members);
+    scaling_table(md, set);
+}
+
+/// A bay series: per depth, whether the start still reaches the goal by always-closer moves, and
+/// per learner the converged share with its CI, the Kaplan–Meier median episodes, and a mark
+/// where the exact optimum of the learner's own objective does not reach the goal.
+fn depth_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let labels = members[0].spec.labels();
+    let _ = writeln!(
+        md,
+        "The same map with a concave bay of growing depth between start and goal (depth 0: the map as it is; depth \
+         d: the bay's cap plus arms of d − 1 cells toward the start). Per depth: whether the start is among the cells \
+         that reach the goal by always-closer Euclidean moves (the trap condition), and per learner the share of \
+         seeds converged [95% CI] and the Kaplan–Meier median episodes to convergence (— beyond the budget); ✗ marks \
+         a learner whose own objective's exact optimum does not reach the goal (`tables/{}_depth.csv`):\n",
+        set.name
+    );
+    let _ = writeln!(md, "| depth | start descends | {} |", labels.join(" | "));
+    let _ = writeln!(md, "|---|---|{}", "---|".repeat(labels.len()));
+    let mut depths: Vec<usize> = set.rows.iter().filter_map(|r| r.bay_depth).collect();
+    depths.dedup();
+    for depth in depths {
+        let mine: Vec<&ScalingRow> = set
+            .rows
+            .iter()
+            .filter(|r| r.bay_depth == Some(depth))
+            .collect();
+        let descends = mine.first().is_some_and(|r| r.start_descends);
+        let cells: Vec<String> = mine
+            .iter()
+            .map(|r| {
+                let mark = if r.objective_reaches_goal { "" } else { " ✗" };
+                format!(
+                    "{} ({}){mark}",
+                    converged_share(r.time_to_optimal.as_ref()),
+                    km_median(r.time_to_optimal.as_ref())
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {depth} | {} | {} |",
+            if descends { "yes" } else { "no" },
+            cells.join(" | ")
+        );
+    }
+    let _ = writeln!(md);
+}
+
+/// Per family and learner: the share of converged seeds over the family's maps, and the median
+/// over those maps of the median env steps to convergence.
+fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let labels: Vec<&str> = members[0]
+        .spec
+        .learners
+        .iter()
+        .map(|l| l.label.as_str())
+        .collect();
+    let _ = writeln!(
+        md,
+        "Converged seeds per family (all its maps pooled), and in parentheses the median over its maps of the median \
+         env steps to convergence (— where fewer than half the seeds converged):\n"
+    );
+    let _ = writeln!(md, "| family | maps | {} |", labels.join(" | "));
+    let _ = writeln!(md, "|---|---|{}", "---|".repeat(labels.len()));
+    for family in first_seen(set.rows.iter().map(|r| r.family.as_str())) {
+        let maps = first_seen(
+            set.rows
+                .iter()
+                .filter(|r| r.family == family)
+                .map(|r| r.instance.as_str()),
+        )
+        .len();
+        let cells: Vec<String> = (0..labels.len())
+            .map(|learner| {
+                let mine: Vec<&ScalingRow> = set
+                    .rows
+                    .iter()
+                    .filter(|r| r.family == family && r.learner == learner)
+                    .collect();
+                let converged =
+                    mine.iter().map(|r| r.converged).sum::<f64>() / mine.len().max(1) as f64;
+                let medians: Vec<Option<f64>> = mine.iter().map(|r| r.env_steps_median).collect();
+                let steps =
+                    censored_median(&medians).map_or("—".to_string(), |m| format!("{m:.0}"));
+                format!("{:.0}% ({steps})", 100.0 * converged)
+            })
+            .collect();
+        let _ = writeln!(md, "| {family} | {maps} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(md);
+}
+
+/// The rliable aggregates: IQM of the normalised score per group and learner, and the
+/// probability of improvement between learners over all maps (or the one group).
+fn aggregate_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let scores = &set.aggregates.scores;
+    let Some(first) = scores.first() else {
+        return;
+    };
+    let labels = members[0].spec.labels();
+    let groups = first_seen(scores.iter().map(|s| s.group.as_str()));
+    let _ = writeln!(
+        md,
+        "Aggregate score of [Methods](#methods) ({} seeds per map; \
+         `tables/{}_aggregates.csv`, performance profiles in `tables/{1}_profiles.csv`, the IQM score within \
+         each budget of env steps and of value updates — the sample-efficiency curves — in \
+         `tables/{1}_efficiency.csv`):\n",
+        first.runs / first.maps.max(1),
+        set.name
+    );
+    let _ = writeln!(md, "| group | maps | {} |", labels.join(" | "));
+    let _ = writeln!(md, "|---|---|{}", "---|".repeat(labels.len()));
+    // Scores are group-major, learners in spec order within a group.
+    for row in scores.chunks(labels.len()) {
+        let cells: Vec<String> = row.iter().map(score_cell).collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} |",
+            row[0].group,
+            row[0].maps,
+            cells.join(" | ")
+        );
+    }
+    let overall = groups.last().copied().unwrap_or_default();
+    // Oracle-guided learners are bounds, not methods: they are not ranked against the others.
+    let methods: Vec<usize> = (0..labels.len())
+        .filter(|&l| !members[0].spec.learners[l].algorithm.oracle_guided())
+        .collect();
+    let _ = writeln!(
+        md,
+        "\nProbability of improvement over {overall}: P(row scores higher than column), per map the chance that a run \
+         of one beats a run of the other (ties half), averaged over the maps, 95% stratified bootstrap CI \
+         (`tables/{}_improvement.csv` has every group):\n",
+        set.name
+    );
+    let mut headers = vec!["P(row > column)"];
+    headers.extend(methods.iter().map(|&l| labels[l].as_str()));
+    let rows: Vec<Vec<String>> = methods
+        .iter()
+        .map(|&x| {
+            let mut row = vec![labels[x].clone()];
+            row.extend(methods.iter().map(|&y| {
+                set.aggregates
+                    .improvements
+                    .iter()
+                    .find(|i| i.group == overall && i.x == x && i.y == y)
+                    .map_or("—".to_string(), |i| probability(i.p))
+            }));
+            row
+        })
+        .collect();
+    table(md, &headers, &rows);
+}
+
+/// A learner's converged share over the maps of a set where the start does (or does not) reach
+/// the goal by always-closer moves, and how many maps that is; `None` where there are none.
+fn converged_where(rows: &[ScalingRow], learner: usize, descends: bool) -> Option<(f64, usize)> {
+    let side: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.learner == learner && r.start_descends == descends)
+        .map(|r| r.converged)
+        .collect();
+    (!side.is_empty()).then(|| (side.iter().sum::<f64>() / side.len() as f64, side.len()))
+}
+
+/// How well the trap condition (the start reaches the goal by always-closer Euclidean moves, or
+/// not) predicts each learner's success over the maps of a set.
+fn predictor_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let inside = set
+        .rows
+        .iter()
+        .filter(|r| r.start_descends)
+        .map(|r| r.instance.as_str());
+    let (n_inside, n_all) = (
+        first_seen(inside).len(),
+        first_seen(set.rows.iter().map(|r| r.instance.as_str())).len(),
+    );
+    let _ = writeln!(
+        md,
+        "The trap condition as a predictor: on {n_inside} of {n_all} maps the start reaches the goal by always-closer \
+         (Euclidean) moves (`descends_share` and `start_descends` in the scaling table). Share of seeds converged, over \
+         the maps on each side:\n"
+    );
+    let _ = writeln!(
+        md,
+        "| learner | start descends | start does not | objective reaches the goal on |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|");
+    for (index, learner) in members[0].spec.learners.iter().enumerate() {
+        let mine: Vec<&ScalingRow> = set.rows.iter().filter(|r| r.learner == index).collect();
+        let share = |descends: bool| {
+            converged_where(&set.rows, index, descends)
+                .map_or("—".to_string(), |(share, maps)| {
+                    format!("{:.0}% ({maps} maps)", 100.0 * share)
+                })
+        };
+        let objective = mine.iter().filter(|r| r.objective_reaches_goal).count();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {objective} of {} maps |",
+            row_name(learner),
+            share(true),
+            share(false),
+            mine.len()
+        );
+    }
+    let _ = writeln!(md);
+}
+
+fn exponent_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let _ = writeln!(
+        md,
+        "Growth exponent k in *median env steps to convergence ∝ (free cells)^k* (the median over all seeds, a seed \
+         that did not converge counting as infinite), least squares on log-log over the maps where at least half the \
+         seeds converged, per map family (95% CI from Student's t):\n"
+    );
+    let _ = writeln!(
+        md,
+        "| family | learner | exponent k | 95% CI | R² | maps in fit |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    let families = first_seen(set.rows.iter().map(|r| r.family.as_str()));
+    for family in families {
+        for (index, learner) in members[0].spec.learners.iter().enumerate() {
+            let label = &learner.label;
+            match set
+                .exponents
+                .iter()
+                .find(|e| e.family == family && e.learner == index)
+            {
+                Some(e) => {
+                    let _ = writeln!(
+                        md,
+                        "| {family} | {label} | {:.2} | [{:.2}, {:.2}] | {:.3} | {} |",
+                        e.slope, e.ci.0, e.ci.1, e.r2, e.points
+                    );
+                }
+                None => {
+                    let _ = writeln!(
+                        md,
+                        "| {family} | {label} | — (not fitted: fewer than {MIN_FIT_MAPS} map sizes where half the seeds converged) | | | |"
+                    );
+                }
+            }
+        }
+    }
+    let _ = writeln!(md);
+}
+
+fn scaling_table(md: &mut String, set: &SetOutcome) {
+    let _ = writeln!(
+        md,
+        "<details><summary>Every map and learner</summary>\n\n\
+         | map | free cells | optimal | learner | converged seeds [95% CI] | episodes to convergence: KM median [95% CI] | env steps to convergence (converged seeds) | Q table |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    for row in &set.rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.0} | {} | {} | {} | {} | {:.0} KiB |",
+            row.instance,
+            row.free_cells,
+            row.optimal_length,
+            row.label,
+            converged_share(row.time_to_optimal.as_ref()),
+            km_median(row.time_to_optimal.as_ref()),
+            mean_ci(row.env_steps.as_ref(), 0),
+            row.q_table_bytes as f64 / 1024.0,
+        );
+    }
+    let _ = writeln!(md, "\n</details>");
+    let _ = writeln!(
+        md,
+        "\nTables: `tables/{0}_scaling.csv`, `tables/{0}_exponents.csv`, `tables/{0}_scaling_timing.csv` (wall time per run \
+         and of one A* plan on the same map, the planner reference), and per map `tables/{0}-MAP_*`.\n",
+        set.name
+    );
+    for figure in set.files.iter().filter(|f| f.ends_with(".png")) {
+        let _ = writeln!(md, "![{figure}]({figure})\n");
+    }
+}
