@@ -1277,15 +1277,10 @@ fn spec_map_set_runs_every_map_and_fits_exponents() {
         lines[0],
         "family,algorithm,maps_in_fit,exponent,ci95_low,ci95_high,r2"
     );
-    // Two warehouse sizes (78 and 192 free cells): HAQL converges on both, a slope through two
-    // points has no interval. The random maps are all 8×8: no slope to fit.
-    assert!(
-        lines
-            .iter()
-            .any(|l| l.starts_with("warehouse,haql,2,") && l.ends_with(",NaN,NaN,1.0")),
-        "{exponents}"
-    );
-    assert!(!exponents.contains("random"), "{exponents}");
+    // Two warehouse sizes (78 and 192 free cells) are fewer than the four maps an exponent is
+    // fitted from (a slope through two points has no interval), and the random maps are all
+    // 8×8: the table has its header and no row.
+    assert_eq!(lines.len(), 1, "{exponents}");
     for file in [
         "tables/tiny-warehouse-10x10-s0_runs.csv",
         "tables/tiny-random0p2-8x8-s2_summary.csv",
@@ -1560,6 +1555,69 @@ fn reproduce_quick_runs_every_committed_spec_and_docs_name_every_output() {
         undocumented.is_empty(),
         "docs/outputs.md does not name {undocumented:?}"
     );
+    let report = std::fs::read_to_string(dest.join("REPORT.md")).unwrap();
+    report_reads_as_evidence(&report);
+    // The whole text but the one line naming the machine and the run: a change of wording or of a
+    // number is a change of this snapshot, reviewed in its commit (`cargo insta review`).
+    let text: String = report
+        .lines()
+        .filter(|l| !l.starts_with("Made by qpath"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    insta::assert_snapshot!("reproduce_quick_report", text);
+}
+
+/// What a reader of REPORT.md is promised: the verdicts and the three reproduced figures on the
+/// first screen, no line a reader must scroll sideways through, and no share with an interval
+/// of zero width.
+fn report_reads_as_evidence(report: &str) {
+    let lines: Vec<&str> = report.lines().collect();
+    let first_screen = lines[..60.min(lines.len())].join("\n");
+    assert!(first_screen.contains("## Verdicts"), "{first_screen}");
+    for figure in ["fig1_steps.png", "fig2_cost.png", "fig3_dynamic.png"] {
+        assert!(
+            first_screen.contains(figure),
+            "{figure} in the first 60 lines"
+        );
+    }
+    let verdict_rows = lines
+        .iter()
+        .skip_while(|l| !l.starts_with("| claim | where tested"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .count();
+    let declared: usize = std::fs::read_dir(root().join("experiments"))
+        .unwrap()
+        .map(|e| std::fs::read_to_string(e.unwrap().path()).unwrap_or_default())
+        .filter(|text| !text.contains("[[maps]]"))
+        .map(|text| text.lines().filter(|l| l.trim() == "[[claims]]").count())
+        .sum();
+    assert!(
+        verdict_rows > declared,
+        "every claim of every single-map spec has a row, and each map set adds its own: {verdict_rows} rows, {declared} declared"
+    );
+    for (number, line) in lines.iter().enumerate() {
+        assert!(
+            line.chars().count() <= 400,
+            "line {} is {} characters long",
+            number + 1,
+            line.chars().count()
+        );
+    }
+    // A share is printed `P% [LOW, HIGH]`; the two ends differ for every n (Wilson).
+    for (at, _) in report.match_indices("% [") {
+        let rest = &report[at + 3..];
+        let Some(end) = rest.find(']') else { continue };
+        let ends: Vec<&str> = rest[..end].split(", ").collect();
+        if let [low, high] = ends[..] {
+            assert_ne!(
+                low,
+                high,
+                "a zero-width share interval: {}",
+                &report[at.saturating_sub(40)..at + 3 + end + 1]
+            );
+        }
+    }
 }
 
 /// The learner registry is the one list: every learner it holds has a command-line name that

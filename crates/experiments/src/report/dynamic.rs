@@ -133,7 +133,7 @@ pub(super) fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
     let _ = writeln!(
         md,
         "\nTables: `tables/{0}_drives.csv` (every drive), `tables/{0}_drive_summary.csv`. Figure `figures/{0}_dynamic.png` \
-         shows seed 0, `figures/{0}_drive.gif` animates it step by step, and the recording replays it on the `step` \
+         shows the first traffic seed, `figures/{0}_drive.gif` animates it step by step, and the recording replays it on the `step` \
          timeline.\n",
         spec.name
     );

@@ -67,9 +67,9 @@ pub(super) fn percent(s: Option<&Summary>) -> String {
 pub(super) fn probability(p: (f64, f64, f64)) -> String {
     if p.1 == p.2 {
         match p.0 {
-            0.5 => "0.50 (every pair tied)".to_string(),
-            1.0 => "1 (better in every pair)".to_string(),
-            0.0 => "0 (worse in every pair)".to_string(),
+            0.5 => format!("{:.2} (every pair tied)", p.0),
+            1.0 => format!("{} (better in every pair)", p.0),
+            0.0 => format!("{} (worse in every pair)", p.0),
             p => format!("{p:.2} (the same in every resample)"),
         }
     } else {
@@ -134,14 +134,11 @@ pub(super) fn objective_cell(length: Option<f64>) -> String {
     }
 }
 
-/// A set's score over a group: the IQM with its CI, and beside it the mean and the share of runs
-/// that reach the goal (the score is near yes/no, so the IQM alone can hide which it is).
+/// A set's score over a group beside its IQM: the mean and the runs that reach the goal (the
+/// score is near yes/no, so the IQM alone can hide which it is).
 pub(super) fn score_cell(s: &ScoreAggregate) -> String {
     let reached = (s.profile.first().map_or(0.0, |p| p.0) * s.runs as f64).round() as usize;
-    format!(
-        "{:.2} [{:.2}, {:.2}]; mean {:.2}; {reached}/{} reach",
-        s.iqm.0, s.iqm.1, s.iqm.2, s.mean.0, s.runs
-    )
+    format!("{:.2}; {reached}/{}", s.mean.0, s.runs)
 }
 
 /// The widest prose line of the report's source: a paragraph or list item is wrapped at spaces to

@@ -19,7 +19,7 @@ pub(super) fn methods(md: &mut String) {
          converged censored at the budget: the Kaplan–Meier median (`> budget` where fewer than half converged) and \
          the restricted mean, E[min(T, budget)], with seeded percentile-bootstrap CIs over seeds.\n\
          - **Shares** (converged seeds, greedy success, drive success) carry the Wilson score interval: never of \
-         zero width, so no converged seed out of twenty is a share of at most about a sixth, not \"0 [0, 0]\".\n\
+         zero width, so no converged seed out of twenty is a share of at most about a sixth, not an interval of zero width.\n\
          - **Means** over seeds carry percentile-bootstrap CIs; lengths are over the seeds whose greedy path reaches \
          the goal (n given). An interval of zero width around a length or a time is real, not a failure of the \
          method: on a fixed map a learner whose ε has reached zero, or an oracle-guided one, returns the same path \
@@ -28,7 +28,7 @@ pub(super) fn methods(md: &mut String) {
          the chance that a run of X beats a run of Y, ties counting half, with a bootstrap CI that resamples seeds \
          (both learners' runs of a seed together). Where every pair ties, the words say so instead of an interval of \
          zero width. Δ is the paired mean difference, X minus Y, each time capped at the budget.\n\
-         - **Verdicts.** A claim **{}** when the CI of P(method better) lies above ½ and the CI of Δ excludes 0 in \
+         - **Verdicts.** A claim **{}** when the CI of P(method better) lies above ½ and the CI of Δ excludes zero in \
          the claimed direction; it is **{}** in the mirror case; otherwise it is **{}**, with the reason ({}; {}; \
          {}); it is **{}** when the metric does not exist ({}) or the paper gives no criterion for it. A share \
          claim (Fig. 3) holds when the share's Wilson interval lies at or above the share the spec declares, and is \
@@ -40,7 +40,7 @@ pub(super) fn methods(md: &mut String) {
          - **Power.** Beside each claim, its MDE: the smallest difference in converged share (in percentage points) \
          that its seeds detect, by a \
          two-sided test at the 95% level with 80% power at the worst case of a share of one half.\n\
-         - **Map sets.** The score of a run is optimal length / greedy path length after training, 0 when the greedy \
+         - **Map sets.** The score of a run is optimal length / greedy path length after training, zero when the greedy \
          path does not reach the goal; per group of maps the IQM (interquartile mean), with the mean and the share \
          of runs that reach the goal beside it because the score is close to a yes/no quantity; 95% stratified \
          bootstrap CIs (seeds resampled within each map). The maps are fixed, so these CIs are over seeds only. The \

@@ -3,6 +3,7 @@
 
 use std::fmt::Write as _;
 
+use crate::aggregate::ScoreAggregate;
 use crate::analysis::SpecOutcome;
 use crate::scaling::{MIN_FIT_MAPS, ScalingRow, SetOutcome};
 use crate::stats::censored_median;
@@ -19,10 +20,8 @@ pub(super) fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutc
     let spec = &first.spec;
     let _ = writeln!(
         md,
-        "Spec `{}`: {} maps, {} learners, {} seeds per map, at most {} episodes of at most {} steps; a run counts as \
-         converged from the first episode after which its greedy path is optimal (within {}) after every episode to \
-         the end (checked after every episode; curves sampled every {} episodes). \
-         Throughput over the whole set: {:.1} M env steps/s per core.\n",
+        "Spec `{}`: {} maps, {} learners, {} seeds per map, at most {} episodes of at most {} steps; convergence within \
+         {} of optimal, as in [Methods](#methods); curves sampled every {} episodes.\n",
         spec.path.display(),
         members.len(),
         spec.learners.len(),
@@ -31,7 +30,6 @@ pub(super) fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutc
         spec.mdp.config().step_cap,
         spec.convergence_tolerance,
         spec.eval_every,
-        set.steps_per_second / 1e6,
     );
     if !set.exponents.is_empty() {
         exponent_table(md, set, members);
@@ -52,8 +50,8 @@ fn depth_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     let labels = members[0].spec.labels();
     let _ = writeln!(
         md,
-        "The same map with a concave bay of growing depth between start and goal (depth 0: the map as it is; depth \
-         d: the bay's cap plus arms of d − 1 cells toward the start). Per depth: whether the start is among the cells \
+        "The same map with a concave bay of growing depth between start and goal (at the smallest depth the map as it \
+         is; each further depth blocks the bay's cap, then lengthens its arms by a cell toward the start). Per depth: whether the start is among the cells \
          that reach the goal by always-closer Euclidean moves (the trap condition), and per learner the share of \
          seeds converged [95% CI] and the Kaplan–Meier median episodes to convergence (— beyond the budget); ✗ marks \
          a learner whose own objective's exact optimum does not reach the goal (`tables/{}_depth.csv`):\n",
@@ -153,19 +151,27 @@ fn aggregate_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         first.runs / first.maps.max(1),
         set.name
     );
-    let _ = writeln!(md, "| group | maps | {} |", labels.join(" | "));
-    let _ = writeln!(md, "|---|---|{}", "---|".repeat(labels.len()));
-    // Scores are group-major, learners in spec order within a group.
-    for row in scores.chunks(labels.len()) {
-        let cells: Vec<String> = row.iter().map(score_cell).collect();
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} |",
-            row[0].group,
-            row[0].maps,
-            cells.join(" | ")
-        );
-    }
+    // Scores are group-major, learners in spec order within a group. The score is near yes/no,
+    // so beside the IQM table stands the mean and the share of runs that reach the goal.
+    let mut headers = vec!["group", "maps"];
+    headers.extend(labels.iter().map(String::as_str));
+    let rows = |cell: &dyn Fn(&ScoreAggregate) -> String| -> Vec<Vec<String>> {
+        scores
+            .chunks(labels.len())
+            .map(|row| {
+                let mut cells = vec![row[0].group.clone(), row[0].maps.to_string()];
+                cells.extend(row.iter().map(cell));
+                cells
+            })
+            .collect()
+    };
+    table(
+        md,
+        &headers,
+        &rows(&|s| format!("{:.2} [{:.2}, {:.2}]", s.iqm.0, s.iqm.1, s.iqm.2)),
+    );
+    let _ = writeln!(md, "The same runs: mean score; runs that reach the goal.\n");
+    table(md, &headers, &rows(&score_cell));
     let overall = groups.last().copied().unwrap_or_default();
     // Oracle-guided learners are bounds, not methods: they are not ranked against the others.
     let methods: Vec<usize> = (0..labels.len())

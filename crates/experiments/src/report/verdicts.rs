@@ -178,10 +178,11 @@ fn rows<'a>(
                     "per layout: {counts}; P(scores higher) over the layouts = {}",
                     p.map_or("—".to_string(), probability)
                 ),
-                why:
-                    "set verdict from the score (optimal / greedy length, 0 off the goal), see the \
-                      set's section"
-                        .to_string(),
+                why: if untestable {
+                    "not testable on any layout".to_string()
+                } else {
+                    "from the score over the layouts".to_string()
+                },
             });
         }
     }
