@@ -1,13 +1,19 @@
 //! The figures of a spec, built from its analysis (and, for curves, its runs): what each
 //! panel shows is decided here, how it is drawn in the parent module.
 
-use plotters::prelude::SeriesLabelPosition;
 use qpath_environments::Cell;
 
 use super::{
-    BarFigure, Curve, DriveFigure, DrivePanel, MatrixFigure, Panel, PanelFigure, PathFigure,
-    ValueFigure,
+    BarFigure, Curve, DriveFigure, DrivePanel, Legend, MatrixFigure, Panel, PanelFigure,
+    PathFigure, Style, ValueFigure,
 };
+
+/// No bounds on a quantity.
+const UNBOUNDED: (f64, f64) = (f64::NEG_INFINITY, f64::INFINITY);
+/// A percentage.
+const PERCENT: (f64, f64) = (0.0, 100.0);
+/// A share.
+const SHARE: (f64, f64) = (0.0, 1.0);
 use crate::aggregate::{Improvement, ScoreAggregate, THRESHOLDS};
 use crate::analysis::{Analysis, LearnerSummary, Spend, efficiency_budgets, runs_of, weight_sweep};
 use crate::runner::RunResult;
@@ -83,6 +89,9 @@ pub fn weights_figure(spec: &Spec, runs: &[RunResult], analysis: &Analysis) -> P
                 // Also keeps the axis from collapsing when every reading fails.
                 reference: Some((100.0, "every seed".into())),
                 x_range,
+                bounds: PERCENT,
+                y_range: None,
+                style: Style::Points,
             },
             Panel {
                 title: "the exact optimum of the objective reaches the goal (1 = yes)".into(),
@@ -91,11 +100,16 @@ pub fn weights_figure(spec: &Spec, runs: &[RunResult], analysis: &Analysis) -> P
                 curves: objective,
                 reference: Some((0.0, "never reaches the goal".into())),
                 x_range,
+                bounds: SHARE,
+                y_range: None,
+                // A yes/no quantity: a marker per weight, no line between them.
+                style: Style::Points,
             },
         ],
         columns: 1,
         color_per_panel: false,
-        legend: SeriesLabelPosition::UpperRight,
+        legend: Legend::Right,
+        shared_y: false,
     }
 }
 
@@ -153,6 +167,9 @@ pub fn steps_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
                 curves: steps,
                 reference: None,
                 x_range: None,
+                bounds: (0.0, spec.mdp.config().step_cap as f64),
+                y_range: None,
+                style: Style::Lines,
             },
             Panel {
                 title: format!(
@@ -164,6 +181,10 @@ pub fn steps_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
                 curves: lengths,
                 reference: Some((spec.mdp.optimal_length(), "optimal (oracle)".into())),
                 x_range: None,
+                // No path is shorter than the optimum; a normal band would say otherwise.
+                bounds: (spec.mdp.optimal_length(), f64::INFINITY),
+                y_range: None,
+                style: Style::Lines,
             },
             Panel {
                 title: "greedy policy reaches the goal".into(),
@@ -172,11 +193,15 @@ pub fn steps_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
                 curves: success,
                 reference: None,
                 x_range: None,
+                bounds: PERCENT,
+                y_range: None,
+                style: Style::Lines,
             },
         ],
         columns: 1,
         color_per_panel: false,
-        legend: SeriesLabelPosition::UpperRight,
+        legend: Legend::Right,
+        shared_y: false,
     }
 }
 
@@ -209,6 +234,9 @@ pub fn cost_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
                 curves: vec![Curve::from_samples(label, xs.clone(), &samples)],
                 reference: None,
                 x_range: None,
+                bounds: UNBOUNDED,
+                y_range: None,
+                style: Style::Lines,
             }
         })
         .collect::<Vec<_>>();
@@ -221,7 +249,9 @@ pub fn cost_figure(spec: &Spec, runs: &[RunResult]) -> PanelFigure {
         panels,
         columns,
         color_per_panel: true,
-        legend: SeriesLabelPosition::UpperRight,
+        // One method per panel, named by its title: no legend; one y axis, so panels compare.
+        legend: Legend::Off,
+        shared_y: true,
     }
 }
 
@@ -482,6 +512,9 @@ pub fn scaling_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pa
         }),
         reference: None,
         x_range,
+        bounds: UNBOUNDED,
+        y_range: None,
+        style: Style::Lines,
     };
     PanelFigure {
         title: format!("{title} (maps where at least half the seeds converged)"),
@@ -502,7 +535,8 @@ pub fn scaling_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pa
         ],
         columns: 2,
         color_per_panel: false,
-        legend: SeriesLabelPosition::UpperRight,
+        legend: Legend::Right,
+        shared_y: false,
     }
 }
 
@@ -528,6 +562,9 @@ fn group_panels(
                 curves: mine.iter().map(|s| curve(s)).collect(),
                 reference: None,
                 x_range: Some(x_range),
+                bounds: SHARE,
+                y_range: None,
+                style: Style::Lines,
             }
         })
         .collect()
@@ -537,10 +574,15 @@ fn group_panels(
 /// (optimal length / greedy length, 0 when the goal is not reached) exceeds each threshold τ,
 /// with stratified bootstrap CIs.
 pub fn profiles_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> PanelFigure {
+    // Scores sit near 0 (the goal not reached) or near 1: up to the first τ where some profile
+    // falls, every curve is flat, so the axis starts one threshold before it.
+    let first_fall = (1..THRESHOLDS.len())
+        .find(|&k| scores.iter().any(|s| s.profile[k].0 != s.profile[0].0))
+        .unwrap_or(1);
     let axes = (
         "score threshold τ",
         "share of runs with score > τ",
-        (0.0, 1.0),
+        (THRESHOLDS[first_fall - 1], 1.0),
     );
     let panels = group_panels(scores, seeds, axes, |s| {
         Curve::from_bands(
@@ -556,8 +598,8 @@ pub fn profiles_figure(name: &str, seeds: usize, scores: &[ScoreAggregate]) -> P
         panels,
         columns,
         color_per_panel: false,
-        // The profiles fall near τ = 1, at the right: the legend goes where they are flat.
-        legend: SeriesLabelPosition::MiddleLeft,
+        legend: Legend::Right,
+        shared_y: false,
     }
 }
 
@@ -606,7 +648,8 @@ pub fn efficiency_figure(
         panels,
         columns,
         color_per_panel: false,
-        legend: SeriesLabelPosition::UpperLeft,
+        legend: Legend::Right,
+        shared_y: false,
     }
 }
 
@@ -641,7 +684,7 @@ pub fn depth_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pane
         .filter_map(|r| r.bay_depth.map(|d| d as f64))
         .collect();
     let x_max = depths.iter().copied().fold(0.0, f64::max);
-    let panel = |band: Band, title: &str, y_label: &str| Panel {
+    let panel = |band: Band, bounds: (f64, f64), title: &str, y_label: &str| Panel {
         title: title.into(),
         x_label: "bay depth (0 = no bay)".into(),
         y_label: y_label.into(),
@@ -650,23 +693,30 @@ pub fn depth_figure(title: &str, labels: &[String], rows: &[ScalingRow]) -> Pane
         }),
         reference: None,
         x_range: Some((0.0, x_max.max(1.0))),
+        bounds,
+        y_range: None,
+        // Depths are ordinal and each point is noisy: points with error bars, no trend lines.
+        style: Style::Points,
     };
     PanelFigure {
-        title: format!("{title}: 95% bootstrap CIs over seeds"),
+        title: format!("{title} (Wilson and bootstrap 95% intervals)"),
         panels: vec![
             panel(
                 |t| t.share,
+                SHARE,
                 "share of seeds converged (greedy path optimal to the end)",
                 "share of seeds",
             ),
             panel(
                 |t| t.restricted_mean,
+                (0.0, f64::INFINITY),
                 "episodes to convergence, restricted mean (never = the budget)",
                 "episodes",
             ),
         ],
         columns: 2,
         color_per_panel: false,
-        legend: SeriesLabelPosition::MiddleRight,
+        legend: Legend::Right,
+        shared_y: false,
     }
 }

@@ -104,6 +104,17 @@ impl Curve {
     }
 }
 
+/// How a panel draws its curves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Style {
+    /// Lines with a band, and a few markers (each curve's own shape, at its own offset) so
+    /// that curves lying on each other can still be told apart.
+    Lines,
+    /// One marker per point with its interval as an error bar, curves offset a little along x:
+    /// for ordinal or few-valued x (a bay's depth, a weight) where a line would invent a trend.
+    Points,
+}
+
 /// A panel of curves.
 #[derive(Debug, Clone)]
 pub struct Panel {
@@ -119,6 +130,68 @@ pub struct Panel {
     pub reference: Option<(f64, String)>,
     /// The x range; `None` for 0 to the largest x (episodes).
     pub x_range: Option<(f64, f64)>,
+    /// What the quantity can be: bands and means are clamped into it (a share stays in 0–100%,
+    /// a length at or above the optimum).
+    pub bounds: (f64, f64),
+    /// The y range when it is set from outside (panels that share their axis); `None` for the
+    /// curves' own.
+    pub y_range: Option<(f64, f64)>,
+    /// Lines or points.
+    pub style: Style,
+}
+
+impl Panel {
+    /// A line panel with no bounds, reference, fixed range or y range.
+    pub fn lines(
+        title: impl Into<String>,
+        x_label: &str,
+        y_label: &str,
+        curves: Vec<Curve>,
+    ) -> Panel {
+        Panel {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            curves,
+            reference: None,
+            x_range: None,
+            bounds: (f64::NEG_INFINITY, f64::INFINITY),
+            y_range: None,
+            style: Style::Lines,
+        }
+    }
+
+    /// The y extent of its bands (clamped to its bounds) and reference line.
+    fn y_extent(&self) -> (f64, f64) {
+        let (lo, hi) = self.bounds;
+        let ys = self
+            .curves
+            .iter()
+            .flat_map(|c| c.low.iter().chain(&c.high).chain(&c.mean))
+            .filter(|v| v.is_finite())
+            .map(|v| v.clamp(lo, hi));
+        let (mut y_min, mut y_max) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+        if let Some((reference, _)) = self.reference {
+            y_min = y_min.min(reference);
+            y_max = y_max.max(reference);
+        }
+        if !y_min.is_finite() {
+            (y_min, y_max) = (0.0, 1.0);
+        }
+        (y_min, y_max)
+    }
+}
+
+/// Where a figure's legends go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Legend {
+    /// In a column right of each panel's plot, never over the data, with a note naming the
+    /// curves that lie on each other.
+    Right,
+    /// None: each panel's title names its one curve.
+    Off,
 }
 
 fn color(index: usize) -> RGBColor {
@@ -139,6 +212,8 @@ fn color(index: usize) -> RGBColor {
 
 /// Tick labels without spurious decimals: `1000`, not `1000.0`; `0.25` stays.
 fn tick(value: f64) -> String {
+    // `-0` is a rounding artefact of a value just below zero, not a different tick.
+    let value = if value.abs() < 5e-4 { 0.0 } else { value };
     let text = format!("{value:.3}");
     text.trim_end_matches('0').trim_end_matches('.').to_string()
 }
@@ -168,43 +243,97 @@ fn coincides(a: &Curve, b: &Curve) -> bool {
     !equal.is_empty() && 2 * equal.iter().filter(|&&e| e).count() >= equal.len()
 }
 
-fn draw_panel<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    panel: &Panel,
-    first_color: usize,
-    legend: SeriesLabelPosition,
+/// Draws `points` as curve `shape`'s markers: each curve its own shape, so that curves lying on
+/// each other can still be told apart.
+fn draw_markers<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    shape: usize,
+    points: &[(f64, f64)],
+    c: RGBColor,
 ) -> Result<(), OutputError>
 where
     DB::ErrorType: 'static,
 {
+    let at = points.iter().copied();
+    match shape % 5 {
+        0 => chart
+            .draw_series(at.map(|p| Circle::new(p, 4, c.filled())))
+            .map(|_| ()),
+        1 => chart
+            .draw_series(at.map(|p| TriangleMarker::new(p, 5, c.filled())))
+            .map(|_| ()),
+        2 => chart
+            .draw_series(
+                at.map(|p| EmptyElement::at(p) + Rectangle::new([(-4, -4), (4, 4)], c.filled())),
+            )
+            .map(|_| ()),
+        3 => chart
+            .draw_series(at.map(|p| Cross::new(p, 4, c.stroke_width(2))))
+            .map(|_| ()),
+        _ => chart
+            .draw_series(at.map(|p| Circle::new(p, 4, c.stroke_width(2))))
+            .map(|_| ()),
+    }
+    .map_err(plot_error)
+}
+
+/// Groups of curves (by index) that lie on each other; each group has two or more.
+fn coinciding(curves: &[Curve]) -> Vec<Vec<usize>> {
+    let mut group_of: Vec<Option<usize>> = vec![None; curves.len()];
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for i in 0..curves.len() {
+        for j in i + 1..curves.len() {
+            if group_of[j].is_some() || !coincides(&curves[i], &curves[j]) {
+                continue;
+            }
+            let g = *group_of[i].get_or_insert_with(|| {
+                groups.push(vec![i]);
+                groups.len() - 1
+            });
+            groups[g].push(j);
+            group_of[j] = Some(g);
+        }
+    }
+    groups
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    first_color: usize,
+    legend: Legend,
+) -> Result<(), OutputError>
+where
+    DB::ErrorType: 'static,
+{
+    let (plot, key) = match legend {
+        Legend::Right => {
+            let (left, right) = area.split_horizontally(area.dim_in_pixel().0 * 7 / 10);
+            (left, Some(right))
+        }
+        Legend::Off => (area.clone(), None),
+    };
     let finite = |v: &&f64| v.is_finite();
     let all_x = panel.curves.iter().flat_map(|c| c.xs.iter()).filter(finite);
     let (x_min, x_max) = panel
         .x_range
         .unwrap_or_else(|| (0.0, all_x.fold(1.0_f64, |m, &v| m.max(v))));
-    let ys = panel
-        .curves
-        .iter()
-        .flat_map(|c| c.low.iter().chain(&c.high))
-        .filter(finite)
-        .copied();
-    let (mut y_min, mut y_max) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-        (lo.min(v), hi.max(v))
-    });
-    if let Some((reference, _)) = panel.reference {
-        y_min = y_min.min(reference);
-        y_max = y_max.max(reference);
-    }
-    if !y_min.is_finite() {
-        (y_min, y_max) = (0.0, 1.0);
-    }
+    let (y_min, y_max) = panel.y_range.unwrap_or_else(|| panel.y_extent());
     let pad = ((y_max - y_min) * 0.05).max(1e-3);
-    let mut chart = ChartBuilder::on(area)
-        .caption(&panel.title, ("sans-serif", 18))
+    let x_pad = if panel.style == Style::Points {
+        (x_max - x_min).max(1e-9) * 0.04
+    } else {
+        0.0
+    };
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(&panel.title, ("sans-serif", 17))
         .margin(10)
         .x_label_area_size(40)
         .y_label_area_size(60)
-        .build_cartesian_2d(x_min..x_max, (y_min - pad)..(y_max + pad))
+        .build_cartesian_2d(
+            (x_min - x_pad)..(x_max + x_pad),
+            (y_min - pad)..(y_max + pad),
+        )
         .map_err(plot_error)?;
     chart
         .configure_mesh()
@@ -216,51 +345,164 @@ where
         .axis_desc_style(("sans-serif", 15))
         .draw()
         .map_err(plot_error)?;
+    let (lo, hi) = panel.bounds;
+    let n = panel.curves.len().max(1);
+    let mut xs: Vec<f64> = panel
+        .curves
+        .iter()
+        .flat_map(|c| c.xs.iter().copied())
+        .collect();
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    let gap = xs
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min)
+        .min(x_max - x_min)
+        .max(1e-9);
     for (i, curve) in panel.curves.iter().enumerate() {
         let c = color(first_color + i);
-        // A curve that later ones cover (several learners at a share of 0, or two learners with
-        // identical runs) is drawn wider, so that it shows as a stripe around them.
-        let covering = panel.curves[i + 1..]
-            .iter()
-            .filter(|later| coincides(curve, later))
-            .count() as u32;
-        let width = 2 + 2 * covering;
         let points = |ys: &[f64]| -> Vec<(f64, f64)> {
             curve
                 .xs
                 .iter()
                 .copied()
-                .zip(ys.iter().copied())
+                .zip(ys.iter().map(|y| y.clamp(lo, hi)))
                 .filter(|(_, y)| y.is_finite())
                 .collect()
         };
-        let mut band = points(&curve.high);
-        band.extend(points(&curve.low).into_iter().rev());
-        chart
-            .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
-            .map_err(plot_error)?;
-        chart
-            .draw_series(LineSeries::new(points(&curve.mean), c.stroke_width(width)))
-            .map_err(plot_error)?
-            .label(&curve.label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+        match panel.style {
+            Style::Lines => {
+                let mut band = points(&curve.high);
+                band.extend(points(&curve.low).into_iter().rev());
+                chart
+                    .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
+                    .map_err(plot_error)?;
+                let line = points(&curve.mean);
+                chart
+                    .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
+                    .map_err(plot_error)?;
+                // Eight markers per curve, each curve's shifted by its index, so a curve under
+                // another still shows its own.
+                let step = (line.len() / 8).max(1);
+                let offset = i * step / n;
+                let marks: Vec<(f64, f64)> =
+                    line.iter().copied().skip(offset).step_by(step).collect();
+                draw_markers(&mut chart, i, &marks, c)?;
+            }
+            Style::Points => {
+                // Curves side by side around each x, together within 60% of the smallest gap
+                // between two xs, so each x's points stay apart from the next x's.
+                let shift = (i as f64 - (n as f64 - 1.0) / 2.0) * gap * 0.6 / n as f64;
+                let (means, lows, highs) =
+                    (points(&curve.mean), points(&curve.low), points(&curve.high));
+                for ((m, l), h) in means.iter().zip(&lows).zip(&highs) {
+                    let x = m.0 + shift;
+                    chart
+                        .draw_series(std::iter::once(PathElement::new(
+                            vec![(x, l.1), (x, h.1)],
+                            c.stroke_width(2),
+                        )))
+                        .map_err(plot_error)?;
+                    draw_markers(&mut chart, i, &[(x, m.1)], c)?;
+                }
+            }
+        }
     }
-    if let Some((reference, label)) = &panel.reference {
-        let line = vec![(x_min, *reference), (x_max, *reference)];
+    if let Some((reference, _)) = &panel.reference {
+        let line = vec![(x_min - x_pad, *reference), (x_max + x_pad, *reference)];
         chart
             .draw_series(LineSeries::new(line, BLACK.stroke_width(1)))
-            .map_err(plot_error)?
-            .label(label)
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+            .map_err(plot_error)?;
     }
-    chart
-        .configure_series_labels()
-        .position(legend)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
+    if let Some(key) = key {
+        draw_key(&key, panel, first_color)?;
+    }
+    Ok(())
+}
+
+/// The legend column of a panel: a line and marker per curve that has points, the reference
+/// line, and a note naming the curves that lie on each other.
+fn draw_key<DB: DrawingBackend>(
+    key: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    first_color: usize,
+) -> Result<(), OutputError>
+where
+    DB::ErrorType: 'static,
+{
+    let font = ("sans-serif", 12).into_font();
+    let mut y = 40;
+    let drawn: Vec<usize> = (0..panel.curves.len())
+        .filter(|&i| panel.curves[i].mean.iter().any(|v| v.is_finite()))
+        .collect();
+    for &i in &drawn {
+        let c = color(first_color + i);
+        key.draw(&PathElement::new(vec![(4, y), (28, y)], c.stroke_width(2)))
+            .map_err(plot_error)?;
+        let shape = i % 5;
+        let at = (16, y);
+        match shape {
+            0 => key.draw(&Circle::new(at, 4, c.filled())),
+            1 => key.draw(&TriangleMarker::new(at, 5, c.filled())),
+            2 => key.draw(&Rectangle::new([(12, y - 4), (20, y + 4)], c.filled())),
+            3 => key.draw(&Cross::new(at, 4, c.stroke_width(2))),
+            _ => key.draw(&Circle::new(at, 4, c.stroke_width(2))),
+        }
         .map_err(plot_error)?;
+        key.draw(&Text::new(
+            panel.curves[i].label.clone(),
+            (34, y - 7),
+            font.clone(),
+        ))
+        .map_err(plot_error)?;
+        y += 18;
+    }
+    if let Some((_, label)) = &panel.reference {
+        key.draw(&PathElement::new(
+            vec![(4, y), (28, y)],
+            BLACK.stroke_width(1),
+        ))
+        .map_err(plot_error)?;
+        key.draw(&Text::new(label.clone(), (34, y - 7), font.clone()))
+            .map_err(plot_error)?;
+        y += 18;
+    }
+    let hidden: Vec<&str> = (0..panel.curves.len())
+        .filter(|i| !drawn.contains(i))
+        .map(|i| panel.curves[i].label.as_str())
+        .collect();
+    let mut notes: Vec<String> = coinciding(&panel.curves)
+        .iter()
+        .map(|g| {
+            let names: Vec<&str> = g.iter().map(|&i| panel.curves[i].label.as_str()).collect();
+            format!("on top of each other: {}", names.join(", "))
+        })
+        .collect();
+    if !hidden.is_empty() {
+        notes.push(format!("no point to draw: {}", hidden.join(", ")));
+    }
+    // Notes wrap at the column's width, about six pixels a character at this size.
+    let width = (key.dim_in_pixel().0 as usize / 6).max(12);
+    y += 6;
+    for note in notes {
+        let mut line = String::new();
+        for word in note.split(' ') {
+            if !line.is_empty() && line.len() + 1 + word.len() > width {
+                key.draw(&Text::new(line.clone(), (4, y), font.clone()))
+                    .map_err(plot_error)?;
+                y += 15;
+                line.clear();
+            }
+            if !line.is_empty() {
+                line.push(' ');
+            }
+            line.push_str(word);
+        }
+        key.draw(&Text::new(line, (4, y), font.clone()))
+            .map_err(plot_error)?;
+        y += 20;
+    }
     Ok(())
 }
 
@@ -303,14 +545,22 @@ pub struct PanelFigure {
     pub columns: usize,
     /// Whether each panel's curves use their own colour index (one method per panel).
     pub color_per_panel: bool,
-    /// Where each panel's legend goes: where its curves leave room.
-    pub legend: SeriesLabelPosition,
+    /// Where each panel's legend goes.
+    pub legend: Legend,
+    /// Whether every panel takes one y range, so that panels compare (Fig. 2's learners).
+    pub shared_y: bool,
 }
 
 impl Figure for PanelFigure {
     fn size(&self) -> (u32, u32) {
         let rows = self.panels.len().div_ceil(self.columns) as u32;
-        let width = if self.columns == 1 { 960 } else { 640 };
+        // A legend column takes three tenths of a panel.
+        let width = match (self.columns, self.legend) {
+            (1, Legend::Right) => 1180,
+            (1, Legend::Off) => 960,
+            (_, Legend::Right) => 860,
+            (_, Legend::Off) => 640,
+        };
         (width * self.columns as u32, 70 + 380 * rows)
     }
 
@@ -322,6 +572,14 @@ impl Figure for PanelFigure {
             .titled(&self.title, ("sans-serif", 24))
             .map_err(plot_error)?;
         let rows = self.panels.len().div_ceil(self.columns);
+        let shared = self.shared_y.then(|| {
+            self.panels
+                .iter()
+                .map(Panel::y_extent)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (lo, hi)| {
+                    (a.min(lo), b.max(hi))
+                })
+        });
         for (i, (panel, cell)) in self
             .panels
             .iter()
@@ -329,7 +587,9 @@ impl Figure for PanelFigure {
             .enumerate()
         {
             let first_color = if self.color_per_panel { i } else { 0 };
-            draw_panel(&cell, panel, first_color, self.legend.clone())?;
+            let mut panel = panel.clone();
+            panel.y_range = panel.y_range.or(shared);
+            draw_panel(&cell, &panel, first_color, self.legend)?;
         }
         Ok(())
     }
@@ -450,16 +710,43 @@ const DRIVE_COLUMNS: usize = 3;
 impl Figure for DriveFigure {
     fn size(&self) -> (u32, u32) {
         let rows = self.panels.len().div_ceil(DRIVE_COLUMNS).max(1) as u32;
-        (1500, 60 + 500 * rows)
+        (1500, 90 + 500 * rows)
     }
 
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), OutputError>
     where
         DB::ErrorType: 'static,
     {
-        let body = area
+        let titled = area
             .titled(&self.title, ("sans-serif", 22))
             .map_err(plot_error)?;
+        // The key, once for every panel: what the dots, crosses and cells mean.
+        let (key, body) = titled.split_vertically(30);
+        let font = ("sans-serif", 15).into_font();
+        let mut x = 20;
+        let items: [(&str, RGBColor, u8); 5] = [
+            ("start", RGBColor(0, 150, 0), 0),
+            ("goal", RGBColor(200, 0, 0), 0),
+            ("where the drive ends short of the goal", BLACK, 1),
+            ("collision", RED, 2),
+            ("mover tracks", RGBColor(255, 190, 110), 3),
+        ];
+        for (label, c, kind) in items {
+            let at = (x + 8, 14);
+            match kind {
+                0 => key.draw(&Circle::new(at, 6, c.filled())),
+                1 => key.draw(&Rectangle::new(
+                    [(x + 2, 8), (x + 14, 20)],
+                    c.stroke_width(3),
+                )),
+                2 => key.draw(&Cross::new(at, 6, c.stroke_width(3))),
+                _ => key.draw(&Rectangle::new([(x + 2, 8), (x + 14, 20)], c.filled())),
+            }
+            .map_err(plot_error)?;
+            key.draw(&Text::new(label, (x + 22, 6), font.clone()))
+                .map_err(plot_error)?;
+            x += 40 + 8 * label.len() as i32;
+        }
         let rows = self.panels.len().div_ceil(DRIVE_COLUMNS).max(1);
         for (i, (panel, cell_area)) in self
             .panels
@@ -493,6 +780,16 @@ impl Figure for DriveFigure {
                 )
                 .map_err(plot_error)?;
             draw_endpoints(&mut chart, self.start, self.goal, 6)?;
+            // A drive that stops short of the goal ends in a black square: where it was trapped.
+            if let Some(end) = panel.cells.last().filter(|&&c| c != self.goal) {
+                let (x, y) = (end.x as f64, end.y as f64);
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x + 0.05, y + 0.05), (x + 0.95, y + 0.95)],
+                        BLACK.stroke_width(3),
+                    )))
+                    .map_err(plot_error)?;
+            }
         }
         Ok(())
     }
