@@ -3,7 +3,7 @@
 
 use qpath_environments::{
     Cell, Connectivity, DistanceField, Family, GenerateError, Grid, far_endpoints, generate,
-    to_movingai,
+    to_movingai, workshop_endpoints,
 };
 
 const STRUCTURED: [Family; 3] = [Family::Maze, Family::Rooms, Family::Warehouse];
@@ -59,7 +59,7 @@ fn from_name_refuses_unknown_names_and_misplaced_densities() {
     let unknown = Family::from_name("labyrinth", None).unwrap_err();
     assert_eq!(
         unknown.to_string(),
-        "unknown map family \"labyrinth\", expected one of: random, maze, rooms, warehouse"
+        "unknown map family \"labyrinth\", expected one of: random, maze, rooms, warehouse, workshop, workshop-trap"
     );
     assert!(matches!(
         Family::from_name("Maze", None),
@@ -338,4 +338,57 @@ fn generator_output_is_pinned() {
         })
         .collect();
     assert_eq!(measured, pins);
+}
+
+/// The cells reachable from `from` by moves that each get strictly closer to `goal` as the crow
+/// flies (4-connected): the trap condition holds when the goal is among them.
+fn descends_to(grid: &Grid, from: Cell, goal: Cell) -> bool {
+    let mut seen = vec![from];
+    let mut stack = vec![from];
+    while let Some(here) = stack.pop() {
+        if here == goal {
+            return true;
+        }
+        for (next, _) in grid.neighbours(here, Connectivity::Four) {
+            if next.euclidean(goal) < here.euclidean(goal) && !seen.contains(&next) {
+                seen.push(next);
+                stack.push(next);
+            }
+        }
+    }
+    false
+}
+
+#[test]
+fn workshops_put_start_and_goal_on_opposite_sides_and_the_trap_holds_the_start() {
+    for trap in [false, true] {
+        let family = Family::Workshop { trap };
+        assert_eq!(Family::from_name(family.name(), None), Ok(family));
+        for seed in 0..20 {
+            let grid = generate(family, 30, 30, seed).unwrap();
+            let (start, goal) = workshop_endpoints(family, 30, 30, seed).unwrap();
+            // Deterministic: the same map and endpoints from the same seed.
+            assert_eq!(to_movingai(&grid), to_movingai(&generate(family, 30, 30, seed).unwrap()));
+            assert!(grid.is_free(start) && grid.is_free(goal));
+            // Goal in the top-left quarter, start in the bottom-right one.
+            assert!(goal.x < 15 && goal.y < 15, "{goal}");
+            assert!(start.x >= 15 && start.y >= 15, "{start}");
+            // Solvable: the goal is reachable from the start.
+            let field = DistanceField::to_goal(&grid, goal, Connectivity::Four);
+            assert!(field.distance(start).is_some(), "seed {seed}: goal unreachable");
+            if trap {
+                assert!(
+                    !descends_to(&grid, start, goal),
+                    "seed {seed}: the bay must hold greedy descent"
+                );
+            }
+        }
+    }
+    // The other families place no endpoints of their own.
+    assert_eq!(workshop_endpoints(Family::Maze, 30, 30, 0), None);
+    // Below the smallest workshop, an error, not a panic.
+    assert!(matches!(
+        generate(Family::Workshop { trap: true }, 12, 12, 0),
+        Err(GenerateError::TooSmall { .. })
+    ));
 }

@@ -290,7 +290,16 @@ pub fn produce_set(members: &[SpecOutcome], staging: &Staging) -> Result<SetOutc
         }
         files.figure(
             &format!("{name}_improvement"),
-            &figures::improvement_figure(&name, &first.labels(), &aggregates.improvements),
+            &figures::improvement_figure(
+                &name,
+                &first.labels(),
+                &first
+                    .learners
+                    .iter()
+                    .map(|l| l.algorithm.oracle_guided())
+                    .collect::<Vec<_>>(),
+                &aggregates.improvements,
+            ),
         )?;
     }
     let weights: f64 = members

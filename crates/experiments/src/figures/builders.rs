@@ -658,19 +658,27 @@ pub fn efficiency_figure(
 pub fn improvement_figure(
     name: &str,
     labels: &[String],
+    oracle_guided: &[bool],
     improvements: &[Improvement],
 ) -> MatrixFigure {
     let group = improvements.last().map_or("", |i| i.group.as_str());
-    let n = labels.len();
+    // Oracle-guided learners are bounds, not methods: they are not ranked.
+    let kept: Vec<usize> = (0..labels.len()).filter(|&l| !oracle_guided[l]).collect();
+    let n = kept.len();
     let mut cells = vec![vec![None; n]; n];
     for i in improvements.iter().filter(|i| i.group == group) {
-        cells[i.x][i.y] = Some(i.p);
+        if let (Some(x), Some(y)) = (
+            kept.iter().position(|&k| k == i.x),
+            kept.iter().position(|&k| k == i.y),
+        ) {
+            cells[x][y] = Some(i.p);
+        }
     }
     MatrixFigure {
         title: format!(
             "{name}, {group}: P(row scores higher than column), 95% stratified bootstrap CI"
         ),
-        labels: labels.to_vec(),
+        labels: kept.iter().map(|&k| labels[k].clone()).collect(),
         cells,
     }
 }

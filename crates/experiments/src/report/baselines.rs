@@ -43,6 +43,19 @@ pub(super) fn baselines(md: &mut String, outcomes: &[SpecOutcome]) {
                 ]
             })
             .collect();
+        let same: Vec<String> = (0..outcome.spec.learners.len())
+            .flat_map(|a| (a + 1..outcome.spec.learners.len()).map(move |b| (a, b)))
+            .filter(|&(a, b)| {
+                let t = |i: usize| outcome.analysis.learners[i].time_to_optimal;
+                t(a).is_some_and(|x| x.events > 0) && t(a) == t(b)
+            })
+            .map(|(a, b)| {
+                format!(
+                    "{} and {}",
+                    outcome.spec.learners[a].label, outcome.spec.learners[b].label
+                )
+            })
+            .collect();
         table(
             md,
             &[
@@ -55,5 +68,16 @@ pub(super) fn baselines(md: &mut String, outcomes: &[SpecOutcome]) {
             ],
             &rows,
         );
+        if !same.is_empty() {
+            let _ = writeln!(
+                md,
+                "The same convergence statistics (share, Kaplan–Meier median and restricted mean, with their \
+                 intervals): {}. Their runs differ (env steps in `tables/{}_runs.csv`), but their greedy paths \
+                 become optimal at the same episodes (`converged_episode` there): the parameter changes the size \
+                 of the learned values, not when the path is found.\n",
+                same.join("; "),
+                outcome.spec.name
+            );
+        }
     }
 }

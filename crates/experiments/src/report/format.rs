@@ -77,6 +77,16 @@ pub(super) fn probability(p: (f64, f64, f64)) -> String {
     }
 }
 
+/// An estimate `(centre, low, high)` with two decimals; where resampling cannot move it (every
+/// seed of every map the same), the words say so instead of an interval of zero width.
+pub(super) fn estimate(e: (f64, f64, f64)) -> String {
+    if e.1 == e.2 {
+        format!("{:.2} (the same in every resample)", e.0)
+    } else {
+        format!("{:.2} [{:.2}, {:.2}]", e.0, e.1, e.2)
+    }
+}
+
 /// The cells of a learner row that every learning table shares: final greedy length, greedy
 /// success, episodes to optimal, converged share.
 pub(super) fn learning_cells(s: &LearnerSummary) -> Vec<String> {

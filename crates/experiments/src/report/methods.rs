@@ -3,11 +3,36 @@
 
 use std::fmt::Write as _;
 
-use crate::analysis::{Diagnosis, Reason, Verdict};
+use qpath_algorithms::learner;
 
-/// The methods section.
-pub(super) fn methods(md: &mut String) {
+use crate::analysis::{Diagnosis, Reason, SpecOutcome, Verdict};
+use crate::scaling::SetOutcome;
+use crate::tables::first_seen;
+
+/// The methods section: the learners that ran, then every statistic.
+pub(super) fn methods(
+    md: &mut String,
+    outcomes: &[SpecOutcome],
+    sets: &[(SetOutcome, Vec<SpecOutcome>)],
+) {
     let _ = writeln!(md, "## Methods\n");
+    let names = first_seen(
+        outcomes
+            .iter()
+            .chain(sets.iter().flat_map(|(_, members)| members.first()))
+            .flat_map(|o| o.spec.learners.iter().map(|l| l.algorithm.name)),
+    );
+    let learners: Vec<String> = names
+        .iter()
+        .filter_map(|name| learner(name).map(|l| format!("`{name}`: {}", l.summary)))
+        .collect();
+    let _ = writeln!(
+        md,
+        "- **Learners** (labels in the tables: QL, SARSA, Expected-SARSA, Double-Q, Dyna-Q, Shaped-QL, HAQL, RNH-QL, \
+         improved-QL with its reading): {}. Rows marked *oracle-guided* are told the exact distance to the goal, \
+         which already solves the problem: a bound, not a method.",
+        learners.join("; ")
+    );
     let _ = writeln!(
         md,
         "- **Runs.** A run trains one learner on one map from one seed for the spec's episodes; every learner of a \

@@ -104,7 +104,7 @@ pub fn render(
     }
     verdicts::verdicts(&mut md, outcomes, sets);
     settings::settings(&mut md, outcomes, sets);
-    methods::methods(&mut md);
+    methods::methods(&mut md, outcomes, sets);
     let _ = writeln!(md, "## The evidence\n");
     let _ = writeln!(
         md,

@@ -4,7 +4,9 @@
 use std::fmt::Write as _;
 
 use crate::aggregate::ScoreAggregate;
-use crate::analysis::SpecOutcome;
+use qpath_algorithms::Heuristic;
+
+use crate::analysis::{SpecOutcome, Verdict};
 use crate::scaling::{MIN_FIT_MAPS, ScalingRow, SetOutcome};
 use crate::stats::censored_median;
 use crate::tables::first_seen;
@@ -20,15 +22,14 @@ pub(super) fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutc
     let spec = &first.spec;
     let _ = writeln!(
         md,
-        "Spec `{}`: {} maps, {} learners, {} seeds per map, at most {} episodes of at most {} steps; convergence within \
-         {} of optimal, as in [Methods](#methods); curves sampled every {} episodes.\n",
+        "Spec `{}`: {} maps, {} learners, {} seeds per map, at most {} episodes of at most {} steps, greedy path \
+         sampled every {} episodes; statistics as in [Methods](#methods).\n",
         spec.path.display(),
         members.len(),
         spec.learners.len(),
         spec.seeds,
         spec.episodes,
         spec.mdp.config().step_cap,
-        spec.convergence_tolerance,
         spec.eval_every,
     );
     if !set.exponents.is_empty() {
@@ -37,6 +38,7 @@ pub(super) fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutc
     if set.rows.iter().any(|r| r.bay_depth.is_some()) {
         depth_table(md, set, members);
     }
+    claims_table(md, members);
     family_table(md, set, members);
     aggregate_table(md, set, members);
     predictor_table(md, set, members);
@@ -89,6 +91,74 @@ fn depth_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     let _ = writeln!(md);
 }
 
+/// The claims the set's spec declares, evaluated on every map: on how many each verdict falls,
+/// over all maps and split by the trap condition (whether the start reaches the goal by
+/// always-closer moves), so a verdict that depends on the map's shape says so.
+fn claims_table(md: &mut String, members: &[SpecOutcome]) {
+    let Some(first) = members.first() else {
+        return;
+    };
+    if first.analysis.claims.is_empty() {
+        return;
+    }
+    let descends: Vec<bool> = members
+        .iter()
+        .map(|m| Heuristic::Euclidean.descends_to_goal(&m.spec.mdp)[m.spec.mdp.start()])
+        .collect();
+    let verdicts = [
+        Verdict::Holds,
+        Verdict::Refuted,
+        Verdict::Inconclusive,
+        Verdict::NotTestable,
+    ];
+    let count = |index: usize, side: Option<bool>| -> String {
+        let on: Vec<&SpecOutcome> = members
+            .iter()
+            .zip(&descends)
+            .filter(|(_, d)| side.is_none_or(|s| **d == s))
+            .map(|(m, _)| m)
+            .collect();
+        let cells: Vec<String> = verdicts
+            .iter()
+            .map(|v| {
+                let k = on
+                    .iter()
+                    .filter(|m| m.analysis.claims[index].verdict == *v)
+                    .count();
+                format!("{k}")
+            })
+            .collect();
+        format!("{} of {}", cells.join(" / "), on.len())
+    };
+    let _ = writeln!(
+        md,
+        "The claims on each map ({}), over all maps and by the trap condition:\n",
+        verdicts.map(Verdict::name).join(" / ")
+    );
+    let rows: Vec<Vec<String>> = first
+        .analysis
+        .claims
+        .iter()
+        .enumerate()
+        .map(|(index, c)| {
+            let against = c.claim.against.map_or(String::new(), |a| {
+                format!(" vs {}", first.spec.learners[a].label)
+            });
+            vec![
+                format!("`{}`{against}", c.claim.id),
+                count(index, None),
+                count(index, Some(true)),
+                count(index, Some(false)),
+            ]
+        })
+        .collect();
+    table(
+        md,
+        &["claim", "all maps", "start descends", "start does not"],
+        &rows,
+    );
+}
+
 /// Per family and learner: the share of converged seeds over the family's maps, and the median
 /// over those maps of the median env steps to convergence.
 fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
@@ -100,8 +170,8 @@ fn family_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         .collect();
     let _ = writeln!(
         md,
-        "Converged seeds per family (all its maps pooled), and in parentheses the median over its maps of the median \
-         env steps to convergence (— where fewer than half the seeds converged):\n"
+        "Converged seeds per family, and in parentheses the median over its maps of the median env steps to \
+         convergence (— where fewer than half converged):\n"
     );
     let _ = writeln!(md, "| family | maps | {} |", labels.join(" | "));
     let _ = writeln!(md, "|---|---|{}", "---|".repeat(labels.len()));
@@ -179,9 +249,8 @@ fn aggregate_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         .collect();
     let _ = writeln!(
         md,
-        "\nProbability of improvement over {overall}: P(row scores higher than column), per map the chance that a run \
-         of one beats a run of the other (ties half), averaged over the maps, 95% stratified bootstrap CI \
-         (`tables/{}_improvement.csv` has every group):\n",
+        "P(row scores higher than column) over {overall}, oracle-guided learners left out \
+         (`tables/{}_improvement.csv` has every group and learner):\n",
         set.name
     );
     let mut headers = vec!["P(row > column)"];
@@ -228,9 +297,8 @@ fn predictor_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     );
     let _ = writeln!(
         md,
-        "The trap condition as a predictor: on {n_inside} of {n_all} maps the start reaches the goal by always-closer \
-         (Euclidean) moves (`descends_share` and `start_descends` in the scaling table). Share of seeds converged, over \
-         the maps on each side:\n"
+        "The trap condition as a predictor: the start descends on {n_inside} of {n_all} maps. Share of seeds \
+         converged, over the maps on each side:\n"
     );
     let _ = writeln!(
         md,

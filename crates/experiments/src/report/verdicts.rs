@@ -57,7 +57,12 @@ fn evidence(c: &ClaimOutcome) -> String {
     if c.reason == Reason::AllTied {
         parts.push(format!("all {} pairs tied", c.n));
     } else if let (Some(p), Some(d)) = (c.p_better, c.difference) {
-        parts.push(format!("P({better}) = {}", probability(p)));
+        let ties = if c.ties > 0 && p.1 != p.2 {
+            format!(" ({} of {} pairs tied)", c.ties, c.n)
+        } else {
+            String::new()
+        };
+        parts.push(format!("P({better}) = {}{ties}", probability(p)));
         parts.push(format!("Δ = {}{unit} (n = {})", signed(d, digits), c.n));
     }
     if c.claim.metric != ClaimMetric::CostStability {
@@ -217,7 +222,8 @@ pub(super) fn verdicts(
         md,
         "Each claim of the paper as a spec declares it (`[[claims]]`), the method being the paper's improved Q-learning \
          as read here (`improved-QL`), judged by the rule in [Methods](#methods): P = probability that the method is \
-         better, Δ = paired mean difference (method minus the other), 95% CIs. Claims: {}.\n",
+         better (ties counted ½), Δ = paired mean difference (method minus the other), MDE = the smallest difference in \
+         converged share the seeds detect, 95% CIs. Claims: {}.\n",
         words.join("; ")
     );
     let cells: Vec<Vec<String>> = rows

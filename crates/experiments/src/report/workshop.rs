@@ -240,10 +240,7 @@ pub(super) fn claims_across_maps(md: &mut String, sets: &[(SetOutcome, Vec<SpecO
         let n = labels.len();
         for row in set.aggregates.scores.chunks(n) {
             let group = &row[0].group;
-            let iqm = |l: usize| {
-                let s = &row[l];
-                format!("{:.2} [{:.2}, {:.2}]", s.iqm.0, s.iqm.1, s.iqm.2)
-            };
+            let iqm = |l: usize| estimate(row[l].iqm);
             let mut cells = vec![iqm(method)];
             for &y in &others {
                 cells.push(iqm(y));
