@@ -368,14 +368,20 @@ fn workshops_put_start_and_goal_on_opposite_sides_and_the_trap_holds_the_start()
             let grid = generate(family, 30, 30, seed).unwrap();
             let (start, goal) = workshop_endpoints(family, 30, 30, seed).unwrap();
             // Deterministic: the same map and endpoints from the same seed.
-            assert_eq!(to_movingai(&grid), to_movingai(&generate(family, 30, 30, seed).unwrap()));
+            assert_eq!(
+                to_movingai(&grid),
+                to_movingai(&generate(family, 30, 30, seed).unwrap())
+            );
             assert!(grid.is_free(start) && grid.is_free(goal));
             // Goal in the top-left quarter, start in the bottom-right one.
             assert!(goal.x < 15 && goal.y < 15, "{goal}");
             assert!(start.x >= 15 && start.y >= 15, "{start}");
             // Solvable: the goal is reachable from the start.
             let field = DistanceField::to_goal(&grid, goal, Connectivity::Four);
-            assert!(field.distance(start).is_some(), "seed {seed}: goal unreachable");
+            assert!(
+                field.distance(start).is_some(),
+                "seed {seed}: goal unreachable"
+            );
             if trap {
                 assert!(
                     !descends_to(&grid, start, goal),
