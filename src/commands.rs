@@ -77,6 +77,18 @@ enum Command {
     Generate(GenerateArgs),
     /// List the learners, each with its parameters, defaults and what they accept, as JSON.
     Learners,
+    /// Print a spec's tasks as JSON, one per map and seed, for runs made outside qpath
+    /// (docs/protocol.md).
+    Tasks(TasksArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct TasksArgs {
+    /// An experiment spec (TOML).
+    spec: PathBuf,
+    /// The tasks of the smoke-sized run (`run --quick`).
+    #[arg(long)]
+    quick: bool,
 }
 
 /// `what`, then every learner's name, from the registry.
@@ -346,7 +358,19 @@ pub(crate) fn execute(cli: Cli) -> Result<()> {
         Command::Merge(args) => Ok(qpath_experiments::cli::merge(&args)?),
         Command::Generate(args) => generate_command(args),
         Command::Learners => learners_command(),
+        Command::Tasks(args) => tasks_command(&args),
     }
+}
+
+fn tasks_command(args: &TasksArgs) -> Result<()> {
+    let specs = qpath_experiments::load_specs(&args.spec, args.quick)?;
+    let tasks = qpath_experiments::tasks::tasks(&specs);
+    print(json!({
+        "spec": args.spec.display().to_string(),
+        "quick": args.quick,
+        "tasks_digest": qpath_experiments::tasks::tasks_digest(&tasks),
+        "tasks": tasks,
+    }))
 }
 
 fn learners_command() -> Result<()> {

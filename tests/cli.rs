@@ -1511,16 +1511,15 @@ fn output_kind(file: &str) -> String {
 #[test]
 fn reproduce_quick_runs_every_committed_spec_and_docs_name_every_output() {
     let out = tempfile::tempdir().unwrap();
-    let specs = root().join("experiments").display().to_string();
     let dest = out.path().join("report");
-    let run = qpath(&[
-        "reproduce",
-        "--quick",
-        "--specs",
-        &specs,
-        "--out",
-        &dest.display().to_string(),
-    ]);
+    // From the checkout, as the README runs it: the report names spec files by the path given
+    // (`experiments/NAME.toml`), the same on every machine, so the snapshot below holds anywhere.
+    let run = Command::new(env!("CARGO_BIN_EXE_qpath"))
+        .current_dir(root())
+        .args(["reproduce", "--quick", "--specs", "experiments", "--out"])
+        .arg(&dest)
+        .output()
+        .expect("qpath runs");
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{stderr}");
     assert!(!stderr.contains("skipping"), "no spec is skipped: {stderr}");
@@ -1897,4 +1896,37 @@ fn specs_that_cannot_fit_the_memory_are_refused_before_they_run() {
         &qpath(&["validate", &spec, "--max-memory", "lots"]),
         &["--max-memory"],
     );
+}
+
+/// `qpath tasks` lists a spec's runs with the seeds the suite's own learners get: fig1's first
+/// run is the RNH-QL run of seed 330789969124908578 that the report's training-against-greedy note
+/// is about.
+#[test]
+fn tasks_lists_every_seed_of_a_spec_with_its_derived_seed() {
+    let spec = root().join("experiments/fig1.toml").display().to_string();
+    let listing = json(&qpath(&["tasks", &spec, "--quick"]));
+    let tasks = listing["tasks"].as_array().unwrap();
+    assert_eq!(tasks.len(), 3);
+    assert_eq!(tasks[0]["seed"], 330_789_969_124_908_578_u64);
+    assert_eq!(tasks[0]["start"], serde_json::json!([23, 22]));
+    assert_eq!(tasks[0]["goal"], serde_json::json!([9, 3]));
+    assert_eq!(tasks[0]["episodes"], 600);
+    assert_eq!(tasks[0]["optimal_length"], 43.0);
+    assert!(
+        tasks[0]["map"]
+            .as_str()
+            .unwrap()
+            .starts_with("type octile\nheight 30\nwidth 30\n")
+    );
+    assert_eq!(listing["tasks_digest"].as_str().unwrap().len(), 64);
+    // A map set lists every map's seeds.
+    let set = root()
+        .join("experiments/workshops.toml")
+        .display()
+        .to_string();
+    let listing = json(&qpath(&["tasks", &set, "--quick"]));
+    assert_eq!(listing["tasks"].as_array().unwrap().len(), 20 * 2);
+    let missing = qpath(&["tasks", "no-such-spec.toml"]);
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no-such-spec.toml"));
 }

@@ -49,7 +49,7 @@ mod learners;
 mod params;
 mod planners;
 mod registry;
-mod rng;
+pub mod rng;
 mod solve;
 mod subnormal;
 pub mod yardstick;

@@ -8,7 +8,7 @@
 //! [`produce`] writes the [`tables`], [`figures`] and [`recording`] from it, staged and then
 //! moved into place ([`output`]); [`scaling`] and [`aggregate`] add a map set's own tables; [`report`] writes
 //! `REPORT.md` from the outcomes of every spec; [`cli`] is the `run`, `merge` and `reproduce`
-//! commands. This is the only crate that knows serde, polars, plotters and rerun.
+//! commands; [`tasks`] lists a spec's runs for other implementations (`qpath tasks`). This is the only crate that knows serde, polars, plotters and rerun.
 
 pub mod aggregate;
 pub mod analysis;
@@ -25,6 +25,7 @@ pub mod shards;
 pub mod spec;
 pub mod stats;
 pub mod tables;
+pub mod tasks;
 
 pub use analysis::{Analysis, SpecOutcome, analyze};
 pub use output::OutputError;

@@ -11,17 +11,17 @@ use std::num::NonZeroUsize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use numpy::{IntoPyArray, PyArray2, PyArrayMethods};
+use numpy::{IntoPyArray, PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use qpath_algorithms::{
     Algorithm, Arithmetic, Backend, COMMON_PARAMS, GreedyEvaluations, Kernel, LEARNERS, Param,
-    Planner, greedy_path, train_lanes,
+    Planner, Policy, greedy_path, greedy_reaches_within, rng, train_lanes,
 };
 use qpath_environments::{
     Cell, CollisionMode, Connectivity, DistanceField, Family, Grid, Mdp, MdpConfig, Motion, Mover,
-    Traffic, far_endpoints, generate, step_among, to_movingai,
+    Traffic, far_endpoints, generate, splitmix64 as splitmix, step_among, to_movingai,
 };
 
 pyo3::create_exception!(
@@ -555,6 +555,23 @@ impl EnvCore {
         self.mdp.optimal_length()
     }
 
+    /// The greedy check of the run protocol (docs/protocol.md), the code `qpath` runs on its own
+    /// learners: the rollout of argmax `q` (shape `(n_states, n_actions)`, lowest action on
+    /// ties) from the start on the static map, as `(states, length)`; `length` is `None` when
+    /// it collides, revisits a state or never arrives.
+    fn greedy_path(&self, q: PyReadonlyArray2<'_, f64>) -> PyResult<(Vec<usize>, Option<f64>)> {
+        let table = QArray::new(&self.mdp, &q)?;
+        let path = greedy_path(&self.mdp, &table);
+        Ok((path.states, path.length))
+    }
+
+    /// Whether the greedy path of `q` reaches the goal within `bound`: the convergence check
+    /// the suite makes after every episode, with `bound` the optimal length plus the tolerance.
+    fn greedy_reaches_within(&self, q: PyReadonlyArray2<'_, f64>, bound: f64) -> PyResult<bool> {
+        let table = QArray::new(&self.mdp, &q)?;
+        Ok(greedy_reaches_within(&self.mdp, &table, bound))
+    }
+
     /// Steps since the last reset.
     #[getter]
     fn time(&self) -> usize {
@@ -621,6 +638,84 @@ impl EnvCore {
     }
 }
 
+/// A Q table from Python, checked against its MDP's shape: the greedy check reads it as a
+/// [`Policy`].
+struct QArray {
+    values: Vec<f64>,
+    n_actions: usize,
+}
+
+impl QArray {
+    fn new(mdp: &Mdp, q: &PyReadonlyArray2<'_, f64>) -> PyResult<Self> {
+        let view = q.as_array();
+        let shape = view.shape();
+        if shape != [mdp.n_states(), mdp.n_actions()] {
+            return Err(value_error(format!(
+                "q: expected shape ({}, {}) (states, actions), found {shape:?}",
+                mdp.n_states(),
+                mdp.n_actions()
+            )));
+        }
+        let values: Vec<f64> = view.iter().copied().collect();
+        if values.iter().any(|v| v.is_nan()) {
+            return Err(value_error("q: holds NaN"));
+        }
+        Ok(Self {
+            values,
+            n_actions: mdp.n_actions(),
+        })
+    }
+}
+
+impl Policy for QArray {
+    fn q(&self, state: usize, action: usize) -> f64 {
+        self.values[state * self.n_actions + action]
+    }
+}
+
+/// SplitMix64 of `x`: the run protocol derives run `i`'s seed as
+/// `splitmix64(spec_seed ^ splitmix64(i))`.
+#[pyfunction]
+fn splitmix64(x: u64) -> u64 {
+    splitmix(x)
+}
+
+/// The seeded generator behind every built-in learner (xoshiro256++, seeded by SplitMix64 as
+/// `rand`'s `seed_from_u64`): the same numbers from the same seed on any machine. ε-greedy takes
+/// one `next_u64()` per step, explores when `unit(bits) < ε`, and takes candidate
+/// `pick(bits, count)` (ascending action order) among every action when exploring or the
+/// maximisers of Q when not.
+#[pyclass(module = "qpath")]
+struct Rng(rng::Rng);
+
+#[pymethods]
+impl Rng {
+    #[new]
+    fn new(seed: u64) -> Self {
+        Self(rng::seeded(seed))
+    }
+
+    /// The next 64 bits.
+    fn next_u64(&mut self) -> u64 {
+        self.0.next_u64()
+    }
+
+    /// A uniform number in [0, 1) from the top 53 bits of a draw.
+    #[staticmethod]
+    fn unit(bits: u64) -> f64 {
+        rng::unit(bits)
+    }
+
+    /// A uniform index in `0..n` from the low 11 bits of the same draw.
+    #[staticmethod]
+    fn pick(bits: u64, n: usize) -> PyResult<usize> {
+        if n == 0 {
+            return Err(value_error("n: expected at least 1"));
+        }
+        Ok(rng::pick(bits, n))
+    }
+}
+
 /// The text of a file under `experiments/` compiled into the package (`"maps/workshop.map"`,
 /// `"maps/workshop-open.map"`, `"fig1.toml"`, `"fig1-open.toml"`, `"fig3.toml"`).
 #[pyfunction]
@@ -637,6 +732,8 @@ fn _qpath(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MapError", m.py().get_type::<MapError>())?;
     m.add_class::<Map>()?;
     m.add_class::<EnvCore>()?;
+    m.add_class::<Rng>()?;
+    m.add_function(wrap_pyfunction!(splitmix64, m)?)?;
     m.add_function(wrap_pyfunction!(load_map, m)?)?;
     m.add_function(wrap_pyfunction!(parse_map, m)?)?;
     m.add_function(wrap_pyfunction!(generate_map, m)?)?;

@@ -25,6 +25,11 @@ The Rust side: :func:`load_map`, :func:`parse_map`, :func:`generate_map`, :func:
 :func:`oracle`, :func:`train` and :func:`train_seeds` (any learner of :data:`LEARNERS`, the
 same names and parameters as ``qpath train``, listed with their defaults by :func:`learners`;
 a bad one raises ``ValueError`` with the command line's message).
+
+Other methods enter the benchmark through :mod:`qpath.benchmark`, which runs any agent on a
+spec's tasks under the suite's run protocol (``docs/protocol.md``), with the suite's greedy check
+(:meth:`EnvCore.greedy_path`, :meth:`EnvCore.greedy_reaches_within`) and, for agents that want
+the built-in learners' random numbers, their generator (:class:`Rng`, :func:`splitmix64`).
 """
 
 from __future__ import annotations
@@ -34,7 +39,7 @@ from typing import Any
 
 import gymnasium
 
-from ._qpath import EnvCore, Map, MapError, experiment_file, parse_map
+from ._qpath import EnvCore, Map, MapError, Rng, experiment_file, parse_map, splitmix64
 from ._qpath import generate_map as _generate_map
 from ._qpath import load_map as _load_map
 from ._qpath import oracle as _oracle
@@ -59,6 +64,8 @@ __all__ = [
     "common_params",
     "LEARNERS",
     "EnvCore",
+    "Rng",
+    "splitmix64",
     "experiment_file",
 ]
 
