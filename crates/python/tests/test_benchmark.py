@@ -173,3 +173,18 @@ def test_runs_on_a_dask_local_cluster_are_the_local_runs(tmp_path):
     ) as cluster, distributed.Client(cluster) as client:
         remote = bench.run(spec, make_replica, executor=client.get_executor())
     assert remote == local
+
+
+def test_the_q_lambda_example_learns_through_the_harness_and_is_a_function_of_its_seed(tmp_path):
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[3]
+    loaded = importlib.util.spec_from_file_location("q_lambda", root / "examples" / "q_lambda.py")
+    example = importlib.util.module_from_spec(loaded)
+    loaded.loader.exec_module(example)
+    tasks = bench.tasks(write_spec(tmp_path, seeds=8, episodes=400))["tasks"]
+    runs = [bench.run_task(t, example.QLambda) for t in tasks]
+    # Slower than Q-learning here (traces carry the bumps' -1 back along the path too), but it
+    # learns: five of the eight seeds converge within the budget.
+    assert sum(r["converged_episode"] is not None for r in runs) == 5
+    assert bench.run_task(tasks[0], example.QLambda) == runs[0]

@@ -41,6 +41,7 @@ pub(super) fn set_section(md: &mut String, set: &SetOutcome, members: &[SpecOutc
     claims_table(md, members);
     family_table(md, set, members);
     aggregate_table(md, set, members);
+    ranking_table(md, set, members);
     predictor_table(md, set, members);
     scaling_table(md, set);
 }
@@ -270,6 +271,80 @@ fn aggregate_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         })
         .collect();
     table(md, &headers, &rows);
+}
+
+/// The learners (not oracle-guided) ranked by their IQM score over all maps (then their mean),
+/// where learners the paired test cannot separate share a rank: the best unranked learner takes
+/// the next rank, with every unranked learner whose P(best > it) has a 95% CI that holds ½; the rank after a group
+/// of k is k further down ("1, 1, 3"), so an order that noise decides is not printed as one.
+fn ranking_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
+    let spec = &members[0].spec;
+    let overall = "all maps";
+    let score = |l: usize| {
+        set.aggregates
+            .scores
+            .iter()
+            .find(|s| s.group == overall && s.learner == l)
+    };
+    let iqm = |l: usize| score(l).map(|s| s.iqm);
+    let p = |x: usize, y: usize| {
+        set.aggregates
+            .improvements
+            .iter()
+            .find(|i| i.group == overall && i.x == x && i.y == y)
+            .map(|i| i.p)
+    };
+    let mut unranked: Vec<usize> = (0..spec.learners.len())
+        .filter(|&l| !spec.learners[l].algorithm.oracle_guided() && iqm(l).is_some())
+        .collect();
+    if unranked.len() < 2 {
+        return;
+    }
+    // By IQM, then by the mean score where IQMs tie (many runs at the same score).
+    let key = |l: usize| score(l).map_or((0.0, 0.0), |s| (s.iqm.0, s.mean.0));
+    unranked.sort_by(|&a, &b| {
+        let (a, b) = (key(a), key(b));
+        b.0.total_cmp(&a.0).then(b.1.total_cmp(&a.1))
+    });
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    let mut rank = 1;
+    while let Some(&best) = unranked.first() {
+        let tied: Vec<usize> = unranked
+            .iter()
+            .copied()
+            .filter(|&l| l == best || p(best, l).is_some_and(|p| p.1 <= 0.5 && 0.5 <= p.2))
+            .collect();
+        for &l in &tied {
+            let against = if l == best {
+                "— (the rank's best)".to_string()
+            } else {
+                p(best, l).map_or("—".to_string(), probability)
+            };
+            rows.push(vec![
+                rank.to_string(),
+                row_name(&spec.learners[l]),
+                iqm(l).map_or("—".to_string(), estimate),
+                against,
+            ]);
+        }
+        rank += tied.len();
+        unranked.retain(|l| !tied.contains(l));
+    }
+    let _ = writeln!(
+        md,
+        "Ranking over all maps by IQM score (then mean score); learners whose P against their rank's best has a \
+         95% CI holding ½ share its rank:\n"
+    );
+    table(
+        md,
+        &[
+            "rank",
+            "learner",
+            "IQM score [95% CI]",
+            "P(rank's best scores higher) [95% CI]",
+        ],
+        &rows,
+    );
 }
 
 /// A learner's converged share over the maps of a set where the start does (or does not) reach
