@@ -188,3 +188,31 @@ def test_the_q_lambda_example_learns_through_the_harness_and_is_a_function_of_it
     # learns: five of the eight seeds converge within the budget.
     assert sum(r["converged_episode"] is not None for r in runs) == 5
     assert bench.run_task(tasks[0], example.QLambda) == runs[0]
+
+
+def _tables(folder: Path) -> dict[str, bytes]:
+    """Every output but the wall times and the recording (whose row ids are time-based)."""
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and ".qpath" not in p.parts and not p.name.endswith(("_timing.csv", ".rrd", ".md"))
+    }
+
+
+def test_qpaths_own_shards_on_a_dask_local_cluster_merge_to_the_local_run(tmp_path):
+    import os
+    import subprocess
+
+    import distributed
+
+    spec = write_spec(tmp_path, seeds=4, episodes=60)
+    local = tmp_path / "local"
+    subprocess.run([os.environ["QPATH_BIN"], "run", str(spec), "--out", str(local)], check=True, capture_output=True)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster, distributed.Client(cluster) as client:
+        merged = bench.reproduce(spec, tmp_path / "merged", executor=client.get_executor(), shards=3)
+    ours, theirs = _tables(local), _tables(merged)
+    assert set(ours) == set(theirs) and len(ours) > 5
+    for name in ours:
+        assert ours[name] == theirs[name], name

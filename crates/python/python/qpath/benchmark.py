@@ -40,7 +40,7 @@ import numpy as np
 
 from ._qpath import EnvCore, parse_map
 
-__all__ = ["tasks", "run_task", "run", "write_runs"]
+__all__ = ["tasks", "run_task", "run", "write_runs", "run_shard", "reproduce"]
 
 
 def _binary() -> str:
@@ -211,3 +211,42 @@ def run(
     if out is not None:
         write_runs(runs, out, label, listing)
     return runs
+
+
+def run_shard(spec: str, out: str, index: int, count: int, quick: bool = False, threads: int = 1) -> str:
+    """``qpath run SPEC --shard INDEX/COUNT --out OUT``: one slice of the spec's built-in jobs,
+    written losslessly under ``OUT/shards/`` (docs/commands.md, "Sharded sweeps"). Returns the
+    slice's name; a failure raises ``RuntimeError`` with the command line's message."""
+    command = [_binary(), "run", spec, "--shard", f"{index}/{count}", "--out", out, "--threads", str(threads)]
+    done = subprocess.run(command + (["--quick"] if quick else []), capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr.strip())
+    return f"{index}/{count}"
+
+
+def reproduce(
+    spec: str | os.PathLike,
+    out: str | os.PathLike,
+    executor: Any = None,
+    shards: int = 2,
+    quick: bool = False,
+) -> Path:
+    """qpath's own learners on ``executor``: the spec's ``run --shard I/N`` slices as tasks (in
+    this process one after the other when ``None``), then ``qpath merge`` of them into ``out``.
+    The outputs are those of a local ``qpath run SPEC --out OUT``, byte for byte, wall times
+    (``*_timing.csv``) and the recording's row ids aside. Every worker needs the qpath binary
+    and sees ``out`` (one machine, or a shared folder)."""
+    spec, out = os.fspath(Path(spec).resolve()), Path(out).resolve()
+    staged = out / ".qpath-shards"
+    args = [(spec, os.fspath(staged), i, shards, quick) for i in range(shards)]
+    if executor is None:
+        for a in args:
+            run_shard(*a)
+    else:
+        list(executor.map(run_shard, *zip(*args)))
+    command = [_binary(), "merge", os.fspath(staged / "shards"), "--spec", spec, "--out", os.fspath(out)]
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr.strip())
+    shutil.rmtree(staged)
+    return out
