@@ -110,7 +110,7 @@ impl Diagnosis {
             Diagnosis::ObjectiveWrong => {
                 "the objective is wrong: its optimum never reaches the goal"
             }
-            Diagnosis::LearningSlow => "the learning is slow: the optimum reaches the goal",
+            Diagnosis::LearningSlow => "the learning is slow (the optimum reaches the goal)",
             Diagnosis::Learns => "the method learns its objective",
         }
     }

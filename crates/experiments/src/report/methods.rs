@@ -43,8 +43,8 @@ pub(super) fn methods(
          spec's tolerance) after every episode to the end. *Episodes to optimal* count every seed, one that never \
          converged censored at the budget: the Kaplan–Meier median (`> budget` where fewer than half converged) and \
          the restricted mean, E[min(T, budget)], with seeded percentile-bootstrap CIs over seeds.\n\
-         - **Shares** (converged seeds, greedy success, drive success) carry the Wilson score interval: never of \
-         zero width, so no converged seed out of twenty is a share of at most about a sixth, not an interval of zero width.\n\
+         - **Shares** (converged seeds, greedy success, drive success) carry the Wilson score interval, which is \
+         never of zero width: no converged seed out of twenty is a share of at most about a sixth.\n\
          - **Means** over seeds carry percentile-bootstrap CIs; lengths are over the seeds whose greedy path reaches \
          the goal (n given). An interval of zero width around a length or a time is real, not a failure of the \
          method: on a fixed map a learner whose ε has reached zero, or an oracle-guided one, returns the same path \
