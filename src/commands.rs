@@ -494,6 +494,8 @@ fn validate_command(args: ValidateArgs) -> Result<()> {
         };
         let estimate =
             qpath_experiments::cli::check_resources(path, &specs, threads, args.max_memory)?;
+        // External learners' runs, checked against the tasks as `run` checks them.
+        qpath_experiments::external::read_external(&specs)?;
         let Some(spec) = specs.first() else {
             bail!(
                 "{}: none of the optional maps of this set exists",

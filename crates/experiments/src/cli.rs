@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use qpath_algorithms::Backend;
 
 use crate::analysis::SpecOutcome;
+use crate::external::{ExternalError, read_external};
 use crate::output::{OutputError, Staging};
 use crate::produce::{LiveViewer, ProduceOptions, produce, produce_set};
 use crate::report;
@@ -90,6 +91,9 @@ pub enum CliError {
     /// Shards that cannot be merged.
     #[error(transparent)]
     Shard(#[from] ShardError),
+    /// An external learner's runs that do not fit the spec.
+    #[error(transparent)]
+    External(#[from] ExternalError),
     /// Something else about the arguments.
     #[error("{0}")]
     Usage(String),
@@ -209,14 +213,32 @@ fn produce_file(
 
 /// The runs of every spec of a file (`shard` of each), the specs' jobs in one pool at once: a
 /// map set's maps then share the cores instead of each map waiting for its slowest job.
+///
+/// External learners' runs are read and checked first, so that a bad runs file fails before
+/// anything trains; they join the trained runs in job order (learner, then seed). A sharded run
+/// trains the built-in learners' slice only: the merge reads the external runs.
 fn run_file(
     pool: &rayon::ThreadPool,
     specs: &[Spec],
     shard: Shard,
     backend: Backend,
-) -> Vec<Vec<RunResult>> {
+) -> Result<Vec<Vec<RunResult>>, CliError> {
+    let external = if shard == Shard::ALL {
+        read_external(specs)?
+    } else {
+        specs.iter().map(|_| Vec::new()).collect()
+    };
     let recording: Vec<bool> = specs.iter().map(|spec| spec.recording).collect();
-    pool.install(|| run_specs(specs, shard, &recording, backend))
+    let trained = pool.install(|| run_specs(specs, shard, &recording, backend));
+    Ok(trained
+        .into_iter()
+        .zip(external)
+        .map(|(mut runs, external)| {
+            runs.extend(external);
+            runs.sort_by_key(|r| (r.algorithm_index, r.seed_index));
+            runs
+        })
+        .collect())
 }
 
 /// Runs one spec file (one spec, or every map of a map set) into `args.out`, executed by
@@ -251,7 +273,7 @@ pub fn run(args: &RunArgs, backend: Backend) -> Result<(), CliError> {
         None => file_name(&specs).to_string(),
     };
     let staging = Staging::new(&args.out, &stage_name)?;
-    let runs = run_file(&pool, &specs, args.shard.unwrap_or(Shard::ALL), backend);
+    let runs = run_file(&pool, &specs, args.shard.unwrap_or(Shard::ALL), backend)?;
     let files = match args.shard {
         Some(shard) => {
             let mut files = Vec::new();
@@ -322,12 +344,17 @@ pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
         )));
     }
     let staging = Staging::new(&args.out, file_name(&specs))?;
-    let runs = specs.iter().map(|spec| {
+    // The shards hold the built-in learners' runs; external learners' come from their folders.
+    let external = read_external(&specs)?;
+    let runs = specs.iter().zip(external).map(|(spec, external)| {
         let (_, folders) = groups
             .iter()
             .find(|(m, _)| m.spec == spec.name)
             .expect("checked above");
-        Ok(read_results(spec, folders)?)
+        let mut runs = read_results(spec, folders)?;
+        runs.extend(external);
+        runs.sort_by_key(|r| (r.algorithm_index, r.seed_index));
+        Ok(runs)
     });
     let pool = pool(None)?;
     let commit = report::describe_commit();
@@ -427,7 +454,7 @@ pub fn reproduce(args: &ReproduceArgs, backend: Backend) -> Result<(), CliError>
         let staging = Staging::new(&args.out, file_name(specs))?;
         #[expect(clippy::disallowed_methods, reason = "reproduce_timing.csv only")]
         let file_started = std::time::Instant::now();
-        let runs = run_file(&pool, specs, Shard::ALL, backend);
+        let runs = run_file(&pool, specs, Shard::ALL, backend)?;
         let training_s = file_started.elapsed().as_secs_f64();
         let runs = runs.into_iter().map(Ok);
         let outcome =

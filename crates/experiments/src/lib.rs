@@ -13,6 +13,7 @@
 pub mod aggregate;
 pub mod analysis;
 pub mod cli;
+pub mod external;
 pub mod figures;
 pub mod output;
 pub mod produce;

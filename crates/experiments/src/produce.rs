@@ -108,7 +108,7 @@ fn tables_and_figures(
     let updates: Vec<u64> = spec
         .learners
         .iter()
-        .map(|l| l.algorithm.value_updates_per_step())
+        .map(|l| l.value_updates_per_step())
         .collect();
     tables::write_csv(
         &mut tables::timing_frame(runs, &updates)?,
@@ -276,7 +276,7 @@ pub fn produce_set(members: &[SpecOutcome], staging: &Staging) -> Result<SetOutc
         let replays = first
             .learners
             .iter()
-            .any(|l| l.algorithm.value_updates_per_step() > 1);
+            .any(|l| l.value_updates_per_step() > 1);
         for spend in Spend::ALL {
             let suffix = match spend {
                 Spend::EnvSteps => "",
@@ -296,7 +296,7 @@ pub fn produce_set(members: &[SpecOutcome], staging: &Staging) -> Result<SetOutc
                 &first
                     .learners
                     .iter()
-                    .map(|l| l.algorithm.oracle_guided())
+                    .map(|l| l.oracle_guided())
                     .collect::<Vec<_>>(),
                 &aggregates.improvements,
             ),

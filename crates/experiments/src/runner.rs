@@ -197,7 +197,9 @@ pub fn run_specs(
     // Per learner index, the kernel jobs short of the kernel's lanes, to be packed across specs.
     let mut short: Vec<Vec<Vec<RunId>>> = Vec::new();
     for (spec_index, spec) in specs.iter().enumerate() {
+        // External learners' runs are read from their folder ([`crate::external`]), not trained.
         let runs: Vec<RunId> = (0..spec.learners.len())
+            .filter(|&learner| spec.learners[learner].algorithm().is_some())
             .flat_map(|learner| {
                 (0..spec.seeds.get()).map(move |seed| RunId {
                     spec: spec_index,
@@ -211,11 +213,13 @@ pub fn run_specs(
             .collect();
         for group in runs.chunk_by(|a, b| a.learner == b.learner) {
             let learner = &spec.learners[group[0].learner];
+            let algorithm = learner
+                .algorithm()
+                .expect("only built-in learners have jobs");
             let table_bytes = spec.mdp.n_states() * spec.mdp.n_actions() * 8;
-            let kernel = kernel_lanes(&learner.algorithm, &spec.mdp, backend);
+            let kernel = kernel_lanes(algorithm, &spec.mdp, backend);
             let lanes = if (spec.dynamic.is_some() && learner.online)
-                || (table_bytes > LANE_TABLE_BYTES
-                    && !learner.algorithm.lanes_pay_on_large_tables())
+                || (table_bytes > LANE_TABLE_BYTES && !algorithm.lanes_pay_on_large_tables())
             {
                 1
             } else {
@@ -232,7 +236,7 @@ pub fn run_specs(
                     && chunk.len() < lanes
                     && specs.iter().all(|other| {
                         other.learners.len() == spec.learners.len()
-                            && other.learners[chunk[0].learner].algorithm == learner.algorithm
+                            && other.learners[chunk[0].learner].algorithm() == Some(algorithm)
                             && other.episodes == spec.episodes
                     });
                 if packable {
@@ -253,8 +257,11 @@ pub fn run_specs(
             continue;
         };
         let spec = &specs[run.spec];
-        let width = kernel_lanes(&spec.learners[run.learner].algorithm, &spec.mdp, backend)
-            .expect("only a kernel's jobs are packed");
+        let algorithm = spec.learners[run.learner]
+            .algorithm()
+            .expect("only built-in learners have jobs");
+        let width =
+            kernel_lanes(algorithm, &spec.mdp, backend).expect("only a kernel's jobs are packed");
         jobs.extend(runs.chunks(width).map(<[RunId]>::to_vec));
     }
     let total = jobs.iter().map(Vec::len).sum::<usize>();
@@ -296,7 +303,9 @@ fn run_job(
 ) -> Vec<(RunId, RunResult)> {
     let first = &specs[job[0].spec];
     let learner = &first.learners[job[0].learner];
-    let algorithm = &learner.algorithm;
+    let algorithm = learner
+        .algorithm()
+        .expect("only built-in learners have jobs");
     let episodes = first.episodes.get();
     let seeds: Vec<u64> = job
         .iter()

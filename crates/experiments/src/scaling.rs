@@ -95,7 +95,7 @@ pub fn scaling_rows(members: &[SpecOutcome]) -> Vec<ScalingRow> {
                 optimal_length: spec.mdp.optimal_length(),
                 descends_share,
                 start_descends: descends[spec.mdp.start()],
-                objective_reaches_goal: analysis.objectives[index].is_some(),
+                objective_reaches_goal: analysis.objectives[index].length().is_some(),
                 learner: index,
                 label: learner.label.clone(),
                 converged: LearnerSummary::share(summary.converged.as_ref()),

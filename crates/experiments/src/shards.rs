@@ -529,10 +529,16 @@ pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, 
         runs.extend(read_shard(spec, folder)?);
     }
     runs.sort_by_key(|r| (r.algorithm_index, r.seed_index));
-    // Exactly the spec's jobs, each once, in job order.
+    // Exactly the spec's jobs, each once, in job order: the built-in learners' (external
+    // learners' runs are read from their folders, not sharded).
     let seeds = spec.seeds.get();
-    let jobs = (0..spec.learners.len()).flat_map(|a| (0..seeds).map(move |s| (a, s)));
-    let matches = runs.len() == spec.learners.len() * seeds
+    let builtin: Vec<usize> = (0..spec.learners.len())
+        .filter(|&a| spec.learners[a].algorithm().is_some())
+        .collect();
+    let jobs = builtin
+        .iter()
+        .flat_map(|&a| (0..seeds).map(move |s| (a, s)));
+    let matches = runs.len() == builtin.len() * seeds
         && runs
             .iter()
             .zip(jobs)
@@ -543,7 +549,7 @@ pub fn read_results(spec: &Spec, folders: &[PathBuf]) -> Result<Vec<RunResult>, 
             format!(
                 "the shards hold {} runs that are not the spec's {} (learner, seed) jobs, each once",
                 runs.len(),
-                spec.learners.len() * seeds
+                builtin.len() * seeds
             ),
         ));
     }

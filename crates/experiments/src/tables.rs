@@ -4,7 +4,7 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use crate::analysis::{ClaimOutcome, Drive, DriveSummary, LearnerSummary};
+use crate::analysis::{ClaimOutcome, Drive, DriveSummary, LearnerSummary, ObjectiveCheck};
 use crate::output::OutputError;
 use crate::runner::RunResult;
 use crate::stats::{CensoredSummary, Comparison, Summary};
@@ -183,11 +183,19 @@ pub fn claims_frame(labels: &[String], claims: &[ClaimOutcome]) -> PolarsResult<
 
 /// Per learner: where the exact optimum of its objective leads (`qpath solve`), so a failed
 /// run can be read as "the objective is wrong" or "the learning did not get there".
-pub fn objectives_frame(labels: &[String], lengths: &[Option<f64>]) -> PolarsResult<DataFrame> {
+pub fn objectives_frame(labels: &[String], checks: &[ObjectiveCheck]) -> PolarsResult<DataFrame> {
     df!(
         "algorithm" => labels.to_vec(),
-        "objective_reaches_goal" => lengths.iter().map(Option::is_some).collect::<Vec<_>>(),
-        "objective_length" => lengths.to_vec(),
+        // Empty for external runs, whose objective is not solved.
+        "objective_reaches_goal" => checks
+            .iter()
+            .map(|c| match c {
+                ObjectiveCheck::Reaches(_) => Some(true),
+                ObjectiveCheck::Never => Some(false),
+                ObjectiveCheck::NotSolved => None,
+            })
+            .collect::<Vec<_>>(),
+        "objective_length" => checks.iter().map(|c| c.length()).collect::<Vec<_>>(),
     )
 }
 

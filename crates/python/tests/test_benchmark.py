@@ -154,7 +154,7 @@ def test_runs_are_the_same_on_any_executor_and_written_in_the_suites_columns(tmp
     for name in ["runs.csv", "episodes.csv", "evaluations.csv"]:
         assert (tmp_path / "local" / name).read_bytes() == (tmp_path / "pooled" / name).read_bytes()
     header = (tmp_path / "local" / "runs.csv").read_text().splitlines()[0]
-    assert header == "task,algorithm,seed_index,seed,final_length,optimal_length,converged_episode,env_steps"
+    assert header == "task,algorithm,seed_index,seed,final_length,optimal_length,converged_episode,env_steps,final_path"
     assert len((tmp_path / "local" / "episodes.csv").read_text().splitlines()) == 1 + 4 * 40
 
 
@@ -216,3 +216,82 @@ def test_qpaths_own_shards_on_a_dask_local_cluster_merge_to_the_local_run(tmp_pa
     assert set(ours) == set(theirs) and len(ours) > 5
     for name in ours:
         assert ours[name] == theirs[name], name
+
+
+EXTERNAL = """
+[[algorithms]]
+external = "runs/replica"
+label = "replica QL"
+
+[[claims]]
+id = "replica-speed"
+text = "the replica learns as fast as the built-in"
+source = "a test"
+metric = "episodes-to-optimal"
+method = "replica QL"
+against = "q-learning"
+"""
+
+
+def _run(*args):
+    import os
+    import subprocess
+
+    return subprocess.run([os.environ["QPATH_BIN"], *map(str, args)], capture_output=True, text=True)
+
+
+def test_a_spec_scores_external_runs_beside_the_builtin_learners(tmp_path):
+    spec = write_spec(tmp_path, seeds=4, episodes=60)
+    bench.run(spec, make_replica, out=tmp_path / "runs" / "replica", label="replica QL")
+    spec.write_text(spec.read_text() + EXTERNAL)
+    assert _run("validate", spec).returncode == 0
+    done = _run("run", spec, "--out", tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    runs = (tmp_path / "out" / "tables" / "warehouse10_runs.csv").read_text().splitlines()
+    ours = [r.split(",") for r in runs[1:] if r.startswith("replica QL,")]
+    theirs = [r.split(",") for r in runs[1:] if r.startswith("q-learning,")]
+    assert len(ours) == len(theirs) == 4
+    # The replica is the built-in run seed for seed, so every column but the label agrees.
+    assert [o[1:] for o in ours] == [t[1:] for t in theirs]
+    claims = (tmp_path / "out" / "tables" / "warehouse10_claims.csv").read_text()
+    assert "replica-speed" in claims and "all-tied" in claims
+    report = (tmp_path / "out" / "warehouse10.md").read_text()
+    assert "replica QL *(external)*" in report and "not solved (external runs)" in report
+
+
+def _broken(tmp_path, name, edit):
+    tmp_path.mkdir(parents=True)
+    spec = write_spec(tmp_path, seeds=3, episodes=20)
+    folder = tmp_path / "runs" / "replica"
+    bench.run(spec, make_replica, out=folder, label="replica QL")
+    spec.write_text(spec.read_text() + EXTERNAL.split("[[claims]]")[0])
+    path = folder / name
+    path.write_text(edit(path.read_text()))
+    done = _run("run", spec, "--out", tmp_path / "out")
+    assert done.returncode == 2
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert not (tmp_path / "out").exists(), "nothing written"
+    return done.stderr
+
+
+def test_every_bad_runs_file_is_one_line_naming_file_and_column_and_writes_nothing(tmp_path):
+    # A missing seed: the last run removed.
+    message = _broken(tmp_path / "a", "runs.csv", lambda t: "\n".join(t.splitlines()[:-1]) + "\n")
+    assert "runs.csv" in message and "no run of task" in message and "seed index 2" in message
+    # A foreign task.
+    message = _broken(tmp_path / "b", "episodes.csv", lambda t: t.replace("\nwarehouse10,", "\nother,", 1))
+    assert "episodes.csv: line 2, column \"task\"" in message and "not a task of this spec" in message
+    # A wrong column.
+    message = _broken(tmp_path / "c", "evaluations.csv", lambda t: t.replace("greedy_length", "length", 1))
+    assert "evaluations.csv: no column \"greedy_length\"" in message
+    # A wrong type.
+    def bad_steps(text):
+        lines = text.splitlines()
+        cells = lines[1].split(",")
+        cells[4] = "many"
+        return "\n".join([lines[0], ",".join(cells), *lines[2:]]) + "\n"
+    message = _broken(tmp_path / "d", "episodes.csv", bad_steps)
+    assert "episodes.csv: line 2, column \"steps\": expected a step count, found \"many\"" in message
+    # Runs made for other tasks (another budget).
+    message = _broken(tmp_path / "e", "tasks.json", lambda t: t.replace('"tasks_digest": "', '"tasks_digest": "0', 1))
+    assert "tasks.json: tasks_digest is not the digest of this spec's tasks" in message

@@ -11,7 +11,7 @@
 //! when the Wilson interval of the share lies at or above the declared share, and is refuted when
 //! it lies below.
 
-use super::{Drive, Trained, runs_of};
+use super::{Drive, ObjectiveCheck, Trained, runs_of};
 use crate::runner::RunResult;
 use crate::spec::{Claim, ClaimMetric, Spec};
 use crate::stats::{Comparison, Z95, compare_censored, tail_mean, wilson};
@@ -177,7 +177,7 @@ fn paired_verdict(c: &Comparison, ties: usize) -> (Verdict, Reason) {
 pub(super) fn evaluate(
     spec: &Spec,
     runs: &[RunResult],
-    objectives: &[Option<f64>],
+    objectives: &[ObjectiveCheck],
     drives: &[Drive],
 ) -> Vec<ClaimOutcome> {
     spec.report
@@ -191,7 +191,7 @@ fn evaluate_one(
     spec: &Spec,
     claim: &Claim,
     runs: &[RunResult],
-    objectives: &[Option<f64>],
+    objectives: &[ObjectiveCheck],
     drives: &[Drive],
 ) -> ClaimOutcome {
     let budget = spec.episodes.get() as f64;
@@ -313,13 +313,17 @@ fn evaluate_one(
     }
     if outcome.verdict != Verdict::Holds {
         let (converged, n) = outcome.method_share;
-        outcome.diagnosis = Some(match objectives[claim.method] {
-            None => Diagnosis::ObjectiveWrong,
-            Some(_) if claim.metric != ClaimMetric::DriveSuccess && 2 * converged < n => {
-                Diagnosis::LearningSlow
+        outcome.diagnosis = match objectives[claim.method] {
+            ObjectiveCheck::Never => Some(Diagnosis::ObjectiveWrong),
+            ObjectiveCheck::Reaches(_)
+                if claim.metric != ClaimMetric::DriveSuccess && 2 * converged < n =>
+            {
+                Some(Diagnosis::LearningSlow)
             }
-            Some(_) => Diagnosis::Learns,
-        });
+            ObjectiveCheck::Reaches(_) => Some(Diagnosis::Learns),
+            // Runs made elsewhere: their objective is not solved, so no diagnosis.
+            ObjectiveCheck::NotSolved => None,
+        };
     }
     outcome
 }

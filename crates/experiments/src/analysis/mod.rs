@@ -222,9 +222,9 @@ impl DriveSummary {
 pub struct Analysis {
     /// Per learner in spec order.
     pub learners: Vec<LearnerSummary>,
-    /// Per learner in spec order: the greedy path length at the exact optimum of its objective
-    /// on the static map ([`solve_objective`]); `None` when that optimum does not reach the goal.
-    pub objectives: Vec<Option<f64>>,
+    /// Per learner in spec order: where the exact optimum of its objective on the static map
+    /// leads ([`solve_objective`]).
+    pub objectives: Vec<ObjectiveCheck>,
     /// Per learner, per seed: env steps to convergence, `None` for a seed that did not
     /// converge (the scaling fit needs the censored ones too).
     pub convergence_steps: Vec<Vec<Option<f64>>>,
@@ -429,7 +429,7 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
                 LearnerSummary::of(
                     &runs_of(runs, a).collect::<Vec<_>>(),
                     budget,
-                    learner.algorithm.value_updates_per_step(),
+                    learner.value_updates_per_step(),
                 )
             })
             .collect(),
@@ -461,7 +461,7 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
             .collect(),
         efficiency: (0..n)
             .map(|a| {
-                let updates = spec.learners[a].algorithm.value_updates_per_step();
+                let updates = spec.learners[a].value_updates_per_step();
                 runs_of(runs, a)
                     .map(|r| score_curve(r, spec.mdp.optimal_length(), updates))
                     .collect()
@@ -488,26 +488,58 @@ pub fn analyze(spec: &Spec, runs: &[RunResult]) -> Analysis {
 /// The greedy path length at the exact optimum of each learner's objective, in learner order.
 /// Each distinct objective is solved once (in parallel): QL, Double Q, Dyna-Q and RNH-QL share
 /// one, SARSA and Expected SARSA another, and each was solved once per learner before.
-fn objective_lengths(mdp: &Mdp, learners: &[Learner]) -> Vec<Option<f64>> {
+fn objective_lengths(mdp: &Mdp, learners: &[Learner]) -> Vec<ObjectiveCheck> {
     let mut distinct: Vec<Objective> = Vec::new();
-    let slots: Vec<usize> = learners
+    // The slot of each learner's objective in `distinct`; `None` for external runs, whose
+    // objective is not known here.
+    let slots: Vec<Option<usize>> = learners
         .iter()
         .map(|learner| {
-            let objective = Objective::of(&learner.algorithm);
-            distinct
-                .iter()
-                .position(|d| *d == objective)
-                .unwrap_or_else(|| {
-                    distinct.push(objective);
-                    distinct.len() - 1
-                })
+            let objective = Objective::of(learner.algorithm()?);
+            Some(
+                distinct
+                    .iter()
+                    .position(|d| *d == objective)
+                    .unwrap_or_else(|| {
+                        distinct.push(objective);
+                        distinct.len() - 1
+                    }),
+            )
         })
         .collect();
     let lengths: Vec<Option<f64>> = distinct
         .par_iter()
         .map(|&objective| solve_objective(mdp, objective).path.length)
         .collect();
-    slots.iter().map(|&slot| lengths[slot]).collect()
+    slots
+        .iter()
+        .map(|slot| match slot.map(|s| lengths[s]) {
+            Some(Some(length)) => ObjectiveCheck::Reaches(length),
+            Some(None) => ObjectiveCheck::Never,
+            None => ObjectiveCheck::NotSolved,
+        })
+        .collect()
+}
+
+/// Where the exact optimum of a learner's own objective leads (value iteration, `qpath solve`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObjectiveCheck {
+    /// It reaches the goal, with this greedy path length.
+    Reaches(f64),
+    /// It never reaches the goal: the objective is wrong, whatever the learning.
+    Never,
+    /// Not solved: the runs came from elsewhere and their objective is not known here.
+    NotSolved,
+}
+
+impl ObjectiveCheck {
+    /// The optimum's path length, when it reaches the goal.
+    pub fn length(self) -> Option<f64> {
+        match self {
+            ObjectiveCheck::Reaches(length) => Some(length),
+            ObjectiveCheck::Never | ObjectiveCheck::NotSolved => None,
+        }
+    }
 }
 
 fn planner_drives(spec: &Spec, path: &PlannedPath) -> Vec<Drive> {
@@ -566,7 +598,7 @@ fn planner_drives(spec: &Spec, path: &PlannedPath) -> Vec<Drive> {
 pub fn weight_sweep(spec: &Spec) -> Vec<(HeuristicUse, Vec<(f64, usize)>)> {
     let mut sweep: Vec<(HeuristicUse, Vec<(f64, usize)>)> = Vec::new();
     for (index, learner) in spec.learners.iter().enumerate() {
-        if let Variant::Improved(c) = learner.algorithm.variant {
+        if let Some(Variant::Improved(c)) = learner.algorithm().map(|a| a.variant) {
             match sweep
                 .iter_mut()
                 .find(|(reading, _)| *reading == c.heuristic_use)

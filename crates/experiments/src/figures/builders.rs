@@ -59,7 +59,7 @@ pub fn weights_figure(spec: &Spec, runs: &[RunResult], analysis: &Analysis) -> P
             let reaches = points
                 .iter()
                 .map(|&(_, index)| {
-                    if objectives[index].is_some() {
+                    if objectives[index].length().is_some() {
                         1.0
                     } else {
                         0.0

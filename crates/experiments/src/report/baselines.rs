@@ -31,7 +31,7 @@ pub(super) fn baselines(md: &mut String, outcomes: &[SpecOutcome]) {
         let rows: Vec<Vec<String>> = (0..outcome.spec.learners.len())
             .map(|index| {
                 let (l, s) = learner(outcome, index);
-                let mut params: Vec<String> = vec![l.algorithm.name.to_string()];
+                let mut params: Vec<String> = vec![l.name().to_string()];
                 params.extend(l.params.iter().map(|(k, v)| format!("{k}={v}")));
                 vec![
                     l.label.clone(),

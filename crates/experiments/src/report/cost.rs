@@ -20,7 +20,8 @@ pub(super) fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
         .spec
         .learners
         .first()
-        .map_or(f64::NAN, |l| l.algorithm.common.gamma);
+        .and_then(|l| l.algorithm())
+        .map_or(f64::NAN, |a| a.common.gamma);
     let optimal = first.spec.mdp.optimal_length();
     let _ = writeln!(md, "### Fig. 2: the cost value\n");
     let _ = writeln!(
@@ -48,7 +49,8 @@ pub(super) fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
         let rows: Vec<Vec<String>> = (0..fig2.spec.learners.len())
             .map(|index| {
                 let (learner, s) = learner(fig2, index);
-                let gamma = learner.algorithm.common.gamma;
+                // The paper's γ for a learner whose runs came from elsewhere.
+                let gamma = learner.algorithm().map_or(0.9, |a| a.common.gamma);
                 let greedy_cost = s.final_path_length.map_or("—".to_string(), |l| {
                     format!("{:.4}", gamma.powf(l.mean - 1.0))
                 });

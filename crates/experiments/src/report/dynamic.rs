@@ -103,7 +103,7 @@ pub(super) fn dynamic_claim(md: &mut String, outcome: &SpecOutcome) {
     let best = rows[..spec.learners.len()]
         .iter()
         .zip(&spec.learners)
-        .filter(|(_, l)| !l.algorithm.oracle_guided())
+        .filter(|(_, l)| !l.oracle_guided())
         .map(|(s, _)| s)
         .max_by(|a, b| {
             success(a).total_cmp(&success(b)).then(

@@ -3,7 +3,7 @@
 use std::fmt::Write as _;
 
 use crate::aggregate::ScoreAggregate;
-use crate::analysis::LearnerSummary;
+use crate::analysis::{LearnerSummary, ObjectiveCheck};
 use crate::spec::Learner;
 use crate::stats::{CensoredSummary, Summary, wilson};
 
@@ -129,18 +129,21 @@ pub(super) fn converged_share(t: Option<&CensoredSummary>) -> String {
 
 /// A table row's method name, marked when it is oracle-guided.
 pub(super) fn row_name(learner: &Learner) -> String {
-    if learner.algorithm.oracle_guided() {
+    if learner.oracle_guided() {
         format!("{} *(oracle-guided: a bound)*", learner.label)
+    } else if learner.algorithm().is_none() {
+        format!("{} *(external)*", learner.label)
     } else {
         learner.label.clone()
     }
 }
 
 /// Where the exact optimum of a learner's objective leads: the objective check of every row.
-pub(super) fn objective_cell(length: Option<f64>) -> String {
-    match length {
-        Some(length) => format!("reaches the goal ({length:.0})"),
-        None => "**never reaches the goal**".to_string(),
+pub(super) fn objective_cell(check: ObjectiveCheck) -> String {
+    match check {
+        ObjectiveCheck::Reaches(length) => format!("reaches the goal ({length:.0})"),
+        ObjectiveCheck::Never => "**never reaches the goal**".to_string(),
+        ObjectiveCheck::NotSolved => "not solved (external runs)".to_string(),
     }
 }
 

@@ -20,7 +20,12 @@ pub(super) fn methods(
         outcomes
             .iter()
             .chain(sets.iter().flat_map(|(_, members)| members.first()))
-            .flat_map(|o| o.spec.learners.iter().map(|l| l.algorithm.name)),
+            .flat_map(|o| {
+                o.spec
+                    .learners
+                    .iter()
+                    .filter_map(|l| l.algorithm().map(|a| a.name))
+            }),
     );
     let learners: Vec<String> = names
         .iter()
@@ -29,7 +34,9 @@ pub(super) fn methods(
     let _ = writeln!(
         md,
         "- **Learners** (labels in the tables: QL, SARSA, Expected-SARSA, Double-Q, Dyna-Q, Shaped-QL, HAQL, RNH-QL, \
-         improved-QL with its reading): {}. Rows marked *oracle-guided* are told the exact distance to the goal, \
+         improved-QL with its reading): {}. Rows marked *external* are runs made elsewhere under the run protocol \
+         (docs/protocol.md) and read from their files: the same tasks, seeds and greedy check; their objective \
+         is not solved. Rows marked *oracle-guided* are told the exact distance to the goal, \
          which already solves the problem: a bound, not a method.",
         learners.join("; ")
     );

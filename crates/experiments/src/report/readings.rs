@@ -81,7 +81,7 @@ pub(super) fn weight_findings(md: &mut String, outcomes: &[SpecOutcome]) {
                         sweep.analysis.learners[index]
                             .time_to_optimal
                             .map_or("—".to_string(), |t| format!("{}/{}", t.events, t.n)),
-                        if sweep.analysis.objectives[index].is_some() {
+                        if sweep.analysis.objectives[index].length().is_some() {
                             "✓"
                         } else {
                             "✗"

@@ -246,7 +246,7 @@ fn aggregate_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
     let overall = groups.last().copied().unwrap_or_default();
     // Oracle-guided learners are bounds, not methods: they are not ranked against the others.
     let methods: Vec<usize> = (0..labels.len())
-        .filter(|&l| !members[0].spec.learners[l].algorithm.oracle_guided())
+        .filter(|&l| !members[0].spec.learners[l].oracle_guided())
         .collect();
     let _ = writeln!(
         md,
@@ -295,7 +295,7 @@ fn ranking_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
             .map(|i| i.p)
     };
     let mut unranked: Vec<usize> = (0..spec.learners.len())
-        .filter(|&l| !spec.learners[l].algorithm.oracle_guided() && iqm(l).is_some())
+        .filter(|&l| !spec.learners[l].oracle_guided() && iqm(l).is_some())
         .collect();
     if unranked.len() < 2 {
         return;

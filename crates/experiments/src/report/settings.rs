@@ -55,8 +55,11 @@ const PAPER: [(&str, &str); 14] = [
 
 /// `α, γ, ε` of the first learner named `name` in `spec`.
 fn common(spec: &Spec, name: &str) -> Option<String> {
-    let l = spec.learners.iter().find(|l| l.algorithm.name == name)?;
-    let c = &l.algorithm.common;
+    let (l, a) = spec
+        .learners
+        .iter()
+        .find_map(|l| l.algorithm().filter(|a| a.name == name).map(|a| (l, a)))?;
+    let c = &a.common;
     Some(format!(
         "α = {}, γ = {}, ε {} (`{}`)",
         c.alpha,
@@ -101,7 +104,9 @@ fn ours(setting: &str, fig1: &Spec, fig2: Option<&Spec>, sets: &[&Spec]) -> Stri
         "moves" => format!("{}-connected", config.connectivity.n_actions()),
         "α, γ, ε" => common(fig1, "q-learning").unwrap_or_else(|| "—".to_string()),
         "Q₀" => fig1.learners.first().map_or("—".to_string(), |l| {
-            format!("{} for every entry", l.algorithm.common.q_init)
+            l.algorithm().map_or("—".to_string(), |a| {
+                format!("{} for every entry", a.common.q_init)
+            })
         }),
         "episodes" => match fig2 {
             Some(fig2) => format!(
@@ -123,10 +128,8 @@ fn ours(setting: &str, fig1: &Spec, fig2: Option<&Spec>, sets: &[&Spec]) -> Stri
             let weights: Vec<String> = fig1
                 .learners
                 .iter()
-                .filter_map(|l| match l.algorithm.variant {
-                    Variant::Improved(c) if !l.algorithm.oracle_guided() => {
-                        Some(c.weight.to_string())
-                    }
+                .filter_map(|l| match l.algorithm().map(|a| a.variant) {
+                    Some(Variant::Improved(c)) if !l.oracle_guided() => Some(c.weight.to_string()),
                     _ => None,
                 })
                 .collect();
@@ -148,8 +151,9 @@ fn ours(setting: &str, fig1: &Spec, fig2: Option<&Spec>, sets: &[&Spec]) -> Stri
              (docs/paper.md)",
             fig1.learners
                 .iter()
-                .find(|l| l.algorithm.name == "rnh-ql")
-                .map_or("—".to_string(), |l| epsilon(&l.algorithm.common.epsilon))
+                .filter_map(|l| l.algorithm())
+                .find(|a| a.name == "rnh-ql")
+                .map_or("—".to_string(), |a| epsilon(&a.common.epsilon))
         ),
         "α off the workshop" => {
             let alphas: Vec<String> = sets
@@ -158,12 +162,8 @@ fn ours(setting: &str, fig1: &Spec, fig2: Option<&Spec>, sets: &[&Spec]) -> Stri
                     let l = s
                         .learners
                         .iter()
-                        .find(|l| l.algorithm.name == "q-learning")?;
-                    Some(format!(
-                        "{} in `{}`",
-                        l.algorithm.common.alpha,
-                        s.set.as_ref()?.set
-                    ))
+                        .find_map(|l| l.algorithm().filter(|a| a.name == "q-learning"))?;
+                    Some(format!("{} in `{}`", l.common.alpha, s.set.as_ref()?.set))
                 })
                 .collect();
             if alphas.is_empty() {

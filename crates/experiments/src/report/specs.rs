@@ -4,6 +4,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::analysis::SpecOutcome;
+use crate::spec::Method;
 
 use super::format::*;
 use super::learner;
@@ -38,7 +39,10 @@ pub(super) fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     let rows: Vec<Vec<String>> = (0..spec.learners.len())
         .map(|index| {
             let (learner, s) = learner(outcome, index);
-            let mut params: Vec<String> = vec![learner.algorithm.name.to_string()];
+            let mut params: Vec<String> = match &learner.method {
+                Method::Builtin(algorithm) => vec![algorithm.name.to_string()],
+                Method::External(folder) => vec![format!("runs from `{}`", folder.display())],
+            };
             params.extend(learner.params.iter().map(|(k, v)| format!("{k}={v}")));
             let mut row = vec![row_name(learner), params.join(", ")];
             row.extend(learning_cells(s));

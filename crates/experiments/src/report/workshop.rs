@@ -100,11 +100,11 @@ pub(super) fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
 fn training_against_greedy(md: &mut String, outcome: &SpecOutcome) {
     for index in 0..outcome.spec.learners.len() {
         let (l, s) = learner(outcome, index);
-        let greedy_at_zero = match l.algorithm.common.epsilon {
-            EpsilonSchedule::Linear { end, .. } | EpsilonSchedule::Exponential { end, .. } => {
-                end == 0.0
-            }
-            EpsilonSchedule::Constant(_) => false,
+        let greedy_at_zero = match l.algorithm().map(|a| a.common.epsilon) {
+            Some(
+                EpsilonSchedule::Linear { end, .. } | EpsilonSchedule::Exponential { end, .. },
+            ) => end == 0.0,
+            Some(EpsilonSchedule::Constant(_)) | None => false,
         };
         let training = LearnerSummary::share(s.training_success_rate.as_ref());
         let greedy = LearnerSummary::share(s.final_success.as_ref());
@@ -161,7 +161,7 @@ fn verdicts(md: &mut String, fig1: &SpecOutcome) {
     }
     let best = (0..fig1.spec.learners.len())
         .map(|index| learner(fig1, index))
-        .filter(|(l, _)| !l.algorithm.oracle_guided())
+        .filter(|(l, _)| !l.oracle_guided())
         .filter_map(|(l, s)| Some((&l.label, s.time_to_optimal?)))
         .max_by(|a, b| {
             a.1.events
@@ -218,7 +218,7 @@ pub(super) fn claims_across_maps(md: &mut String, sets: &[(SetOutcome, Vec<SpecO
             .report
             .compare
             .iter()
-            .filter(|(x, y)| *x == method && !spec.learners[*y].algorithm.oracle_guided())
+            .filter(|(x, y)| *x == method && !spec.learners[*y].oracle_guided())
             .map(|(_, y)| *y)
             .collect();
         let labels = spec.labels();

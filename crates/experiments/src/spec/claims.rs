@@ -102,7 +102,7 @@ pub(super) fn validate_claims(
                         ),
                     )
                 })?;
-            if learners[found].algorithm.oracle_guided() {
+            if learners[found].oracle_guided() {
                 return Err(field(
                     &name(key),
                     format!(

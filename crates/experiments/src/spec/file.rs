@@ -135,7 +135,9 @@ pub(super) struct DynamicFile {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct AlgorithmFile {
-    pub(super) name: String,
+    pub(super) name: Option<String>,
+    /// A folder of runs made elsewhere (docs/protocol.md), relative to the spec file.
+    pub(super) external: Option<PathBuf>,
     pub(super) label: Option<String>,
     #[serde(default)]
     pub(super) params: BTreeMap<String, toml::Value>,

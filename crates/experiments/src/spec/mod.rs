@@ -188,17 +188,55 @@ pub struct ReportPlan {
     pub claims: Vec<Claim>,
 }
 
+/// Where a learner's runs come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Method {
+    /// A built-in learner of the registry, trained by the runner.
+    Builtin(Algorithm),
+    /// Runs made elsewhere under the run protocol (docs/protocol.md), read from this folder
+    /// (`runs.csv`, `episodes.csv`, `evaluations.csv`, `tasks.json`; [`crate::external`]).
+    External(PathBuf),
+}
+
 /// One learner of a spec.
 #[derive(Debug, Clone)]
 pub struct Learner {
     /// Its label in tables and figures (unique in the spec).
     pub label: String,
-    /// The configured learner.
-    pub algorithm: Algorithm,
+    /// The learner, or the folder of its runs.
+    pub method: Method,
     /// Whether it trains among the movers instead of on the static map.
     pub online: bool,
     /// Its parameters as written, `(key, value)` in key order (for the report).
     pub params: Vec<(String, String)>,
+}
+
+impl Learner {
+    /// The built-in learner, `None` for external runs.
+    pub fn algorithm(&self) -> Option<&Algorithm> {
+        match &self.method {
+            Method::Builtin(algorithm) => Some(algorithm),
+            Method::External(_) => None,
+        }
+    }
+
+    /// The registry name, or `external`.
+    pub fn name(&self) -> &str {
+        self.algorithm().map_or("external", |a| a.name)
+    }
+
+    /// Whether it is told the exact distance to the goal (a bound, not a method); external runs
+    /// are taken as methods.
+    pub fn oracle_guided(&self) -> bool {
+        self.algorithm().is_some_and(Algorithm::oracle_guided)
+    }
+
+    /// Value updates per env step: 1, or 1 + planning steps for Dyna-Q; 1 for external runs,
+    /// whose updates the protocol does not count.
+    pub fn value_updates_per_step(&self) -> u64 {
+        self.algorithm()
+            .map_or(1, Algorithm::value_updates_per_step)
+    }
 }
 
 /// A validated spec: the MDP built, the learners configured, every choice typed.
@@ -473,7 +511,7 @@ fn validate(
         .map_err(|e| field("environment", e.to_string()))?;
     let mdp =
         Mdp::new(grid, start, goal, config).map_err(|e| field("environment", e.to_string()))?;
-    let learners = validate_learners(file, &field)?;
+    let learners = validate_learners(path, file, &field)?;
     let dynamic = dynamic::validate_dynamic(
         &env.movers,
         file.dynamic.as_ref(),
@@ -509,6 +547,13 @@ fn validate(
         }
     }
     for (index, learner) in learners.iter().enumerate() {
+        if dynamic.is_some() && learner.algorithm().is_none() {
+            return Err(field(
+                &format!("algorithms[{index}].external"),
+                "external runs hold no policy to drive among the movers: not in a dynamic spec"
+                    .to_string(),
+            ));
+        }
         if learner.online && dynamic.is_none() {
             return Err(field(
                 &format!("algorithms[{index}].online"),
@@ -555,6 +600,7 @@ pub(super) fn by_name<T: Copy>(
 }
 
 fn validate_learners(
+    path: &Path,
     file: &SpecFile,
     field: &impl Fn(&str, String) -> SpecError,
 ) -> Result<Vec<Learner>, SpecError> {
@@ -582,9 +628,39 @@ fn validate_learners(
             .iter()
             .map(|(k, v)| (k.as_str(), v.as_str()))
             .collect();
-        let algorithm =
-            Algorithm::from_params(&spec.name, &pairs).map_err(|e| field(&name, e.to_string()))?;
-        let label = spec.label.clone().unwrap_or_else(|| spec.name.clone());
+        let (method, label) = match (&spec.name, &spec.external) {
+            (Some(algo), None) => (
+                Method::Builtin(
+                    Algorithm::from_params(algo, &pairs)
+                        .map_err(|e| field(&name, e.to_string()))?,
+                ),
+                spec.label.clone().unwrap_or_else(|| algo.clone()),
+            ),
+            (None, Some(folder)) => {
+                let label = spec.label.clone().ok_or_else(|| {
+                    field(
+                        &format!("{name}.label"),
+                        "an external learner needs a label".to_string(),
+                    )
+                })?;
+                if !params.is_empty() || spec.online {
+                    return Err(field(
+                        &name,
+                        "an external learner takes no params and no online: its runs are made elsewhere"
+                            .to_string(),
+                    ));
+                }
+                let base = path.parent().unwrap_or(Path::new("."));
+                (Method::External(base.join(folder)), label)
+            }
+            _ => {
+                return Err(field(
+                    &name,
+                    "give exactly one of `name` (a built-in learner) and `external` (a folder of runs)"
+                        .to_string(),
+                ));
+            }
+        };
         if learners.iter().any(|l| l.label == label) {
             return Err(field(
                 &format!("{name}.label"),
@@ -593,7 +669,7 @@ fn validate_learners(
         }
         learners.push(Learner {
             label,
-            algorithm,
+            method,
             online: spec.online,
             params,
         });

@@ -62,8 +62,9 @@ pub fn estimate(specs: &[Spec], threads: usize) -> Estimate {
         .iter()
         .map(|spec| {
             let mut distinct: Vec<Objective> = Vec::new();
-            for learner in &spec.learners {
-                let objective = Objective::of(&learner.algorithm);
+            // External runs are not solved (their objective is not known here).
+            for learner in spec.learners.iter().filter_map(super::Learner::algorithm) {
+                let objective = Objective::of(learner);
                 if !distinct.contains(&objective) {
                     distinct.push(objective);
                 }
@@ -82,7 +83,8 @@ pub fn estimate(specs: &[Spec], threads: usize) -> Estimate {
         .flat_map(|spec| {
             spec.learners
                 .iter()
-                .map(|learner| pairs(spec) * 8 * tables(&learner.algorithm.variant))
+                .filter_map(super::Learner::algorithm)
+                .map(|algorithm| pairs(spec) * 8 * tables(&algorithm.variant))
         })
         .collect();
     jobs.sort_unstable_by(|a, b| b.cmp(a));

@@ -22,8 +22,9 @@ episode means what a built-in learner's means::
 engine's, e.g. Dask's ``Client.get_executor()``): each task is one call of :func:`run_task`, so
 ``make_agent`` must be picklable for a process or cluster executor. ``out`` gets ``runs.csv``,
 ``episodes.csv``, ``evaluations.csv`` and ``tasks.json`` (the tasks and their digest); the
-columns are those of the suite's ``_runs.csv``, ``_episodes.parquet`` and
-``_evaluations.parquet`` (``docs/outputs.md``).
+columns are those of the suite's ``_runs.csv`` (plus ``final_path``, the greedy path's states),
+``_episodes.parquet`` and ``_evaluations.parquet`` (``docs/outputs.md``). A spec then scores the
+runs beside the built-in learners: ``[[algorithms]] external = "runs/mine"``, ``label = ...``.
 """
 
 from __future__ import annotations
@@ -167,8 +168,8 @@ def write_runs(runs: Iterable[dict[str, Any]], out: str | os.PathLike, label: st
 
     write(
         "runs.csv",
-        ["task", "algorithm", "seed_index", "seed", "final_length", "optimal_length", "converged_episode", "env_steps"],
-        ({**r, "algorithm": label} for r in runs),
+        ["task", "algorithm", "seed_index", "seed", "final_length", "optimal_length", "converged_episode", "env_steps", "final_path"],
+        ({**r, "algorithm": label, "final_path": " ".join(map(str, r["final_path"]))} for r in runs),
     )
     write(
         "episodes.csv",

@@ -1,0 +1,398 @@
+//! External learners: runs made elsewhere under the run protocol (docs/protocol.md), read from
+//! their folder and checked against the spec's tasks before anything trains or is written.
+//!
+//! The folder holds what `qpath.benchmark` writes: `tasks.json` (the tasks and their digest),
+//! `runs.csv`, `episodes.csv` and `evaluations.csv`. Every check fails with one line that names
+//! the file and, where one is at fault, the column and line: a digest of other tasks, a missing
+//! or foreign task or seed, a seed other than the suite's, a missing column, a value of the
+//! wrong type, an episode count other than the budget.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use polars::prelude::*;
+use qpath_algorithms::EpisodeStats;
+
+use crate::runner::RunResult;
+use crate::spec::{Method, Spec};
+use crate::tasks::{tasks, tasks_digest};
+
+/// Why an external learner's runs cannot be used; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ExternalError {
+    /// A file is missing or unreadable, or not a table.
+    #[error("{}: {message}", path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A column is missing.
+    #[error("{}: no column {column:?} (expected the columns of docs/protocol.md)", path.display())]
+    Column {
+        /// The file.
+        path: PathBuf,
+        /// The column.
+        column: &'static str,
+    },
+    /// A value is not of its column's type, or breaks the protocol.
+    #[error("{}: line {line}, column {column:?}: {message}", path.display())]
+    Value {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line in the file, the header being line 1.
+        line: usize,
+        /// The column.
+        column: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// The runs do not cover the spec's tasks.
+    #[error("{}: {message}", path.display())]
+    Tasks {
+        /// The file.
+        path: PathBuf,
+        /// What is missing or foreign.
+        message: String,
+    },
+}
+
+/// A CSV file read as text columns, with typed access that names the file, line and column.
+struct Table {
+    path: PathBuf,
+    frame: DataFrame,
+}
+
+impl Table {
+    fn read(path: PathBuf, columns: &[&'static str]) -> Result<Table, ExternalError> {
+        if !path.is_file() {
+            return Err(ExternalError::File {
+                path,
+                message: "missing (qpath.benchmark writes it)".to_string(),
+            });
+        }
+        // Every column as text: the types are checked here, with the line and column named.
+        let frame = CsvReadOptions::default()
+            .with_has_header(true)
+            .with_infer_schema_length(Some(0))
+            .try_into_reader_with_file_path(Some(path.clone()))
+            .and_then(|reader| reader.finish())
+            .map_err(|e| ExternalError::File {
+                path: path.clone(),
+                message: format!("not a CSV table: {e}"),
+            })?;
+        for &column in columns {
+            if frame.column(column).is_err() {
+                return Err(ExternalError::Column { path, column });
+            }
+        }
+        Ok(Table { path, frame })
+    }
+
+    fn rows(&self) -> usize {
+        self.frame.height()
+    }
+
+    fn text(&self, row: usize, column: &'static str) -> Option<String> {
+        let series = self
+            .frame
+            .column(column)
+            .ok()?
+            .as_materialized_series()
+            .clone();
+        let value = series.str().ok()?.get(row)?.to_string();
+        (!value.is_empty()).then_some(value)
+    }
+
+    fn error(&self, row: usize, column: &'static str, message: String) -> ExternalError {
+        ExternalError::Value {
+            path: self.path.clone(),
+            line: row + 2,
+            column,
+            message,
+        }
+    }
+
+    fn required(&self, row: usize, column: &'static str) -> Result<String, ExternalError> {
+        self.text(row, column).ok_or_else(|| {
+            self.error(
+                row,
+                column,
+                "empty, and the column takes a value".to_string(),
+            )
+        })
+    }
+
+    fn parse<T: std::str::FromStr>(
+        &self,
+        row: usize,
+        column: &'static str,
+        what: &str,
+    ) -> Result<T, ExternalError> {
+        let text = self.required(row, column)?;
+        text.parse()
+            .map_err(|_| self.error(row, column, format!("expected {what}, found {text:?}")))
+    }
+
+    fn optional<T: std::str::FromStr>(
+        &self,
+        row: usize,
+        column: &'static str,
+        what: &str,
+    ) -> Result<Option<T>, ExternalError> {
+        match self.text(row, column) {
+            None => Ok(None),
+            Some(text) => text.parse().map(Some).map_err(|_| {
+                self.error(
+                    row,
+                    column,
+                    format!("expected {what} or empty, found {text:?}"),
+                )
+            }),
+        }
+    }
+
+    fn flag(&self, row: usize, column: &'static str) -> Result<bool, ExternalError> {
+        match self.required(row, column)?.as_str() {
+            "true" | "True" | "1" => Ok(true),
+            "false" | "False" | "0" => Ok(false),
+            other => Err(self.error(
+                row,
+                column,
+                format!("expected true or false, found {other:?}"),
+            )),
+        }
+    }
+}
+
+const RUNS: [&str; 7] = [
+    "task",
+    "seed_index",
+    "seed",
+    "final_length",
+    "final_path",
+    "converged_episode",
+    "env_steps",
+];
+const EPISODES: [&str; 9] = [
+    "task",
+    "seed_index",
+    "episode",
+    "steps",
+    "total_reward",
+    "discounted_return",
+    "reached_goal",
+    "collisions",
+    "truncated",
+];
+const EVALUATIONS: [&str; 4] = ["task", "seed_index", "episodes", "greedy_length"];
+
+/// The runs of every external learner of `specs` (one spec, or the maps of a set), per spec and
+/// learner index, checked against the specs' tasks.
+pub fn read_external(specs: &[Spec]) -> Result<Vec<Vec<RunResult>>, ExternalError> {
+    let mut out: Vec<Vec<RunResult>> = specs.iter().map(|_| Vec::new()).collect();
+    let Some(first) = specs.first() else {
+        return Ok(out);
+    };
+    for (learner, entry) in first.learners.iter().enumerate() {
+        let Method::External(folder) = &entry.method else {
+            continue;
+        };
+        for (spec_index, runs) in read_folder(folder, specs, learner)?.into_iter().enumerate() {
+            out[spec_index].extend(runs);
+        }
+    }
+    Ok(out)
+}
+
+/// One external learner's folder, per spec in `specs`' order, each spec's runs in seed order.
+fn read_folder(
+    folder: &Path,
+    specs: &[Spec],
+    learner: usize,
+) -> Result<Vec<Vec<RunResult>>, ExternalError> {
+    let listing_path = folder.join("tasks.json");
+    let listing: serde_json::Value = std::fs::read_to_string(&listing_path)
+        .map_err(|e| e.to_string())
+        .and_then(|text| serde_json::from_str(&text).map_err(|e| e.to_string()))
+        .map_err(|message| ExternalError::File {
+            path: listing_path.clone(),
+            message,
+        })?;
+    let expected = tasks_digest(&tasks(specs));
+    match listing["tasks_digest"].as_str() {
+        Some(digest) if digest == expected => {}
+        Some(_) => {
+            return Err(ExternalError::Tasks {
+                path: listing_path,
+                message: "tasks_digest is not the digest of this spec's tasks: the runs were made for \
+                          other maps, seeds, budget or cadence (`qpath tasks SPEC` gives this spec's)"
+                    .to_string(),
+            });
+        }
+        None => {
+            return Err(ExternalError::Tasks {
+                path: listing_path,
+                message: "no tasks_digest".to_string(),
+            });
+        }
+    }
+    let runs = Table::read(folder.join("runs.csv"), &RUNS)?;
+    let episodes = Table::read(folder.join("episodes.csv"), &EPISODES)?;
+    let evaluations = Table::read(folder.join("evaluations.csv"), &EVALUATIONS)?;
+    // (task, seed index) -> rows, in file order.
+    let index = |table: &Table| -> Result<BTreeMap<(String, usize), Vec<usize>>, ExternalError> {
+        let mut map: BTreeMap<(String, usize), Vec<usize>> = BTreeMap::new();
+        for row in 0..table.rows() {
+            let task = table.required(row, "task")?;
+            if !specs.iter().any(|s| s.name == task) {
+                return Err(table.error(
+                    row,
+                    "task",
+                    format!("{task:?} is not a task of this spec"),
+                ));
+            }
+            let seed_index: usize = table.parse(row, "seed_index", "a seed index")?;
+            map.entry((task, seed_index)).or_default().push(row);
+        }
+        Ok(map)
+    };
+    let (run_rows, episode_rows, evaluation_rows) =
+        (index(&runs)?, index(&episodes)?, index(&evaluations)?);
+    let label = &specs[0].learners[learner].label;
+    let mut out = Vec::new();
+    for spec in specs {
+        let expected_tasks = tasks(std::slice::from_ref(spec));
+        let mut mine = Vec::new();
+        for task in &expected_tasks {
+            let key = (spec.name.clone(), task.seed_index);
+            let missing = |what: &str, path: &Path| ExternalError::Tasks {
+                path: path.to_path_buf(),
+                message: format!(
+                    "no {what} of task {:?}, seed index {}",
+                    spec.name, task.seed_index
+                ),
+            };
+            let rows = run_rows
+                .get(&key)
+                .ok_or_else(|| missing("run", &runs.path))?;
+            if rows.len() > 1 {
+                return Err(runs.error(
+                    rows[1],
+                    "seed_index",
+                    format!(
+                        "a second run of task {:?}, seed index {}",
+                        spec.name, task.seed_index
+                    ),
+                ));
+            }
+            let row = rows[0];
+            let seed: u64 = runs.parse(row, "seed", "a 64-bit seed")?;
+            if seed != task.seed {
+                return Err(runs.error(
+                    row,
+                    "seed",
+                    format!(
+                        "the suite's seed of this run is {}, found {seed}",
+                        task.seed
+                    ),
+                ));
+            }
+            let final_path: Vec<usize> = runs
+                .text(row, "final_path")
+                .unwrap_or_default()
+                .split_whitespace()
+                .map(str::parse)
+                .collect::<Result<_, _>>()
+                .map_err(|_| {
+                    runs.error(
+                        row,
+                        "final_path",
+                        "expected state indices separated by spaces".to_string(),
+                    )
+                })?;
+            let episode_list = episode_rows
+                .get(&key)
+                .ok_or_else(|| missing("episodes", &episodes.path))?;
+            if episode_list.len() != task.episodes {
+                return Err(episodes.error(
+                    *episode_list.last().expect("a listed key has rows"),
+                    "episode",
+                    format!(
+                        "task {:?}, seed index {} has {} episodes; the spec's budget is {}",
+                        spec.name,
+                        task.seed_index,
+                        episode_list.len(),
+                        task.episodes
+                    ),
+                ));
+            }
+            let mut stats = Vec::with_capacity(task.episodes);
+            for (k, &r) in episode_list.iter().enumerate() {
+                let episode: usize = episodes.parse(r, "episode", "an episode index")?;
+                if episode != k {
+                    return Err(episodes.error(
+                        r,
+                        "episode",
+                        format!("expected episode {k} here (episodes in order from 0)"),
+                    ));
+                }
+                stats.push(EpisodeStats {
+                    steps: episodes.parse(r, "steps", "a step count")?,
+                    total_reward: episodes.parse(r, "total_reward", "a number")?,
+                    discounted_return: episodes.parse(r, "discounted_return", "a number")?,
+                    reached_goal: episodes.flag(r, "reached_goal")?,
+                    collisions: episodes.parse(r, "collisions", "a count")?,
+                    truncated: episodes.flag(r, "truncated")?,
+                });
+            }
+            let evaluation_list = evaluation_rows.get(&key).map_or(&[][..], Vec::as_slice);
+            let expected_points = task.episodes / task.eval_every;
+            if evaluation_list.len() != expected_points {
+                return Err(ExternalError::Tasks {
+                    path: evaluations.path.clone(),
+                    message: format!(
+                        "task {:?}, seed index {} has {} greedy evaluations; every {} of {} episodes \
+                         makes {expected_points}",
+                        spec.name,
+                        task.seed_index,
+                        evaluation_list.len(),
+                        task.eval_every,
+                        task.episodes
+                    ),
+                });
+            }
+            let mut points = Vec::with_capacity(expected_points);
+            for (k, &r) in evaluation_list.iter().enumerate() {
+                let done: usize = evaluations.parse(r, "episodes", "an episode count")?;
+                if done != (k + 1) * task.eval_every {
+                    return Err(evaluations.error(
+                        r,
+                        "episodes",
+                        format!("expected {} here", (k + 1) * task.eval_every),
+                    ));
+                }
+                points.push((done, evaluations.optional(r, "greedy_length", "a length")?));
+            }
+            mine.push(RunResult {
+                algorithm_index: learner,
+                label: label.clone(),
+                seed_index: task.seed_index,
+                seed,
+                episodes: stats,
+                evaluations: points,
+                final_path,
+                final_length: runs.optional(row, "final_length", "a length")?,
+                converged_episode: runs.optional(row, "converged_episode", "an episode count")?,
+                env_steps: runs.parse(row, "env_steps", "a step count")?,
+                // Not measured here: the runs' own time is the maker's.
+                wall_s: 0.0,
+                snapshots: Vec::new(),
+                drive: None,
+            });
+        }
+        out.push(mine);
+    }
+    Ok(out)
+}
