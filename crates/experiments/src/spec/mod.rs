@@ -651,7 +651,7 @@ fn validate_learners(
                     ));
                 }
                 let base = path.parent().unwrap_or(Path::new("."));
-                (Method::External(base.join(folder)), label)
+                (Method::External(lexical(&base.join(folder))), label)
             }
             _ => {
                 return Err(field(
@@ -675,6 +675,29 @@ fn validate_learners(
         });
     }
     Ok(learners)
+}
+
+/// `path` with `.` and `dir/..` pairs removed, as written (no file system access): the folder
+/// of external runs named the way a reader would write it (`runs/x`, not `examples/../runs/x`).
+fn lexical(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out: Vec<Component> = Vec::new();
+    for part in path.components() {
+        match part {
+            Component::CurDir => {}
+            Component::ParentDir
+                if matches!(out.last(), Some(Component::Normal(_))) =>
+            {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    if out.is_empty() {
+        PathBuf::from(".")
+    } else {
+        out.iter().collect()
+    }
 }
 
 fn validate_report(
