@@ -295,3 +295,28 @@ def test_every_bad_runs_file_is_one_line_naming_file_and_column_and_writes_nothi
     # Runs made for other tasks (another budget).
     message = _broken(tmp_path / "e", "tasks.json", lambda t: t.replace('"tasks_digest": "', '"tasks_digest": "0', 1))
     assert "tasks.json: tasks_digest is not the digest of this spec's tasks" in message
+
+
+def test_the_readmes_example_commands_score_q_lambda_beside_the_builtin_learners(tmp_path):
+    import shutil
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[3]
+    # The example spec and the map it names, laid out as in the checkout.
+    (tmp_path / "examples").mkdir()
+    (tmp_path / "experiments" / "maps").mkdir(parents=True)
+    shutil.copy(root / "examples" / "q-lambda.toml", tmp_path / "examples")
+    shutil.copy(root / "experiments" / "maps" / "workshop-open.map", tmp_path / "experiments" / "maps")
+    spec = tmp_path / "examples" / "q-lambda.toml"
+    made = subprocess.run(
+        [sys.executable, root / "examples" / "q_lambda.py", spec, "--quick", "--out", tmp_path / "runs" / "q-lambda"],
+        capture_output=True, text=True,
+    )
+    assert made.returncode == 0, made.stderr
+    assert "| q-lambda | " in made.stdout
+    scored = _run("run", spec, "--quick", "--out", tmp_path / "scored")
+    assert scored.returncode == 0, scored.stderr
+    report = (tmp_path / "scored" / "q-lambda.md").read_text()
+    assert "| Q(λ) *(external)* | runs from `" in report
+    assert "Q(λ) vs QL" in report or "Q(λ)" in (tmp_path / "scored" / "tables" / "q-lambda_comparisons.csv").read_text()
