@@ -147,7 +147,7 @@ def test_the_harness_checks_with_the_suites_greedy_code(tmp_path):
 
 def test_runs_are_the_same_on_any_executor_and_written_in_the_suites_columns(tmp_path):
     spec = write_spec(tmp_path, seeds=4, episodes=40)
-    local = bench.run(spec, make_replica, out=tmp_path / "local")
+    local = bench.run(spec, make_replica, out=tmp_path / "local", progress=True)
     with concurrent.futures.ProcessPoolExecutor(max_workers=2) as pool:
         pooled = bench.run(spec, make_replica, out=tmp_path / "pooled", executor=pool)
     assert local == pooled

@@ -34,6 +34,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -193,22 +194,31 @@ def run(
     quick: bool = False,
     executor: Any = None,
     label: str = "external",
-    progress: bool = False,
+    progress: bool | None = None,
 ) -> list[dict[str, Any]]:
     """Every task of ``spec`` run by ``make_agent``'s agents, on ``executor`` (in this process
     when ``None``), in task order; written under ``out`` when given. ``progress`` shows a tqdm
-    bar of the tasks done (tqdm must be installed)."""
+    bar of the episodes done, a task at a time, with the tasks done beside it (default: when
+    standard error is a terminal)."""
     listing = tasks(spec, quick)
     todo = listing["tasks"]
     if executor is None:
         results: Iterable[dict[str, Any]] = (run_task(t, make_agent) for t in todo)
     else:
         results = executor.map(run_task, todo, [make_agent] * len(todo))
+    if progress is None:
+        progress = sys.stderr.isatty()
+    runs = []
     if progress:
         from tqdm import tqdm
 
-        results = tqdm(results, total=len(todo), unit="task")
-    runs = list(results)
+        with tqdm(total=sum(t["episodes"] for t in todo), unit="episode") as bar:
+            for task, result in zip(todo, results):
+                runs.append(result)
+                bar.update(task["episodes"])
+                bar.set_postfix(tasks=f"{len(runs)}/{len(todo)}")
+    else:
+        runs = list(results)
     if out is not None:
         write_runs(runs, out, label, listing)
     return runs
