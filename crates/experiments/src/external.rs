@@ -270,7 +270,7 @@ fn read_folder(
             let missing = |what: &str, path: &Path| ExternalError::Tasks {
                 path: path.to_path_buf(),
                 message: format!(
-                    "no {what} of task {:?}, seed index {}",
+                    "columns \"task\", \"seed_index\": no {what} of task {:?}, seed index {}",
                     spec.name, task.seed_index
                 ),
             };
