@@ -108,7 +108,7 @@ impl Diagnosis {
     pub fn words(self) -> &'static str {
         match self {
             Diagnosis::ObjectiveWrong => {
-                "the objective is wrong: its optimum never reaches the goal"
+                "the objective is wrong (its optimum never reaches the goal)"
             }
             Diagnosis::LearningSlow => "the learning is slow (the optimum reaches the goal)",
             Diagnosis::Learns => "the method learns its objective",
