@@ -90,8 +90,31 @@ pub(super) fn claims(md: &mut String, outcomes: &[SpecOutcome]) {
             })
             .collect();
         table(md, &headers, &rows);
+        same_length(md, fig1);
         training_against_greedy(md, fig1);
         verdicts(md, fig1);
+    }
+}
+
+/// Learners whose greedy length has an interval of zero width: real, not a failure of the
+/// bootstrap, and said where it shows.
+fn same_length(md: &mut String, outcome: &SpecOutcome) {
+    let same: Vec<&str> = (0..outcome.spec.learners.len())
+        .map(|index| learner(outcome, index))
+        .filter(|(_, s)| {
+            s.final_path_length
+                .as_ref()
+                .is_some_and(|l| l.n > 1 && l.ci_low == l.ci_high)
+        })
+        .map(|(l, _)| l.label.as_str())
+        .collect();
+    if !same.is_empty() {
+        let _ = writeln!(
+            md,
+            "Final greedy lengths with an interval of zero width ({}): every seed that reaches the goal does so by a \
+             path of the same length on this fixed map, so resampling the seeds cannot move the mean.\n",
+            same.join(", ")
+        );
     }
 }
 
