@@ -306,30 +306,23 @@ fn ranking_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         let (a, b) = (key(a), key(b));
         b.0.total_cmp(&a.0).then(b.1.total_cmp(&a.1))
     });
-    let mut rows: Vec<Vec<String>> = Vec::new();
-    let mut rank = 1;
-    while let Some(&best) = unranked.first() {
-        let tied: Vec<usize> = unranked
-            .iter()
-            .copied()
-            .filter(|&l| l == best || p(best, l).is_some_and(|p| p.1 <= 0.5 && 0.5 <= p.2))
-            .collect();
-        for &l in &tied {
+    let tied = |best: usize, l: usize| p(best, l).is_some_and(|p| p.1 <= 0.5 && 0.5 <= p.2);
+    let rows: Vec<Vec<String>> = ranks(&unranked, tied)
+        .into_iter()
+        .map(|(rank, best, l)| {
             let against = if l == best {
                 "— (the rank's best)".to_string()
             } else {
                 p(best, l).map_or("—".to_string(), probability)
             };
-            rows.push(vec![
+            vec![
                 rank.to_string(),
                 row_name(&spec.learners[l]),
                 iqm(l).map_or("—".to_string(), estimate),
                 against,
-            ]);
-        }
-        rank += tied.len();
-        unranked.retain(|l| !tied.contains(l));
-    }
+            ]
+        })
+        .collect();
     let _ = writeln!(
         md,
         "Ranking over all maps by IQM score (then mean score); learners whose P against their rank's best has a \
@@ -345,6 +338,26 @@ fn ranking_table(md: &mut String, set: &SetOutcome, members: &[SpecOutcome]) {
         ],
         &rows,
     );
+}
+
+/// Competition ranks of `order` (best first): the first unranked learner opens a rank that every
+/// later unranked learner `tied` to it shares; the next rank is counted past them ("1, 1, 3").
+/// Returns `(rank, the rank's best, learner)` in rank order.
+fn ranks(order: &[usize], tied: impl Fn(usize, usize) -> bool) -> Vec<(usize, usize, usize)> {
+    let mut unranked = order.to_vec();
+    let mut out = Vec::new();
+    let mut rank = 1;
+    while let Some(&best) = unranked.first() {
+        let group: Vec<usize> = unranked
+            .iter()
+            .copied()
+            .filter(|&l| l == best || tied(best, l))
+            .collect();
+        out.extend(group.iter().map(|&l| (rank, best, l)));
+        rank += group.len();
+        unranked.retain(|l| !group.contains(l));
+    }
+    out
 }
 
 /// A learner's converged share over the maps of a set where the start does (or does not) reach
@@ -471,5 +484,28 @@ fn scaling_table(md: &mut String, set: &SetOutcome) {
     );
     for figure in set.files.iter().filter(|f| f.ends_with(".png")) {
         let _ = writeln!(md, "![{figure}]({figure})\n");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ranks;
+
+    #[test]
+    fn learners_the_test_cannot_separate_share_a_rank_and_the_next_rank_counts_past_them() {
+        // 0 is best; 2 is tied with 0, 1 is not; 3 is tied with 1, the next rank's best.
+        let tied = |best: usize, l: usize| matches!((best, l), (0, 2) | (1, 3));
+        assert_eq!(
+            ranks(&[0, 1, 2, 3], tied),
+            vec![(1, 0, 0), (1, 0, 2), (3, 1, 1), (3, 1, 3)]
+        );
+        // Nobody tied: ranks 1, 2, 3.
+        assert_eq!(
+            ranks(&[5, 4, 6], |_, _| false),
+            vec![(1, 5, 5), (2, 4, 4), (3, 6, 6)]
+        );
+        // Everybody tied with the best: one rank.
+        assert_eq!(ranks(&[1, 0], |_, _| true), vec![(1, 1, 1), (1, 1, 0)]);
+        assert!(ranks(&[], |_, _| true).is_empty());
     }
 }
