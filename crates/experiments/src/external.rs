@@ -396,3 +396,179 @@ fn read_folder(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SPEC: &str = r#"
+name = "tiny"
+title = "t"
+seed = 7
+seeds = 2
+episodes = 2
+eval_every = 1
+
+[environment]
+map = "tiny.map"
+start = [0, 0]
+goal = [2, 0]
+step_cap = 50
+
+[[algorithms]]
+name = "q-learning"
+
+[[algorithms]]
+external = "runs"
+label = "mine"
+"#;
+
+    /// A spec with an external learner, and a valid runs folder for it (seed 0 reaches the goal in
+    /// two steps, seed 1 never does).
+    fn fixture() -> (tempfile::TempDir, Vec<Spec>) {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("tiny.map"), "...\n...\n").unwrap();
+        let path = dir.path().join("tiny.toml");
+        std::fs::write(&path, SPEC).unwrap();
+        let specs = crate::spec::load_specs(&path, false).unwrap();
+        let listing = tasks(&specs);
+        let runs = dir.path().join("runs");
+        std::fs::create_dir(&runs).unwrap();
+        std::fs::write(
+            runs.join("tasks.json"),
+            serde_json::json!({"tasks_digest": tasks_digest(&listing)}).to_string(),
+        )
+        .unwrap();
+        let (s0, s1) = (listing[0].seed, listing[1].seed);
+        std::fs::write(
+            runs.join("runs.csv"),
+            format!(
+                "task,seed_index,seed,final_length,final_path,converged_episode,env_steps\n\
+                 tiny,0,{s0},2.0,0 1 2,1,52\ntiny,1,{s1},,0,,100\n"
+            ),
+        )
+        .unwrap();
+        let mut episodes = String::from(
+            "task,seed_index,episode,steps,total_reward,discounted_return,reached_goal,collisions,truncated\n",
+        );
+        episodes += "tiny,0,0,50,-3.0,-1.5,False,3,True\ntiny,0,1,2,1.0,0.9,True,0,False\n";
+        episodes += "tiny,1,0,50,0.0,0.0,False,0,True\ntiny,1,1,50,0.0,0.0,False,0,True\n";
+        std::fs::write(runs.join("episodes.csv"), episodes).unwrap();
+        std::fs::write(
+            runs.join("evaluations.csv"),
+            "task,seed_index,episodes,greedy_length\ntiny,0,1,\ntiny,0,2,2.0\ntiny,1,1,\ntiny,1,2,\n",
+        )
+        .unwrap();
+        (dir, specs)
+    }
+
+    fn edit(dir: &tempfile::TempDir, file: &str, from: &str, to: &str) {
+        let path = dir.path().join("runs").join(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(text.contains(from), "{text}");
+        std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+    }
+
+    #[test]
+    fn valid_runs_become_the_learners_runs_in_seed_order() {
+        let (_dir, specs) = fixture();
+        let runs = read_external(&specs).unwrap();
+        let [mine] = runs.as_slice() else {
+            panic!("one spec")
+        };
+        assert_eq!(mine.len(), 2);
+        assert_eq!((mine[0].algorithm_index, mine[0].seed_index), (1, 0));
+        assert_eq!(mine[0].final_path, vec![0, 1, 2]);
+        assert_eq!(mine[0].final_length, Some(2.0));
+        assert_eq!(mine[0].converged_episode, Some(1));
+        assert_eq!(mine[0].evaluations, vec![(1, None), (2, Some(2.0))]);
+        assert!(mine[0].episodes[1].reached_goal && !mine[0].episodes[1].truncated);
+        assert_eq!(mine[1].final_length, None);
+        assert_eq!(mine[1].env_steps, 100);
+    }
+
+    #[test]
+    fn every_fault_names_its_file_and_column() {
+        let cases: [(&str, &str, &str, &str); 6] = [
+            (
+                "runs.csv",
+                "tiny,1,",
+                "tinier,1,",
+                "runs.csv: line 3, column \"task\": \"tinier\" is not a task of this spec",
+            ),
+            (
+                "episodes.csv",
+                "tiny,0,1,2,",
+                "tiny,0,1,two,",
+                "episodes.csv: line 3, column \"steps\": expected a step count, found \"two\"",
+            ),
+            (
+                "evaluations.csv",
+                "greedy_length",
+                "length",
+                "evaluations.csv: no column \"greedy_length\"",
+            ),
+            (
+                "episodes.csv",
+                "True,0,False",
+                "yes,0,False",
+                "column \"reached_goal\": expected true or false, found \"yes\"",
+            ),
+            (
+                "runs.csv",
+                ",1,52\n",
+                ",1,52\ntiny,0,1,2.0,0,1,52\n",
+                "runs.csv: line 3, column \"seed_index\": a second run of task \"tiny\", seed index 0",
+            ),
+            (
+                "tasks.json",
+                "{\"tasks_digest\":\"",
+                "{\"tasks_digest\":\"0",
+                "tasks.json: tasks_digest is not the digest of this spec's tasks",
+            ),
+        ];
+        for (file, from, to, expected) in cases {
+            let (dir, specs) = fixture();
+            edit(&dir, file, from, to);
+            let message = read_external(&specs).unwrap_err().to_string();
+            assert!(message.contains(expected), "{file}: {message}");
+            assert!(!message.contains('\n'), "one line: {message}");
+        }
+        // A seed that is not the suite's.
+        let (dir, specs) = fixture();
+        let seed = tasks(&specs)[1].seed;
+        edit(&dir, "runs.csv", &format!(",{seed},"), ",12,");
+        let message = read_external(&specs).unwrap_err().to_string();
+        assert!(
+            message.contains("column \"seed\": the suite's seed of this run is"),
+            "{message}"
+        );
+        // A run missing.
+        let (dir, specs) = fixture();
+        let path = dir.path().join("runs/runs.csv");
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(
+            &path,
+            text.lines().take(2).collect::<Vec<_>>().join("\n") + "\n",
+        )
+        .unwrap();
+        let message = read_external(&specs).unwrap_err().to_string();
+        assert!(
+            message.ends_with("no run of task \"tiny\", seed index 1"),
+            "{message}"
+        );
+        // Too few episodes.
+        let (dir, specs) = fixture();
+        edit(
+            &dir,
+            "episodes.csv",
+            "tiny,1,1,50,0.0,0.0,False,0,True\n",
+            "",
+        );
+        let message = read_external(&specs).unwrap_err().to_string();
+        assert!(
+            message.contains("has 1 episodes; the spec's budget is 2"),
+            "{message}"
+        );
+    }
+}
