@@ -233,12 +233,16 @@ fn run_file(
     Ok(trained
         .into_iter()
         .zip(external)
-        .map(|(mut runs, external)| {
-            runs.extend(external);
-            runs.sort_by_key(|r| (r.algorithm_index, r.seed_index));
-            runs
-        })
+        .map(|(runs, external)| with_external(runs, external))
         .collect())
+}
+
+/// A spec's trained (or merged) runs with its external learners' runs, in job order: learner,
+/// then seed.
+fn with_external(mut runs: Vec<RunResult>, external: Vec<RunResult>) -> Vec<RunResult> {
+    runs.extend(external);
+    runs.sort_by_key(|r| (r.algorithm_index, r.seed_index));
+    runs
 }
 
 /// Runs one spec file (one spec, or every map of a map set) into `args.out`, executed by
@@ -351,10 +355,7 @@ pub fn merge(args: &MergeArgs) -> Result<(), CliError> {
             .iter()
             .find(|(m, _)| m.spec == spec.name)
             .expect("checked above");
-        let mut runs = read_results(spec, folders)?;
-        runs.extend(external);
-        runs.sort_by_key(|r| (r.algorithm_index, r.seed_index));
-        Ok(runs)
+        Ok(with_external(read_results(spec, folders)?, external))
     });
     let pool = pool(None)?;
     let commit = report::describe_commit();

@@ -61,7 +61,9 @@ pub enum ExternalError {
 /// A CSV file read as text columns, with typed access that names the file, line and column.
 struct Table {
     path: PathBuf,
-    frame: DataFrame,
+    rows: usize,
+    /// The columns the protocol asks for, each cell as written (`None` where empty).
+    columns: BTreeMap<&'static str, Vec<Option<String>>>,
 }
 
 impl Table {
@@ -82,27 +84,35 @@ impl Table {
                 path: path.clone(),
                 message: format!("not a CSV table: {e}"),
             })?;
+        // Each column copied out once, so that a cell is an index, not a lookup by name.
+        let mut cells = BTreeMap::new();
         for &column in columns {
-            if frame.column(column).is_err() {
+            let Some(values) = frame
+                .column(column)
+                .ok()
+                .and_then(|c| c.str().ok().cloned())
+            else {
                 return Err(ExternalError::Column { path, column });
-            }
+            };
+            let values: Vec<Option<String>> = values
+                .iter()
+                .map(|v| v.filter(|v| !v.is_empty()).map(str::to_string))
+                .collect();
+            cells.insert(column, values);
         }
-        Ok(Table { path, frame })
+        Ok(Table {
+            path,
+            rows: frame.height(),
+            columns: cells,
+        })
     }
 
     fn rows(&self) -> usize {
-        self.frame.height()
+        self.rows
     }
 
     fn text(&self, row: usize, column: &'static str) -> Option<String> {
-        let series = self
-            .frame
-            .column(column)
-            .ok()?
-            .as_materialized_series()
-            .clone();
-        let value = series.str().ok()?.get(row)?.to_string();
-        (!value.is_empty()).then_some(value)
+        self.columns.get(column)?.get(row)?.clone()
     }
 
     fn error(&self, row: usize, column: &'static str, message: String) -> ExternalError {
@@ -220,7 +230,8 @@ fn read_folder(
             path: listing_path.clone(),
             message,
         })?;
-    let expected = tasks_digest(&tasks(specs));
+    let listed = tasks(specs);
+    let expected = tasks_digest(&listed);
     match listing["tasks_digest"].as_str() {
         Some(digest) if digest == expected => {}
         Some(_) => {
@@ -263,9 +274,8 @@ fn read_folder(
     let label = &specs[0].learners[learner].label;
     let mut out = Vec::new();
     for spec in specs {
-        let expected_tasks = tasks(std::slice::from_ref(spec));
         let mut mine = Vec::new();
-        for task in &expected_tasks {
+        for task in listed.iter().filter(|t| t.task == spec.name) {
             let key = (spec.name.clone(), task.seed_index);
             let missing = |what: &str, path: &Path| ExternalError::Tasks {
                 path: path.to_path_buf(),

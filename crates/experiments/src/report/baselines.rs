@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use crate::analysis::SpecOutcome;
 use crate::spec::ReportSection;
 
-use super::format::{converged_share, km_median, mean_ci, share_of, table};
+use super::format::{converged_share, km_median, mean_ci, params_cell, share_of, table};
 use super::{feeding, learner};
 
 /// One table per spec that feeds the `baselines` section.
@@ -31,11 +31,9 @@ pub(super) fn baselines(md: &mut String, outcomes: &[SpecOutcome]) {
         let rows: Vec<Vec<String>> = (0..outcome.spec.learners.len())
             .map(|index| {
                 let (l, s) = learner(outcome, index);
-                let mut params: Vec<String> = vec![l.name().to_string()];
-                params.extend(l.params.iter().map(|(k, v)| format!("{k}={v}")));
                 vec![
                     l.label.clone(),
-                    params.join(", "),
+                    params_cell(l),
                     converged_share(s.time_to_optimal.as_ref()),
                     km_median(s.time_to_optimal.as_ref()),
                     share_of(s.final_success.as_ref()),

@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use crate::aggregate::ScoreAggregate;
 use crate::analysis::{LearnerSummary, ObjectiveCheck};
-use crate::spec::Learner;
+use crate::spec::{Learner, Method};
 use crate::stats::{CensoredSummary, Summary, wilson};
 
 /// Writes a markdown table: a header row, the separator, one line per row, a blank line.
@@ -136,6 +136,17 @@ pub(super) fn row_name(learner: &Learner) -> String {
     } else {
         learner.label.clone()
     }
+}
+
+/// What a learner is, for a table's parameters column: the registry name and the parameters as
+/// written, or where its external runs come from.
+pub(super) fn params_cell(learner: &Learner) -> String {
+    let mut params: Vec<String> = match &learner.method {
+        Method::Builtin(algorithm) => vec![algorithm.name.to_string()],
+        Method::External(folder) => vec![format!("runs from `{}`", folder.display())],
+    };
+    params.extend(learner.params.iter().map(|(k, v)| format!("{k}={v}")));
+    params.join(", ")
 }
 
 /// Where the exact optimum of a learner's objective leads: the objective check of every row.

@@ -16,39 +16,80 @@ use crate::spec::{ReportSection, Spec};
 use super::feeding;
 use super::format::table;
 
+/// A row of the settings table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Setting {
+    Map,
+    Endpoints,
+    Moves,
+    Rates,
+    QInit,
+    Episodes,
+    Cadence,
+    StepCap,
+    Collision,
+    Weight,
+    Seeds,
+    Rnh,
+    Elsewhere,
+    Goal,
+}
+
+impl Setting {
+    /// Its name in the table.
+    fn name(self) -> &'static str {
+        match self {
+            Setting::Map => "map",
+            Setting::Endpoints => "start, goal",
+            Setting::Moves => "moves",
+            Setting::Rates => "α, γ, ε",
+            Setting::QInit => "Q₀",
+            Setting::Episodes => "episodes",
+            Setting::Cadence => "cadence",
+            Setting::StepCap => "step cap",
+            Setting::Collision => "collision",
+            Setting::Weight => "heuristic weight",
+            Setting::Seeds => "seeds",
+            Setting::Rnh => "RNH-QL",
+            Setting::Elsewhere => "α off the workshop",
+            Setting::Goal => "goal",
+        }
+    }
+}
+
 /// The paper's values, by setting: `(setting, what the paper states)`. The suite's choice for
 /// each is [`ours`].
-const PAPER: [(&str, &str); 14] = [
+const PAPER: [(Setting, &str); 14] = [
     (
-        "map",
+        Setting::Map,
         "a 30 × 30 \"complicated packaging workshop\"; its figure is not available",
     ),
-    ("start, goal", "(23,22) and (9,3)"),
-    ("moves", "up, down, left, right"),
-    ("α, γ, ε", "0.01, 0.9, 0.1 (ε-greedy)"),
-    ("Q₀", "not stated"),
-    ("episodes", "5000 (Fig. 1), 20000 (Fig. 2)"),
+    (Setting::Endpoints, "(23,22) and (9,3)"),
+    (Setting::Moves, "up, down, left, right"),
+    (Setting::Rates, "0.01, 0.9, 0.1 (ε-greedy)"),
+    (Setting::QInit, "not stated"),
+    (Setting::Episodes, "5000 (Fig. 1), 20000 (Fig. 2)"),
     (
-        "cadence",
+        Setting::Cadence,
         "path length recorded every 200 episodes (Fig. 1)",
     ),
-    ("step cap", "not stated"),
+    (Setting::StepCap, "not stated"),
     (
-        "collision",
+        Setting::Collision,
         "not stated: the reward is −1 when the robot moves to an obstacle",
     ),
-    ("heuristic weight", "not stated"),
-    ("seeds", "one run per method shown"),
+    (Setting::Weight, "not stated"),
+    (Setting::Seeds, "one run per method shown"),
     (
-        "RNH-QL",
+        Setting::Rnh,
         "the paper's ref. [9], known here from its abstract only",
     ),
     (
-        "α off the workshop",
+        Setting::Elsewhere,
         "not applicable: only the workshop is tested",
     ),
     (
-        "goal",
+        Setting::Goal,
         "the robot reselects the end position after an episode",
     ),
 ];
@@ -86,45 +127,45 @@ fn epsilon(e: &EpsilonSchedule) -> String {
 }
 
 /// The suite's choice for `setting`, read from the specs that ran.
-fn ours(setting: &str, fig1: &Spec, fig2: Option<&Spec>, sets: &[&Spec]) -> String {
+fn ours(setting: Setting, fig1: &Spec, fig2: Option<&Spec>, sets: &[&Spec]) -> String {
     let grid = fig1.mdp.grid();
     let config = fig1.mdp.config();
     match setting {
-        "map" => format!(
+        Setting::Map => format!(
             "{} × {} reconstructions drawn from the paper's description: `maps/workshop.map` (a concave bay \
              traps greedy descent) and `maps/workshop-open.map` (two doorways); a generated family of them",
             grid.width(),
             grid.height()
         ),
-        "start, goal" => format!(
+        Setting::Endpoints => format!(
             "{} and {} (x = column, y = row, from the top left)",
             grid.cell(fig1.mdp.start()),
             grid.cell(fig1.mdp.goal())
         ),
-        "moves" => format!("{}-connected", config.connectivity.n_actions()),
-        "α, γ, ε" => common(fig1, "q-learning").unwrap_or_else(|| "—".to_string()),
-        "Q₀" => fig1.learners.first().map_or("—".to_string(), |l| {
+        Setting::Moves => format!("{}-connected", config.connectivity.n_actions()),
+        Setting::Rates => common(fig1, "q-learning").unwrap_or_else(|| "—".to_string()),
+        Setting::QInit => fig1.learners.first().map_or("—".to_string(), |l| {
             l.algorithm().map_or("—".to_string(), |a| {
                 format!("{} for every entry", a.common.q_init)
             })
         }),
-        "episodes" => match fig2 {
+        Setting::Episodes => match fig2 {
             Some(fig2) => format!(
                 "{} (`{}`), {} (`{}`)",
                 fig1.episodes, fig1.name, fig2.episodes, fig2.name
             ),
             None => format!("{} (`{}`)", fig1.episodes, fig1.name),
         },
-        "cadence" => format!(
+        Setting::Cadence => format!(
             "greedy path sampled every {} episodes; convergence checked after every episode",
             fig1.eval_every
         ),
-        "step cap" => format!("{} steps, then the episode is truncated", config.step_cap),
-        "collision" => format!(
+        Setting::StepCap => format!("{} steps, then the episode is truncated", config.step_cap),
+        Setting::Collision => format!(
             "`{}`: a move into a wall keeps the robot in place with −1, the episode goes on",
             config.collision.name()
         ),
-        "heuristic weight" => {
+        Setting::Weight => {
             let weights: Vec<String> = fig1
                 .learners
                 .iter()
@@ -145,8 +186,8 @@ fn ours(setting: &str, fig1: &Spec, fig2: Option<&Spec>, sets: &[&Spec]) -> Stri
                 fig1.name
             )
         }
-        "seeds" => format!("{} paired seeds per method (`{}`)", fig1.seeds, fig1.name),
-        "RNH-QL" => format!(
+        Setting::Seeds => format!("{} paired seeds per method (`{}`)", fig1.seeds, fig1.name),
+        Setting::Rnh => format!(
             "reconstructed: Gaussian RBFs, semi-gradient Q-learning, potential-based shaping, ε {} \
              (docs/paper.md)",
             fig1.learners
@@ -155,7 +196,7 @@ fn ours(setting: &str, fig1: &Spec, fig2: Option<&Spec>, sets: &[&Spec]) -> Stri
                 .find(|a| a.name == "rnh-ql")
                 .map_or("—".to_string(), |a| epsilon(&a.common.epsilon))
         ),
-        "α off the workshop" => {
+        Setting::Elsewhere => {
             let alphas: Vec<String> = sets
                 .iter()
                 .filter_map(|s| {
@@ -172,8 +213,7 @@ fn ours(setting: &str, fig1: &Spec, fig2: Option<&Spec>, sets: &[&Spec]) -> Stri
                 format!("α = {}", alphas.join(", "))
             }
         }
-        "goal" => "one fixed start and goal per run, as Fig. 1–3 show".to_string(),
-        _ => "—".to_string(),
+        Setting::Goal => "one fixed start and goal per run, as Fig. 1–3 show".to_string(),
     }
 }
 
@@ -203,9 +243,9 @@ pub(super) fn settings(
         .iter()
         .map(|(setting, paper)| {
             vec![
-                setting.to_string(),
+                setting.name().to_string(),
                 paper.to_string(),
-                ours(setting, &fig1.spec, fig2, &set_specs),
+                ours(*setting, &fig1.spec, fig2, &set_specs),
             ]
         })
         .collect();

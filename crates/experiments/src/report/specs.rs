@@ -4,7 +4,6 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use crate::analysis::SpecOutcome;
-use crate::spec::Method;
 
 use super::format::*;
 use super::learner;
@@ -39,12 +38,7 @@ pub(super) fn spec_section(md: &mut String, outcome: &SpecOutcome) {
     let rows: Vec<Vec<String>> = (0..spec.learners.len())
         .map(|index| {
             let (learner, s) = learner(outcome, index);
-            let mut params: Vec<String> = match &learner.method {
-                Method::Builtin(algorithm) => vec![algorithm.name.to_string()],
-                Method::External(folder) => vec![format!("runs from `{}`", folder.display())],
-            };
-            params.extend(learner.params.iter().map(|(k, v)| format!("{k}={v}")));
-            let mut row = vec![row_name(learner), params.join(", ")];
+            let mut row = vec![row_name(learner), params_cell(learner)];
             row.extend(learning_cells(s));
             row.push(mean_ci(s.collisions_per_episode.as_ref(), 2));
             row.push(objective_cell(outcome.analysis.objectives[index]));

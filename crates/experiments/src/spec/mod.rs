@@ -220,11 +220,6 @@ impl Learner {
         }
     }
 
-    /// The registry name, or `external`.
-    pub fn name(&self) -> &str {
-        self.algorithm().map_or("external", |a| a.name)
-    }
-
     /// Whether it is told the exact distance to the goal (a bound, not a method); external runs
     /// are taken as methods.
     pub fn oracle_guided(&self) -> bool {

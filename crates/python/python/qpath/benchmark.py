@@ -55,14 +55,18 @@ def _binary() -> str:
     return found
 
 
+def _qpath(args: list[str], error: type[Exception]) -> str:
+    """The qpath binary's stdout for ``args``; its one-line error message raised as ``error``."""
+    done = subprocess.run([_binary(), *args], capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise error(done.stderr.strip())
+    return done.stdout
+
+
 def tasks(spec: str | os.PathLike, quick: bool = False) -> dict[str, Any]:
     """``qpath tasks SPEC`` as a dict: ``tasks`` (one dict per map and seed) and
     ``tasks_digest``. A bad spec raises ``ValueError`` with the command line's message."""
-    command = [_binary(), "tasks", os.fspath(spec)] + (["--quick"] if quick else [])
-    done = subprocess.run(command, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise ValueError(done.stderr.strip())
-    return json.loads(done.stdout)
+    return json.loads(_qpath(["tasks", os.fspath(spec)] + (["--quick"] if quick else []), ValueError))
 
 
 def _greedy_table(agent: Any, n_states: int, n_actions: int) -> np.ndarray:
@@ -228,10 +232,8 @@ def run_shard(spec: str, out: str, index: int, count: int, quick: bool = False, 
     """``qpath run SPEC --shard INDEX/COUNT --out OUT``: one slice of the spec's built-in jobs,
     written losslessly under ``OUT/shards/`` (docs/commands.md, "Sharded sweeps"). Returns the
     slice's name; a failure raises ``RuntimeError`` with the command line's message."""
-    command = [_binary(), "run", spec, "--shard", f"{index}/{count}", "--out", out, "--threads", str(threads)]
-    done = subprocess.run(command + (["--quick"] if quick else []), capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(done.stderr.strip())
+    args = ["run", spec, "--shard", f"{index}/{count}", "--out", out, "--threads", str(threads)]
+    _qpath(args + (["--quick"] if quick else []), RuntimeError)
     return f"{index}/{count}"
 
 
@@ -255,9 +257,6 @@ def reproduce(
             run_shard(*a)
     else:
         list(executor.map(run_shard, *zip(*args)))
-    command = [_binary(), "merge", os.fspath(staged / "shards"), "--spec", spec, "--out", os.fspath(out)]
-    done = subprocess.run(command, capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(done.stderr.strip())
+    _qpath(["merge", os.fspath(staged / "shards"), "--spec", spec, "--out", os.fspath(out)], RuntimeError)
     shutil.rmtree(staged)
     return out
