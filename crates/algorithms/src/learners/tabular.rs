@@ -192,23 +192,94 @@ impl Agent for ExpectedSarsa {
     }
 }
 
-/// The mean of `row` (whose maximum is `best`) under the ε-greedy policy. Exploration spreads ε
-/// uniformly; the greedy 1−ε goes to maximisers, all worth `best`. The sum starts from −0.0,
-/// and dividing by the power of two 4 or 8 is multiplying by its inverse, exactly.
+/// The mean of `row` (whose maximum is `best`) under the ε-greedy policy, in the scalar loop:
+/// [`expectation_in`] in the plain operators, or in [`subnormal`](crate::subnormal)'s when a
+/// value is near zero and the learner emulates.
 #[inline(always)]
 fn expectation<const EMULATE: bool>(row: &[f64], best: f64, epsilon: f64) -> f64 {
     // The plain operators give the same bits as `add` and `mul`, and are slow only near zero:
     // so they are used unless a value is near zero, one test for the row instead of one per
     // operation (a run that never reaches the goal has its values far from zero).
     if EMULATE && row.iter().fold(false, |any, &q| any | near_zero(q)) {
-        let sum = row.iter().fold(-0.0, |sum, &q| add(sum, q));
-        let mean = mul(sum, 1.0 / row.len() as f64);
-        add(mul(mean, epsilon), mul(best, 1.0 - epsilon))
+        expectation_in(&NearZero, row, best, epsilon)
     } else {
-        let sum = row.iter().fold(-0.0, |sum, &q| sum + q);
-        let mean = sum * (1.0 / row.len() as f64);
-        mean * epsilon + best * (1.0 - epsilon)
+        expectation_in(&Plain, row, best, epsilon)
     }
+}
+
+/// The operators a rule is computed in: `T` is one `f64` in the scalar loop, a vector of them
+/// in the vector kernel (`simd::kernel`), so the rule is written once for both.
+pub(crate) trait Operators<T> {
+    fn add(&self, a: T, b: T) -> T;
+    fn sub(&self, a: T, b: T) -> T;
+    /// `x · c`, where `c` is a rate, a probability or a constant.
+    fn mul(&self, x: T, c: T) -> T;
+    fn constant(&self, c: f64) -> T;
+}
+
+/// The hardware's `+`, `−` and `×`.
+struct Plain;
+
+impl Operators<f64> for Plain {
+    #[inline(always)]
+    fn add(&self, a: f64, b: f64) -> f64 {
+        a + b
+    }
+    #[inline(always)]
+    fn sub(&self, a: f64, b: f64) -> f64 {
+        a - b
+    }
+    #[inline(always)]
+    fn mul(&self, x: f64, c: f64) -> f64 {
+        x * c
+    }
+    #[inline(always)]
+    fn constant(&self, c: f64) -> f64 {
+        c
+    }
+}
+
+/// The same bits in integers near zero ([`subnormal`](crate::subnormal)); `1 − ε` has no
+/// value near zero to take a slow path on.
+struct NearZero;
+
+impl Operators<f64> for NearZero {
+    #[inline(always)]
+    fn add(&self, a: f64, b: f64) -> f64 {
+        add(a, b)
+    }
+    #[inline(always)]
+    fn sub(&self, a: f64, b: f64) -> f64 {
+        a - b
+    }
+    #[inline(always)]
+    fn mul(&self, x: f64, c: f64) -> f64 {
+        mul(x, c)
+    }
+    #[inline(always)]
+    fn constant(&self, c: f64) -> f64 {
+        c
+    }
+}
+
+/// Expected SARSA's target: the mean of `row` (whose maximum is `best`) under the ε-greedy
+/// policy, in `ops`. Exploration spreads ε uniformly; the greedy 1−ε goes to maximisers, all
+/// worth `best`. The sum starts from −0.0, and dividing by the power of two 4 or 8 is
+/// multiplying by its inverse, exactly.
+#[inline(always)]
+pub(crate) fn expectation_in<T: Copy>(
+    ops: &impl Operators<T>,
+    row: &[T],
+    best: T,
+    epsilon: T,
+) -> T {
+    let mut sum = ops.constant(-0.0);
+    for &q in row {
+        sum = ops.add(sum, q);
+    }
+    let mean = ops.mul(sum, ops.constant(1.0 / row.len() as f64));
+    let greedy = ops.sub(ops.constant(1.0), epsilon);
+    ops.add(ops.mul(mean, epsilon), ops.mul(best, greedy))
 }
 
 /// Double Q-learning (van Hasselt 2010): a coin picks which table learns; it evaluates its own

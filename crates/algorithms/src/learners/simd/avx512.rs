@@ -1,28 +1,19 @@
-//! Eight lanes of one learner (Q-learning and its reward-addend readings, SARSA, Expected
-//! SARSA, Double Q, HAQL) stepped together in AVX-512 registers, bit for bit the scalar lanes.
+//! The kernel in eight lanes of AVX-512 registers. Masks are bits (`__mmask8`), rows come by
+//! gather and updates go back by scatter, the candidates are counted by vector popcount, and
+//! the products by α and γ can be exact near zero in integers ([`Factor`]).
 //!
 //! Four scalar lanes already retire ~5.4 instructions per cycle, near this core's limit, so
 //! what remains is fewer instructions per env step: here one instruction does a step's piece
-//! for eight runs. Each lane keeps its own Q tables, generator and episode; the rows come by
-//! gather, the updates go back by scatter (never two to one table: a lane writes only its own),
-//! the generator's four words are four vectors, and the ε-greedy masks come from vector
-//! compares. The arithmetic is the scalar loop's, operation for operation in the same order,
-//! in IEEE double precision: the same bits. A product with a subnormal input or output takes
-//! the hardware's slow path (~160 cycles for a vector multiply here, against 4), and in a run
-//! that never reaches the goal Double Q's values are subnormal at most steps; so where the CPU
-//! has that slow path (`subnormal::Arithmetic`), the products by α and γ are formed in integers
-//! for inputs that small ([`Factor`]), as the scalar loop does ([`subnormal`](crate::subnormal)),
-//! with the hardware's result.
-//!
-//! The kernel steps all eight lanes until at least one ends its episode, and hands back:
-//! episode ends, observers and budgets stay in the scalar loop ([`super::run_lanes`]).
+//! for eight runs. A product with a subnormal input or output takes the hardware's slow path
+//! (~160 cycles for a vector multiply here, against 4), and in a run that never reaches the
+//! goal Double Q's values are subnormal at most steps; so where the CPU has that slow path
+//! (`subnormal::Arithmetic`), the products by α and γ are formed in integers for inputs that
+//! small, as the scalar loop does ([`subnormal`](crate::subnormal)), with the hardware's result.
 
 use std::arch::x86_64::*;
 
-use qpath_environments::{COLLISION, CollisionMode};
-
-use super::WideKind as Kind;
-use super::kernel::{self, CANDIDATE, Exit, WideLane, per_lane};
+use super::kernel::{self, WideLane};
+use super::vector::Vector;
 
 /// Lanes in one kernel: one per 64-bit element of a 512-bit register.
 pub(crate) const WIDTH: usize = 8;
@@ -36,10 +27,8 @@ pub(crate) fn available() -> bool {
         && std::is_x86_feature_detected!("avx512ifma")
 }
 
-/// Steps every lane of `lanes` (all one learner, of one kind, with `alpha` and `gamma`, each in
-/// its MDP, all with 4 actions) until at least one ends its episode; returns
-/// the mask of those that did (bit `i` for `lanes[i]`), whose stats then say how. Each lane is
-/// left where its scalar [`Lane::step`](super::Lane) calls would leave it.
+/// Steps every lane of `lanes` until at least one ends its episode, with the exact integer
+/// products near zero when `emulating`: [`kernel::run`] in eight lanes.
 ///
 /// # Panics
 /// If the CPU lacks the kernel's instructions ([`available`]), an MDP has other than 4
@@ -50,122 +39,283 @@ pub(crate) fn step_until_an_episode_ends(
     emulating: bool,
     lanes: &mut [WideLane<'_>; WIDTH],
 ) -> u8 {
-    let (kind, bias) = kernel::checked(lanes);
     assert!(available(), "the CPU has no AVX-512");
-    // SAFETY: `available` checked the target features. Every gather and scatter reads or
-    // writes entry `state · 4 + action` of a lane's own table or of its MDP's transition table,
-    // all its `n_states · 4` long, or entry `state` of its HAQL's preferred actions (asserted):
-    // states and actions start in range (asserted), every action is one of the 4, and every
-    // next state is one the lane's transition table names or the state kept on a collision.
-    // Each lane's tables are reached as a byte offset from lanes[0]'s table: the address is the
-    // lane's own allocation, formed in integers inside the gather and scatter instructions (no
-    // Rust pointer to another allocation is ever offset or dereferenced).
-    unsafe { run(kind, alpha, gamma, emulating, bias, lanes) }
+    // SAFETY: `available` checked the target features.
+    unsafe { run(Avx512(()), alpha, gamma, emulating, lanes) }
 }
 
-/// The generator's four words, lane by lane.
-struct Generators([__m512i; 4]);
-
-impl Generators {
-    /// One xoshiro256++ draw per lane; lanes outside `active` keep their words.
-    #[target_feature(enable = "avx512f")]
-    fn draw(&mut self, active: __mmask8) -> __m512i {
-        let [s0, s1, s2, s3] = self.0;
-        let result = _mm512_add_epi64(_mm512_rol_epi64::<23>(_mm512_add_epi64(s0, s3)), s0);
-        let t = _mm512_slli_epi64::<17>(s1);
-        let s2 = _mm512_xor_si512(s2, s0);
-        let s3 = _mm512_xor_si512(s3, s1);
-        let s1 = _mm512_xor_si512(s1, s2);
-        let s0 = _mm512_xor_si512(s0, s3);
-        let s2 = _mm512_xor_si512(s2, t);
-        let s3 = _mm512_rol_epi64::<45>(s3);
-        for (word, new) in self.0.iter_mut().zip([s0, s1, s2, s3]) {
-            *word = _mm512_mask_blend_epi64(active, *word, new);
-        }
-        result
-    }
+#[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq,avx512ifma")]
+unsafe fn run(
+    v: Avx512,
+    alpha: f64,
+    gamma: f64,
+    emulating: bool,
+    lanes: &mut [WideLane<'_>; WIDTH],
+) -> u8 {
+    // SAFETY: inlined here, where the kernel's instructions are enabled.
+    unsafe { kernel::run(v, alpha, gamma, emulating, lanes) }
 }
+
+/// The proof that this CPU has the kernel's instructions: made only once [`available`] held.
+#[derive(Clone, Copy)]
+struct Avx512(());
 
 /// Where the kernel reads and writes: one lane's table, per lane, as its distance in bytes from
-/// a common base (lanes' tables are separate allocations; a gather adds the base back).
+/// a common base (lanes' tables are separate allocations; a gather or scatter adds the base
+/// back). The address is the lane's own allocation, formed in integers inside the gather and
+/// scatter instructions: no Rust pointer to another allocation is ever offset or dereferenced.
 #[derive(Clone, Copy)]
 struct Tables {
     base: *mut f64,
     offsets: __m512i,
 }
 
-impl Tables {
-    /// The entries of each lane's table at `state · 4 + action`, `state` and `action` per lane.
-    #[target_feature(enable = "avx512f")]
-    unsafe fn get(self, states: __m512i, actions: __m512i) -> __m512d {
-        // SAFETY: the caller's (see `step_until_an_episode_ends`).
-        unsafe { _mm512_i64gather_pd::<1>(self.at(states, actions), self.base) }
+// SAFETY: an `Avx512` exists only on a CPU with AVX-512 F, DQ, VPOPCNTDQ and IFMA
+// (`step_until_an_episode_ends`), which is every instruction below; each `unsafe` block in this
+// impl that only calls intrinsics relies on that alone.
+unsafe impl Vector<WIDTH> for Avx512 {
+    type I = __m512i;
+    type F = __m512d;
+    type M = __mmask8;
+    type Index = __m512i;
+    type Table = Tables;
+    type Factor = Factor;
+
+    #[inline(always)]
+    fn load(self, values: [u64; WIDTH]) -> __m512i {
+        // SAFETY: 64 bytes from an array of 64.
+        unsafe { _mm512_loadu_epi64(values.as_ptr().cast()) }
+    }
+    #[inline(always)]
+    fn load_f(self, values: [f64; WIDTH]) -> __m512d {
+        // SAFETY: 64 bytes from an array of 64.
+        unsafe { _mm512_loadu_pd(values.as_ptr()) }
+    }
+    #[inline(always)]
+    fn mask(self, lanes: [bool; WIDTH]) -> __mmask8 {
+        (0..WIDTH).fold(0, |mask, i| mask | u8::from(lanes[i]) << i)
+    }
+    #[inline(always)]
+    fn store(self, v: __m512i) -> [u64; WIDTH] {
+        let mut out = [0u64; WIDTH];
+        // SAFETY: 64 bytes into an array of 64.
+        unsafe { _mm512_storeu_epi64(out.as_mut_ptr().cast(), v) };
+        out
+    }
+    #[inline(always)]
+    fn store_f(self, v: __m512d) -> [f64; WIDTH] {
+        let mut out = [0f64; WIDTH];
+        // SAFETY: 64 bytes into an array of 64.
+        unsafe { _mm512_storeu_pd(out.as_mut_ptr(), v) };
+        out
+    }
+    #[inline(always)]
+    fn bits(self, m: __mmask8) -> u8 {
+        m
+    }
+    #[inline(always)]
+    fn splat(self, x: i64) -> __m512i {
+        unsafe { _mm512_set1_epi64(x) }
+    }
+    #[inline(always)]
+    fn splat_f(self, x: f64) -> __m512d {
+        unsafe { _mm512_set1_pd(x) }
     }
 
-    /// Each lane's row of its `state`, action by action.
-    #[target_feature(enable = "avx512f")]
-    unsafe fn rows(self, states: __m512i) -> [__m512d; 4] {
-        let action = |a| _mm512_set1_epi64(a);
-        // SAFETY: the caller's.
+    #[inline(always)]
+    fn add(self, a: __m512i, b: __m512i) -> __m512i {
+        unsafe { _mm512_add_epi64(a, b) }
+    }
+    #[inline(always)]
+    fn and(self, a: __m512i, b: __m512i) -> __m512i {
+        unsafe { _mm512_and_si512(a, b) }
+    }
+    #[inline(always)]
+    fn or(self, a: __m512i, b: __m512i) -> __m512i {
+        unsafe { _mm512_or_si512(a, b) }
+    }
+    #[inline(always)]
+    fn xor(self, a: __m512i, b: __m512i) -> __m512i {
+        unsafe { _mm512_xor_si512(a, b) }
+    }
+    #[inline(always)]
+    fn shl<const K: i32>(self, x: __m512i) -> __m512i {
+        // By a count in a register: the immediate form's count is a `u32`, the trait's an `i32`
+        // (AVX2's); a constant count compiles to the immediate form all the same.
+        unsafe { _mm512_sll_epi64(x, _mm_cvtsi32_si128(K)) }
+    }
+    #[inline(always)]
+    fn shr<const K: i32>(self, x: __m512i) -> __m512i {
+        // As `shl`.
+        unsafe { _mm512_srl_epi64(x, _mm_cvtsi32_si128(K)) }
+    }
+    #[inline(always)]
+    fn shr_lanes(self, x: __m512i, by: __m512i) -> __m512i {
+        unsafe { _mm512_srlv_epi64(x, by) }
+    }
+    #[inline(always)]
+    fn rotate_left<const K: i32, const R: i32>(self, x: __m512i) -> __m512i {
+        unsafe { _mm512_rol_epi64::<K>(x) }
+    }
+    #[inline(always)]
+    fn mul_low32(self, a: __m512i, b: __m512i) -> __m512i {
+        unsafe { _mm512_mul_epu32(a, b) }
+    }
+    #[inline(always)]
+    fn count_4bits(self, x: __m512i) -> __m512i {
+        unsafe { _mm512_popcnt_epi64(x) }
+    }
+    #[inline(always)]
+    fn increment(self, x: __m512i, m: __mmask8) -> __m512i {
+        unsafe { _mm512_mask_add_epi64(x, m, x, _mm512_set1_epi64(1)) }
+    }
+    #[inline(always)]
+    fn eq(self, a: __m512i, b: __m512i) -> __mmask8 {
+        unsafe { _mm512_cmpeq_epi64_mask(a, b) }
+    }
+    #[inline(always)]
+    fn gt(self, a: __m512i, b: __m512i) -> __mmask8 {
+        unsafe { _mm512_cmpgt_epi64_mask(a, b) }
+    }
+    #[inline(always)]
+    fn has_bit(self, x: __m512i, bit: i64) -> __mmask8 {
+        unsafe { _mm512_test_epi64_mask(x, _mm512_set1_epi64(bit)) }
+    }
+    #[inline(always)]
+    fn select(self, m: __mmask8, a: __m512i, b: __m512i) -> __m512i {
+        unsafe { _mm512_mask_blend_epi64(m, a, b) }
+    }
+    #[inline(always)]
+    fn action_bits(self, masks: [__mmask8; 4]) -> __m512i {
+        let mut bits = self.splat(0);
+        for (a, m) in masks.into_iter().enumerate() {
+            bits = unsafe { _mm512_mask_or_epi64(bits, m, bits, _mm512_set1_epi64(1 << a)) };
+        }
+        bits
+    }
+
+    #[inline(always)]
+    fn add_f(self, a: __m512d, b: __m512d) -> __m512d {
+        unsafe { _mm512_add_pd(a, b) }
+    }
+    #[inline(always)]
+    fn sub_f(self, a: __m512d, b: __m512d) -> __m512d {
+        unsafe { _mm512_sub_pd(a, b) }
+    }
+    #[inline(always)]
+    fn mul_f(self, a: __m512d, b: __m512d) -> __m512d {
+        unsafe { _mm512_mul_pd(a, b) }
+    }
+    #[inline(always)]
+    fn max_f(self, a: __m512d, b: __m512d) -> __m512d {
+        unsafe { _mm512_max_pd(a, b) }
+    }
+    #[inline(always)]
+    fn neg_f(self, x: __m512d) -> __m512d {
         unsafe {
-            [
-                self.get(states, action(0)),
-                self.get(states, action(1)),
-                self.get(states, action(2)),
-                self.get(states, action(3)),
-            ]
+            _mm512_castsi512_pd(_mm512_xor_si512(
+                _mm512_castpd_si512(x),
+                _mm512_set1_epi64(i64::MIN),
+            ))
         }
     }
-
-    /// Sets each lane's entry at `state · 4 + action` to `values`.
-    #[target_feature(enable = "avx512f")]
-    unsafe fn set(self, states: __m512i, actions: __m512i, values: __m512d) {
-        // SAFETY: the caller's; each lane writes its own table, so no two writes meet.
-        unsafe { _mm512_i64scatter_pd::<1>(self.base, self.at(states, actions), values) }
+    #[inline(always)]
+    fn eq_f(self, a: __m512d, b: __m512d) -> __mmask8 {
+        unsafe { _mm512_cmpeq_pd_mask(a, b) }
+    }
+    #[inline(always)]
+    fn same_bits(self, a: __m512d, b: __m512d) -> __mmask8 {
+        unsafe { _mm512_cmpeq_epi64_mask(_mm512_castpd_si512(a), _mm512_castpd_si512(b)) }
+    }
+    #[inline(always)]
+    fn select_f(self, m: __mmask8, a: __m512d, b: __m512d) -> __m512d {
+        unsafe { _mm512_mask_blend_pd(m, a, b) }
+    }
+    #[inline(always)]
+    fn keep_f(self, m: __mmask8, x: __m512d) -> __m512d {
+        unsafe { _mm512_maskz_mov_pd(m, x) }
     }
 
-    /// In `self` for lanes outside `mask`, in `other` for those in it.
-    #[target_feature(enable = "avx512f")]
-    fn blend(self, mask: __mmask8, other: Tables) -> Tables {
+    #[inline(always)]
+    fn and_m(self, a: __mmask8, b: __mmask8) -> __mmask8 {
+        a & b
+    }
+    #[inline(always)]
+    fn or_m(self, a: __mmask8, b: __mmask8) -> __mmask8 {
+        a | b
+    }
+    #[inline(always)]
+    fn and_not_m(self, a: __mmask8, b: __mmask8) -> __mmask8 {
+        a & !b
+    }
+    #[inline(always)]
+    fn not_m(self, m: __mmask8) -> __mmask8 {
+        !m
+    }
+    #[inline(always)]
+    fn all(self) -> __mmask8 {
+        0xFF
+    }
+
+    #[inline(always)]
+    fn index(self, x: __m512i) -> __m512i {
+        x
+    }
+    #[inline(always)]
+    fn table<T>(self, base: *mut f64, tables: [*const T; WIDTH]) -> Tables {
+        let offsets = tables.map(|table| (table as u64).wrapping_sub(base as u64));
         Tables {
-            base: self.base,
-            offsets: _mm512_mask_blend_epi64(mask, self.offsets, other.offsets),
+            base,
+            offsets: self.load(offsets),
         }
     }
-
-    /// Each lane's entry `index` of a table of `u32`s (HAQL's preferred actions by state, the
-    /// transitions by state and action).
-    #[target_feature(enable = "avx512f")]
-    unsafe fn u32s(self, index: __m512i) -> __m512i {
-        let at = _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<2>(index));
+    #[inline(always)]
+    fn pick(self, m: __mmask8, first: Tables, second: Tables) -> Tables {
+        Tables {
+            base: first.base,
+            offsets: self.select(m, first.offsets, second.offsets),
+        }
+    }
+    #[inline(always)]
+    unsafe fn get(self, table: Tables, at: __m512i) -> __m512d {
+        let at = self.add(table.offsets, self.shl::<3>(at));
         // SAFETY: the caller's.
-        _mm512_cvtepu32_epi64(unsafe { _mm512_i64gather_epi32::<1>(at, self.base.cast()) })
+        unsafe { _mm512_i64gather_pd::<1>(at, table.base) }
+    }
+    #[inline(always)]
+    unsafe fn set(self, table: Tables, at: __m512i, values: __m512d) {
+        let at = self.add(table.offsets, self.shl::<3>(at));
+        // SAFETY: the caller's; each lane writes its own table, so no two writes meet.
+        unsafe { _mm512_i64scatter_pd::<1>(table.base, at, values) }
+    }
+    #[inline(always)]
+    unsafe fn rows(self, table: Tables, states: __m512i) -> [__m512d; 4] {
+        let row = self.shl::<2>(states);
+        // SAFETY: the caller's.
+        kernel::each_action(|a| unsafe { self.get(table, self.add(row, self.splat(a as i64))) })
+    }
+    #[inline(always)]
+    unsafe fn u32s(self, table: Tables, at: __m512i) -> __m512i {
+        let at = self.add(table.offsets, self.shl::<2>(at));
+        // SAFETY: the caller's.
+        unsafe { _mm512_cvtepu32_epi64(_mm512_i64gather_epi32::<1>(at, table.base.cast())) }
+    }
+    #[inline(always)]
+    unsafe fn lookup(self, table: &'static [u64; 64], x: __m512i) -> __m512i {
+        // SAFETY: the caller's.
+        unsafe { _mm512_i64gather_epi64::<8>(x, table.as_ptr().cast()) }
     }
 
-    #[target_feature(enable = "avx512f")]
-    fn at(self, states: __m512i, actions: __m512i) -> __m512i {
-        let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
-        _mm512_add_epi64(self.offsets, _mm512_slli_epi64::<3>(pairs))
+    #[inline(always)]
+    fn factor(self, c: f64, emulating: bool) -> Factor {
+        // SAFETY: as for every method here.
+        unsafe { Factor::new(c, emulating) }
     }
-}
-
-/// Each lane's table of `table`, as [`Tables`] from `base`.
-#[target_feature(enable = "avx512f")]
-fn tables(
-    lanes: &[WideLane<'_>; WIDTH],
-    base: *mut f64,
-    table: fn(&WideLane<'_>) -> *const f64,
-) -> Tables {
-    Tables {
-        base,
-        offsets: gather_integers(lanes, |l| (table(l) as u64).wrapping_sub(base as u64)),
+    #[inline(always)]
+    fn times(self, c: Factor, x: __m512d) -> __m512d {
+        // SAFETY: as for every method here.
+        unsafe { c.times(x) }
     }
-}
-
-/// The largest of each lane's row.
-#[target_feature(enable = "avx512f")]
-fn largest([q0, q1, q2, q3]: [__m512d; 4]) -> __m512d {
-    _mm512_max_pd(_mm512_max_pd(q0, q1), _mm512_max_pd(q2, q3))
 }
 
 /// A constant rate or discount `c` as a factor: `x · c` for every lane, the hardware's result, but
@@ -251,415 +401,6 @@ impl Factor {
 /// A double's significand bits, below its exponent.
 const MANTISSA: u64 = (1 << 52) - 1;
 
-/// The sum of each lane's two rows, value by value (Double Q's preference).
-#[target_feature(enable = "avx512f")]
-fn sum([a0, a1, a2, a3]: [__m512d; 4], [b0, b1, b2, b3]: [__m512d; 4]) -> [__m512d; 4] {
-    [
-        _mm512_add_pd(a0, b0),
-        _mm512_add_pd(a1, b1),
-        _mm512_add_pd(a2, b2),
-        _mm512_add_pd(a3, b3),
-    ]
-}
-
-/// Each lane's entry of `rows` at its action.
-#[target_feature(enable = "avx512f")]
-fn entry(rows: [__m512d; 4], actions: __m512i) -> __m512d {
-    (1..4).fold(rows[0], |value, a| {
-        let here = _mm512_cmpeq_epi64_mask(actions, _mm512_set1_epi64(a as i64));
-        _mm512_mask_blend_pd(here, value, rows[a])
-    })
-}
-
-/// `rows` with each lane of `lanes` holding `value` at its action instead.
-#[target_feature(enable = "avx512f")]
-fn with_entry(
-    rows: [__m512d; 4],
-    lanes: __mmask8,
-    actions: __m512i,
-    value: __m512d,
-) -> [__m512d; 4] {
-    std::array::from_fn(|a| {
-        let here = lanes & _mm512_cmpeq_epi64_mask(actions, _mm512_set1_epi64(a as i64));
-        _mm512_mask_blend_pd(here, rows[a], value)
-    })
-}
-
-/// `first`'s rows for lanes outside `mask`, `second`'s for those in it.
-#[target_feature(enable = "avx512f")]
-fn blend_rows(mask: __mmask8, first: [__m512d; 4], second: [__m512d; 4]) -> [__m512d; 4] {
-    std::array::from_fn(|a| _mm512_mask_blend_pd(mask, first[a], second[a]))
-}
-
-/// The rows of Q at the next states that a step read before its update.
-#[derive(Clone, Copy)]
-#[expect(
-    clippy::large_enum_variant,
-    reason = "vector registers in the hot loop, which a box would send to memory"
-)]
-enum NextRows {
-    None,
-    One([__m512d; 4]),
-    /// Double Q's two tables, and the lanes in which the second one learns.
-    Two([__m512d; 4], [__m512d; 4], __mmask8),
-}
-
-/// HAQL's preferences from each lane's `row` and `preferred` action: Q, but for the preferred
-/// action Q + ξ·((max Q − Q) + η), as the scalar `Haql::biased` (none when `preferred` is
-/// `u32::MAX`).
-#[target_feature(enable = "avx512f")]
-fn haql_preferences(
-    row: [__m512d; 4],
-    preferred: __m512i,
-    xi: __m512d,
-    eta: __m512d,
-) -> [__m512d; 4] {
-    let q = entry(row, preferred);
-    let biased = _mm512_add_pd(
-        q,
-        _mm512_mul_pd(xi, _mm512_add_pd(_mm512_sub_pd(largest(row), q), eta)),
-    );
-    with_entry(row, 0xFF, preferred, biased)
-}
-
-/// ε-greedy on each lane's `row`, ties broken at random, from one draw per lane: the scalar
-/// `epsilon_greedy` with every action allowed. Only lanes in `active` draw; the others' actions
-/// are meaningless (but below 4).
-#[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq")]
-fn epsilon_greedy(
-    generators: &mut Generators,
-    row: [__m512d; 4],
-    epsilon: __m512d,
-    active: __mmask8,
-    allowed: Option<__m512i>,
-) -> __m512i {
-    let bits = generators.draw(active);
-    // Moves a reduction deletes count as −∞ and are never candidates (the scalar `masks`).
-    let allowed_moves = allowed.unwrap_or(_mm512_set1_epi64(0xF));
-    let mut row = row;
-    if allowed.is_some() {
-        for (a, q) in row.iter_mut().enumerate() {
-            let kept = _mm512_test_epi64_mask(allowed_moves, _mm512_set1_epi64(1 << a));
-            *q = _mm512_mask_blend_pd(kept, _mm512_set1_pd(f64::NEG_INFINITY), *q);
-        }
-    }
-    let best = largest(row);
-    let mut maximisers = _mm512_setzero_si512();
-    for (a, q) in row.into_iter().enumerate() {
-        let with_a = _mm512_or_si512(maximisers, _mm512_set1_epi64(1 << a));
-        maximisers = _mm512_mask_mov_epi64(maximisers, _mm512_cmpeq_pd_mask(q, best), with_a);
-    }
-    let maximisers = _mm512_and_si512(maximisers, allowed_moves);
-    // `rng::unit`: the top 53 bits, exactly, scaled by 2⁻⁵³.
-    let unit = _mm512_mul_pd(
-        _mm512_cvtepu64_pd(_mm512_srli_epi64::<11>(bits)),
-        _mm512_set1_pd(1.0 / (1u64 << 53) as f64),
-    );
-    let explore = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(unit, epsilon);
-    let candidates = _mm512_mask_blend_epi64(explore, maximisers, allowed_moves);
-    // `rng::pick` of the count, from the low 11 bits.
-    let count = _mm512_popcnt_epi64(candidates);
-    let low = _mm512_and_si512(bits, _mm512_set1_epi64(0x7FF));
-    let j = _mm512_srli_epi64::<11>(_mm512_mullo_epi64(low, count));
-    let at = _mm512_add_epi64(_mm512_slli_epi64::<2>(candidates), j);
-    // SAFETY: `candidates < 16` and `j < count ≤ 4` (0 when the count is), so `at < 64`.
-    let action = unsafe { _mm512_i64gather_epi64::<8>(at, CANDIDATE.as_ptr().cast()) };
-    // Every move deleted: any of the 4, by `rng::pick` (the reductions never leave a state so).
-    let none = _mm512_cmpeq_epi64_mask(count, _mm512_setzero_si512());
-    let any = _mm512_srli_epi64::<11>(_mm512_slli_epi64::<2>(low));
-    _mm512_mask_blend_epi64(none, action, any)
-}
-
-/// Each lane's moves that a reduction allows in `states`, as a 4-bit mask, from its table of a
-/// `bool` per (state, action).
-#[target_feature(enable = "avx512f")]
-unsafe fn allowed_moves(allowed: Tables, states: __m512i) -> __m512i {
-    let at = _mm512_add_epi64(allowed.offsets, _mm512_slli_epi64::<2>(states));
-    // SAFETY: the caller's: the table has 4 bytes per state.
-    let bytes =
-        _mm512_cvtepu32_epi64(unsafe { _mm512_i64gather_epi32::<1>(at, allowed.base.cast()) });
-    let move_bit = |byte: i64| {
-        let shifted = _mm512_srlv_epi64(bytes, _mm512_set1_epi64(7 * byte));
-        _mm512_and_si512(shifted, _mm512_set1_epi64(1 << byte))
-    };
-    _mm512_or_si512(
-        _mm512_or_si512(move_bit(0), move_bit(1)),
-        _mm512_or_si512(move_bit(2), move_bit(3)),
-    )
-}
-
-/// Expected SARSA's mean of each lane's `row` (largest `best`) under ε-greedy: the scalar
-/// `expectation`, from −0 in the same order.
-#[target_feature(enable = "avx512f")]
-fn expectation([q0, q1, q2, q3]: [__m512d; 4], best: __m512d, epsilon: __m512d) -> __m512d {
-    let sum = _mm512_add_pd(_mm512_set1_pd(-0.0), q0);
-    let sum = _mm512_add_pd(_mm512_add_pd(_mm512_add_pd(sum, q1), q2), q3);
-    let mean = _mm512_mul_pd(sum, _mm512_set1_pd(0.25));
-    let greedy = _mm512_sub_pd(_mm512_set1_pd(1.0), epsilon);
-    _mm512_add_pd(_mm512_mul_pd(mean, epsilon), _mm512_mul_pd(best, greedy))
-}
-
-/// Lane `i` of an integer vector.
-#[target_feature(enable = "avx512f")]
-fn integers(v: __m512i) -> [u64; WIDTH] {
-    let mut out = [0u64; WIDTH];
-    // SAFETY: 64 bytes into an array of 64.
-    unsafe { _mm512_storeu_epi64(out.as_mut_ptr().cast(), v) };
-    out
-}
-
-/// Lane `i` of a double vector.
-#[target_feature(enable = "avx512f")]
-fn doubles(v: __m512d) -> [f64; WIDTH] {
-    let mut out = [0f64; WIDTH];
-    // SAFETY: 64 bytes into an array of 64.
-    unsafe { _mm512_storeu_pd(out.as_mut_ptr(), v) };
-    out
-}
-
-/// An integer vector of `lanes`' values.
-#[target_feature(enable = "avx512f")]
-fn gather_integers(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) -> u64) -> __m512i {
-    let values = per_lane(lanes, value);
-    // SAFETY: 64 bytes from an array of 64.
-    unsafe { _mm512_loadu_epi64(values.as_ptr().cast()) }
-}
-
-/// A double vector of `lanes`' values.
-#[target_feature(enable = "avx512f")]
-fn gather_doubles(lanes: &[WideLane<'_>; WIDTH], value: impl Fn(&WideLane<'_>) -> f64) -> __m512d {
-    let values = per_lane(lanes, value);
-    // SAFETY: 64 bytes from an array of 64.
-    unsafe { _mm512_loadu_pd(values.as_ptr()) }
-}
-
-/// The bit mask of `lanes` for which `test` holds.
-fn lane_mask(lanes: &[WideLane<'_>; WIDTH], test: impl Fn(&WideLane<'_>) -> bool) -> __mmask8 {
-    (0..WIDTH).fold(0, |mask, i| mask | u8::from(test(&lanes[i])) << i)
-}
-
-#[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq,avx512ifma")]
-unsafe fn run(
-    kind: Kind,
-    alpha: f64,
-    gamma: f64,
-    emulating: bool,
-    (xi, eta): (f64, f64),
-    lanes: &mut [WideLane<'_>; WIDTH],
-) -> u8 {
-    let mut generators = Generators([
-        gather_integers(lanes, |l| l.rng[0]),
-        gather_integers(lanes, |l| l.rng[1]),
-        gather_integers(lanes, |l| l.rng[2]),
-        gather_integers(lanes, |l| l.rng[3]),
-    ]);
-    let base = lanes[0].learner.table.as_mut_ptr();
-    let first = tables(lanes, base, |l| l.learner.table.as_ptr());
-    let second = tables(lanes, base, |l| l.learner.second.as_ptr());
-    let terms = tables(lanes, base, |l| l.learner.terms.as_ptr());
-    let has_terms = !lanes[0].learner.terms.is_empty();
-    let preferred = tables(lanes, base, |l| l.learner.preferred.as_ptr().cast());
-    let allowed = (!lanes[0].learner.allowed.is_empty())
-        .then(|| tables(lanes, base, |l| l.learner.allowed.as_ptr().cast()));
-    let visited = lanes[0].learner.visits.is_some().then(|| {
-        tables(lanes, base, |l| {
-            l.learner
-                .visits
-                .as_ref()
-                .map_or(std::ptr::null(), |(v, _)| v.as_ptr().cast())
-        })
-    });
-    let (xi, eta) = (_mm512_set1_pd(xi), _mm512_set1_pd(eta));
-    let transitions = tables(lanes, base, |l| l.mdp.transition_table().as_ptr().cast());
-    let mut states = gather_integers(lanes, |l| *l.state as u64);
-    let mut actions = gather_integers(lanes, |l| *l.action as u64);
-    let mut steps = gather_integers(lanes, |l| l.stats.steps as u64);
-    let mut collisions = gather_integers(lanes, |l| l.stats.collisions as u64);
-    let mut discounted_return = gather_doubles(lanes, |l| l.stats.discounted_return);
-    let mut discount = gather_doubles(lanes, |l| *l.discount);
-    let mut settled = lane_mask(lanes, |l| *l.discount_settled);
-    let episode_cap = gather_integers(lanes, |l| l.episode_cap as u64);
-    let epsilon = gather_doubles(lanes, |l| l.learner.epsilon);
-    let terminal_on_collision = lane_mask(lanes, |l| {
-        l.mdp.config().collision == CollisionMode::Terminate
-    });
-    let (alpha, gamma) = (Factor::new(alpha, emulating), Factor::new(gamma, emulating));
-    let goal = gather_integers(lanes, |l| l.mdp.goal() as u64);
-    let collision = _mm512_set1_epi64(i64::from(COLLISION));
-    let one = _mm512_set1_epi64(1);
-    // What the behaviour policy is ε-greedy on, from its Q rows at `states`.
-    // SAFETY (the closure's callers): states in range, see `step_until_an_episode_ends`.
-    let preferences = |states, rows| match kind {
-        Kind::Haql => haql_preferences(rows, unsafe { preferred.u32s(states) }, xi, eta),
-        Kind::QLearning | Kind::Sarsa | Kind::ExpectedSarsa | Kind::DoubleQ => rows,
-    };
-    let (ended, terminal, arrived) = loop {
-        // The environment step (`Mdp::step`).
-        let pairs = _mm512_add_epi64(_mm512_slli_epi64::<2>(states), actions);
-        // SAFETY: `pairs` below the transition tables' lengths (see `step_until_an_episode_ends`).
-        let targets = unsafe { transitions.u32s(pairs) };
-        let collided = _mm512_cmpeq_epi64_mask(targets, collision);
-        let next = _mm512_mask_blend_epi64(collided, targets, states);
-        let at_goal = !collided & _mm512_cmpeq_epi64_mask(next, goal);
-        // Eq. 1, by selects.
-        let reward = _mm512_mask_blend_pd(
-            collided,
-            _mm512_mask_blend_pd(
-                at_goal,
-                _mm512_set1_pd(qpath_environments::reward(false, false)),
-                _mm512_set1_pd(qpath_environments::reward(false, true)),
-            ),
-            _mm512_set1_pd(qpath_environments::reward(true, false)),
-        );
-        let terminal = at_goal | (collided & terminal_on_collision);
-        // The episode's stats (`Lane::step`). γᵗ·r is γᵗ, −γᵗ or +0 (γᵗ ≥ +0, r ∈ {1, −1, 0}):
-        // exactly the product, without the slow path of a subnormal γᵗ.
-        steps = _mm512_add_epi64(steps, one);
-        let negated = _mm512_xor_si512(_mm512_castpd_si512(discount), _mm512_set1_epi64(i64::MIN));
-        let discounted = _mm512_mask_blend_pd(
-            collided,
-            _mm512_mask_blend_pd(at_goal, _mm512_setzero_pd(), discount),
-            _mm512_castsi512_pd(negated),
-        );
-        discounted_return = _mm512_add_pd(discounted_return, discounted);
-        if settled != 0xFF {
-            let next_discount = _mm512_mask_blend_pd(!settled, discount, gamma.times(discount));
-            settled |= _mm512_cmpeq_epi64_mask(
-                _mm512_castpd_si512(next_discount),
-                _mm512_castpd_si512(discount),
-            );
-            discount = next_discount;
-        }
-        collisions = _mm512_mask_add_epi64(collisions, collided, collisions, one);
-        // The learner's update (`Agent::learn`, then `QTable::td_update`), its draws in the
-        // scalar order.
-        let mut learner = first;
-        // Q at `next` before this update, read to bootstrap from: for Double Q both tables'
-        // rows and the coin that says which one learns.
-        let mut next_rows = NextRows::None;
-        // SAFETY: states and actions in range, as above.
-        let (next_value, next_actions) = unsafe {
-            match kind {
-                Kind::QLearning | Kind::Haql => {
-                    let rows = first.rows(next);
-                    next_rows = NextRows::One(rows);
-                    (largest(rows), actions)
-                }
-                Kind::Sarsa => {
-                    let rows = first.rows(next);
-                    let next_actions =
-                        epsilon_greedy(&mut generators, rows, epsilon, !terminal, None);
-                    (entry(rows, next_actions), next_actions)
-                }
-                Kind::ExpectedSarsa => {
-                    let rows = first.rows(next);
-                    next_rows = NextRows::One(rows);
-                    (expectation(rows, largest(rows), epsilon), actions)
-                }
-                Kind::DoubleQ => {
-                    let coin = _mm512_test_epi64_mask(generators.draw(0xFF), one);
-                    learner = first.blend(coin, second);
-                    let (firsts, seconds) = (first.rows(next), second.rows(next));
-                    let zero = _mm512_setzero_pd();
-                    let learners = blend_rows(coin, firsts, seconds);
-                    let best = epsilon_greedy(&mut generators, learners, zero, 0xFF, None);
-                    next_rows = NextRows::Two(firsts, seconds, coin);
-                    (entry(blend_rows(coin, seconds, firsts), best), actions)
-                }
-            }
-        };
-        let bootstrapped = _mm512_add_pd(reward, gamma.times(next_value));
-        let target = _mm512_mask_blend_pd(terminal, bootstrapped, reward);
-        let addend = if has_terms {
-            // SAFETY: as above; `terms` is as long as the table (asserted).
-            unsafe { terms.get(states, actions) }
-        } else {
-            _mm512_setzero_pd()
-        };
-        let target = _mm512_add_pd(target, addend);
-        // SAFETY: as above.
-        let q = unsafe { learner.get(states, actions) };
-        let updated = _mm512_add_pd(q, alpha.times(_mm512_sub_pd(target, q)));
-        // SAFETY: as above.
-        unsafe { learner.set(states, actions, updated) };
-        // The behaviour policy reads Q at `next` after the update, which changed it only in the
-        // lanes that stayed in place (a collision), at their action: so the rows read before it
-        // serve, patched there, instead of gathers after the scatter (stalled 128×128
-        // warehouse, 8 lanes, ns per env step: Expected SARSA 19.4–21.0 → 12.5–12.6).
-        let stayed = _mm512_cmpeq_epi64_mask(next, states);
-        let behaviour_rows = match next_rows {
-            // SARSA picked its next action as it learnt.
-            NextRows::None => None,
-            NextRows::One(rows) => Some(with_entry(rows, stayed, actions, updated)),
-            NextRows::Two(firsts, seconds, coin) => Some(sum(
-                with_entry(firsts, stayed & !coin, actions, updated),
-                with_entry(seconds, stayed & coin, actions, updated),
-            )),
-        };
-        states = next;
-        let ended = terminal | _mm512_cmpge_epu64_mask(steps, episode_cap);
-        // The paper's reduction notes the states that the lanes going on select in for the
-        // first time (the scalar `Improved::select`).
-        if let Some(visited) = visited {
-            let at = _mm512_add_epi64(visited.offsets, _mm512_slli_epi64::<2>(states));
-            // SAFETY: states in range; the table has one `u32` per state.
-            let flags = unsafe { _mm512_i64gather_epi32::<1>(at, visited.base.cast()) };
-            let unvisited =
-                _mm512_cmpeq_epi64_mask(_mm512_cvtepu32_epi64(flags), _mm512_setzero_si512());
-            let first_visits = !ended & unvisited;
-            if first_visits != 0 {
-                // SAFETY: as above; each lane writes its own table.
-                unsafe {
-                    _mm512_mask_i64scatter_epi32::<1>(
-                        visited.base.cast(),
-                        first_visits,
-                        at,
-                        _mm256_set1_epi32(1),
-                    );
-                }
-                let now = integers(states);
-                for i in (0..WIDTH).filter(|i| first_visits & (1 << i) != 0) {
-                    if let Some((_, newly_visited)) = lanes[i].learner.visits.as_mut() {
-                        newly_visited.push(now[i] as usize);
-                    }
-                }
-            }
-        }
-        let kept = allowed.map(|allowed| {
-            // SAFETY: states in range; the table has 4 bytes per state.
-            unsafe { allowed_moves(allowed, states) }
-        });
-        actions = match behaviour_rows {
-            None => next_actions,
-            Some(rows) => epsilon_greedy(
-                &mut generators,
-                preferences(states, rows),
-                epsilon,
-                !ended,
-                kept,
-            ),
-        };
-        if ended != 0 {
-            break (ended, terminal, at_goal);
-        }
-    };
-    let [w0, w1, w2, w3] = generators.0;
-    let exit = Exit {
-        words: [integers(w0), integers(w1), integers(w2), integers(w3)],
-        states: integers(states),
-        actions: integers(actions),
-        steps: integers(steps),
-        collisions: integers(collisions),
-        discounted_return: doubles(discounted_return),
-        discount: doubles(discount),
-        settled,
-        ended,
-        terminal,
-        arrived,
-    };
-    kernel::hand_back(lanes, exit)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -673,7 +414,7 @@ mod tests {
         // SAFETY: `available` checked the target features.
         let products = unsafe {
             let factor = Factor::new(c, true);
-            doubles(factor.times(_mm512_loadu_pd(xs.as_ptr())))
+            Avx512(()).store_f(factor.times(_mm512_loadu_pd(xs.as_ptr())))
         };
         for (x, product) in xs.iter().zip(products) {
             prop_assert_eq!(product.to_bits(), (x * c).to_bits(), "{:e} × {:e}", x, c);

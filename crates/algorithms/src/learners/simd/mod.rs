@@ -1,6 +1,7 @@
-//! The vector lanes kernels: `avx512` steps eight lanes of one learner in AVX-512 registers,
-//! `avx2` four in AVX2 registers, `kernel` holds what they share apart from their instructions.
-//! [`WideLearner`] is what a learner hands them (`Agent::wide`).
+//! The vector lanes kernel: `kernel` steps lanes of one learner together, written once over
+//! the operations of `vector`; `avx512` instantiates it in eight lanes of AVX-512 registers,
+//! `avx2` in four of AVX2 registers. [`WideLearner`] is what a learner hands it
+//! (`Agent::wide`).
 
 #[cfg(target_arch = "x86_64")]
 pub(super) mod avx2;
@@ -8,6 +9,8 @@ pub(super) mod avx2;
 pub(super) mod avx512;
 #[cfg(target_arch = "x86_64")]
 pub(super) mod kernel;
+#[cfg(target_arch = "x86_64")]
+mod vector;
 
 use super::QTable;
 
