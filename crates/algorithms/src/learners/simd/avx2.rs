@@ -1,6 +1,6 @@
 //! The kernel in four lanes of AVX2 registers, for CPUs without AVX-512. What AVX2 lacks is
 //! done otherwise: masks are vectors of all-ones lanes, the rows come as four whole-row loads
-//! and a 4×4 transpose (no gathers: Zen 1's are microcoded), the updates go back by four scalar
+//! and a 4×4 transpose (no gathers of rows: Zen 1's gathers are microcoded), the updates go back by four scalar
 //! stores (no scatter), the count of candidates is a byte shuffle (no vector popcount), the
 //! rotations are two shifts, and the products are the hardware's (no IFMA for the exact
 //! near-zero form: with the emulated arithmetic the scalar lanes run instead).
@@ -34,10 +34,10 @@ pub(crate) fn step_until_an_episode_ends(
     unsafe { run(Avx2(()), alpha, gamma, lanes) }
 }
 
+/// The kernel compiled with AVX2 enabled.
 #[target_feature(enable = "avx2")]
-unsafe fn run(v: Avx2, alpha: f64, gamma: f64, lanes: &mut [WideLane<'_>; WIDTH]) -> u8 {
-    // SAFETY: inlined here, where AVX2 is enabled.
-    unsafe { kernel::run(v, alpha, gamma, false, lanes) }
+fn run(v: Avx2, alpha: f64, gamma: f64, lanes: &mut [WideLane<'_>; WIDTH]) -> u8 {
+    kernel::run(v, alpha, gamma, false, lanes)
 }
 
 /// The proof that this CPU has AVX2: made only once [`available`] held.
@@ -131,6 +131,7 @@ unsafe impl Vector<WIDTH> for Avx2 {
     }
     #[inline(always)]
     fn rotate_left<const K: i32, const R: i32>(self, x: __m256i) -> __m256i {
+        const { assert!(K + R == 64) };
         unsafe { _mm256_or_si256(_mm256_slli_epi64::<K>(x), _mm256_srli_epi64::<R>(x)) }
     }
     #[inline(always)]

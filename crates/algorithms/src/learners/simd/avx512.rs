@@ -44,16 +44,16 @@ pub(crate) fn step_until_an_episode_ends(
     unsafe { run(Avx512(()), alpha, gamma, emulating, lanes) }
 }
 
+/// The kernel compiled with its instructions enabled.
 #[target_feature(enable = "avx512f,avx512dq,avx512vpopcntdq,avx512ifma")]
-unsafe fn run(
+fn run(
     v: Avx512,
     alpha: f64,
     gamma: f64,
     emulating: bool,
     lanes: &mut [WideLane<'_>; WIDTH],
 ) -> u8 {
-    // SAFETY: inlined here, where the kernel's instructions are enabled.
-    unsafe { kernel::run(v, alpha, gamma, emulating, lanes) }
+    kernel::run(v, alpha, gamma, emulating, lanes)
 }
 
 /// The proof that this CPU has the kernel's instructions: made only once [`available`] held.
@@ -155,6 +155,7 @@ unsafe impl Vector<WIDTH> for Avx512 {
     }
     #[inline(always)]
     fn rotate_left<const K: i32, const R: i32>(self, x: __m512i) -> __m512i {
+        const { assert!(K + R == 64) };
         unsafe { _mm512_rol_epi64::<K>(x) }
     }
     #[inline(always)]

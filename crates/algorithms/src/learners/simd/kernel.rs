@@ -302,13 +302,13 @@ unsafe fn allowed_moves<const W: usize, V: Vector<W>>(
 /// scalar `Lane::step` calls would leave it. `emulating` forms the products by α and γ near
 /// zero in integers, where `v` can ([`Vector::factor`]).
 ///
+/// Inlined into each instantiation's `#[target_feature]` function, where `v`'s operations
+/// compile to their instructions (elsewhere each would be a call).
+///
 /// # Panics
 /// If an MDP has other than 4 actions or a table is not its lane's `n_states · 4` long.
-///
-/// # Safety
-/// Only inlined into a function that enables `v`'s instructions (each instantiation's `run`).
 #[inline(always)]
-pub(super) unsafe fn run<const W: usize, V: Vector<W>>(
+pub(super) fn run<const W: usize, V: Vector<W>>(
     v: V,
     alpha: f64,
     gamma: f64,
@@ -321,6 +321,8 @@ pub(super) unsafe fn run<const W: usize, V: Vector<W>>(
     // (asserted): states and actions start in range (asserted), every action is one of the 4,
     // and every next state is one the lane's transition table names or the state kept on a
     // collision.
+    // A lane is a bit of the `u8` masks handed back.
+    const { assert!(W <= 8) };
     let (kind, (xi, eta)) = checked(&lanes[..]);
     let per_lane =
         |value: &dyn Fn(&WideLane<'_>) -> u64| v.load(std::array::from_fn(|i| value(&lanes[i])));
@@ -365,7 +367,9 @@ pub(super) unsafe fn run<const W: usize, V: Vector<W>>(
             .map_or(std::ptr::null_mut(), |(visited, _)| visited.as_mut_ptr())
     });
     let marks_visits = lanes[0].learner.visits.is_some();
-    // The Q tables are written through these pointers only.
+    // The Q tables are written only through these pointers (AVX2) or, by the scatter, at
+    // the addresses formed from lane 0's and each lane's offset from it (AVX-512): the only
+    // tables made with write permission, and the only ones `Vector::set` is given.
     let firsts: [*mut f64; W] = std::array::from_fn(|i| lanes[i].learner.table.as_mut_ptr());
     let seconds: [*mut f64; W] = std::array::from_fn(|i| lanes[i].learner.second.as_mut_ptr());
     let base = firsts[0];
@@ -479,7 +483,7 @@ pub(super) unsafe fn run<const W: usize, V: Vector<W>>(
         // The behaviour policy reads Q at `next` after the update, which changed it only in the
         // lanes that stayed in place (a collision), at their action: so the rows read before it
         // serve, patched there, instead of reads after the writes (stalled 128×128 warehouse,
-        // 8 lanes, ns per env step: Expected SARSA 19.4–21.0 → 12.5–12.6).
+        // 8 AVX-512 lanes, ns per env step: Expected SARSA 19.4–21.0 → 12.5–12.6, 63d77b7).
         let stayed = v.eq(next, states);
         let behaviour_rows = match next_rows {
             // SARSA picked its next action as it learnt.

@@ -1,7 +1,7 @@
 //! The operations the vector kernel is written in, over `W` lanes of 64-bit values: the few
 //! that AVX2 and AVX-512 do differently (masks as vectors or as bits; gathers and scatters or
 //! loads, shuffles and stores; vector popcount or a byte shuffle; a rotate or two shifts) and
-//! the plain ones around them. [`kernel::run`](super::kernel) is written once against this
+//! the plain ones around them. The kernel (`kernel::run`) is written once against this
 //! trait; `avx2` and `avx512` are its two instantiations.
 //!
 //! The trait is hand-written rather than taken from a portable-SIMD crate: the kernel's bits
@@ -59,7 +59,7 @@ pub(super) unsafe trait Vector<const W: usize>: Copy {
     fn rotate_left<const K: i32, const R: i32>(self, x: Self::I) -> Self::I;
     /// The product of each lane's low 32 bits, as 64 bits.
     fn mul_low32(self, a: Self::I, b: Self::I) -> Self::I;
-    /// The number of set bits of each lane, a 4-bit value.
+    /// The number of set bits of each lane, a value below 16 (AVX2 counts by a byte shuffle).
     fn count_4bits(self, x: Self::I) -> Self::I;
     /// `x + 1` in the lanes of `m`, `x` elsewhere.
     fn increment(self, x: Self::I, m: Self::M) -> Self::I;
@@ -111,7 +111,8 @@ pub(super) unsafe trait Vector<const W: usize>: Copy {
     /// meet.
     ///
     /// # Safety
-    /// As [`Vector::get`].
+    /// As [`Vector::get`], and `table` was made ([`Vector::table`]) from pointers that may write:
+    /// each lane's own Q table from `as_mut_ptr`, with no other reference to it used meanwhile.
     unsafe fn set(self, table: Self::Table, at: Self::Index, values: Self::F);
     /// Each lane's row of 4 `f64`s at its state, action by action.
     ///
