@@ -6,7 +6,9 @@ use std::fmt::Write as _;
 use crate::analysis::SpecOutcome;
 use crate::spec::ReportSection;
 
-use super::format::{converged_share, km_median, mean_ci, params_cell, share_of, table};
+use super::format::{
+    converged_share, km_median, mean_ci, params_cell, share_of, spec_heading, table,
+};
 use super::{feeding, learner};
 
 /// One table per spec that feeds the `baselines` section.
@@ -23,11 +25,7 @@ pub(super) fn baselines(md: &mut String, outcomes: &[SpecOutcome]) {
          the comparison above was against a badly tuned baseline.\n"
     );
     for outcome in specs {
-        let _ = writeln!(
-            md,
-            "**{}** (`{}`, {} episodes, {} seeds):\n",
-            outcome.spec.title, outcome.spec.name, outcome.spec.episodes, outcome.spec.seeds
-        );
+        let _ = writeln!(md, "{}", spec_heading(&outcome.spec));
         let rows: Vec<Vec<String>> = (0..outcome.spec.learners.len())
             .map(|index| {
                 let (l, s) = learner(outcome, index);

@@ -41,11 +41,7 @@ pub(super) fn cost_claim(md: &mut String, outcomes: &[SpecOutcome]) {
         smoothing_window(first.spec.episodes.get())
     );
     for fig2 in &figures {
-        let _ = writeln!(
-            md,
-            "**{}** (`{}`, {} episodes, {} seeds):\n",
-            fig2.spec.title, fig2.spec.name, fig2.spec.episodes, fig2.spec.seeds
-        );
+        let _ = writeln!(md, "{}", spec_heading(&fig2.spec));
         let rows: Vec<Vec<String>> = (0..fig2.spec.learners.len())
             .map(|index| {
                 let (learner, s) = learner(fig2, index);

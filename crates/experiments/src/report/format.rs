@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use crate::aggregate::ScoreAggregate;
 use crate::analysis::{LearnerSummary, ObjectiveCheck};
-use crate::spec::{Learner, Method};
+use crate::spec::{Learner, Method, Spec};
 use crate::stats::{CensoredSummary, Summary, wilson};
 
 /// Writes a markdown table: a header row, the separator, one line per row, a blank line.
@@ -125,6 +125,14 @@ pub(super) fn km_median(t: Option<&CensoredSummary>) -> String {
 /// The converged share with its Wilson interval and the count.
 pub(super) fn converged_share(t: Option<&CensoredSummary>) -> String {
     t.map_or("—".to_string(), |t| share(t.events, t.n))
+}
+
+/// The line that opens a spec's table in a section over several specs: title, name and budget.
+pub(super) fn spec_heading(spec: &Spec) -> String {
+    format!(
+        "**{}** (`{}`, {} episodes, {} seeds):\n",
+        spec.title, spec.name, spec.episodes, spec.seeds
+    )
 }
 
 /// A table row's method name, marked when it is oracle-guided.

@@ -86,22 +86,7 @@ pub(super) fn validate_claims(
     for (index, claim) in claims.iter().enumerate() {
         let name = |key: &str| format!("claims[{index}].{key}");
         let learner = |key: &str, label: &str| {
-            let found = learners
-                .iter()
-                .position(|l| l.label == label)
-                .ok_or_else(|| {
-                    field(
-                        &name(key),
-                        format!(
-                            "no learner is labelled {label:?} (labels: {})",
-                            learners
-                                .iter()
-                                .map(|l| format!("{:?}", l.label))
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                    )
-                })?;
+            let found = super::labelled(learners, label).map_err(|why| field(&name(key), why))?;
             if learners[found].oracle_guided() {
                 return Err(field(
                     &name(key),

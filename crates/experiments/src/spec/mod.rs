@@ -723,24 +723,8 @@ fn validate_report(
         }
         sections.push(section);
     }
-    let learner = |name: &str, label: &str| {
-        learners
-            .iter()
-            .position(|l| l.label == label)
-            .ok_or_else(|| {
-                field(
-                    name,
-                    format!(
-                        "no learner is labelled {label:?} (labels: {})",
-                        learners
-                            .iter()
-                            .map(|l| format!("{:?}", l.label))
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    ),
-                )
-            })
-    };
+    let learner =
+        |name: &str, label: &str| labelled(learners, label).map_err(|why| field(name, why));
     let compare = report
         .compare
         .iter()
@@ -766,6 +750,20 @@ fn validate_report(
         order: report.order,
         claims: claims::validate_claims(&file.claims, learners, dynamic, field)?,
     })
+}
+
+/// The index of the learner labelled `label`, or why there is none (naming the labels there are).
+pub(super) fn labelled(learners: &[Learner], label: &str) -> Result<usize, String> {
+    learners
+        .iter()
+        .position(|l| l.label == label)
+        .ok_or_else(|| {
+            let labels: Vec<String> = learners.iter().map(|l| format!("{:?}", l.label)).collect();
+            format!(
+                "no learner is labelled {label:?} (labels: {})",
+                labels.join(", ")
+            )
+        })
 }
 
 #[cfg(test)]
